@@ -1,0 +1,56 @@
+//! # skinlod: levels of detail for skinned, animated meshes
+//!
+//! An implementation of E. Landreneau and S. Schaefer, *Simplification of Articulated Meshes*,
+//! Eurographics 2009. Edges are collapsed in the order of an error that sums one quadric per
+//! example pose; each new vertex gets both a rest position and new skin weights, found by
+//! alternating two quadratic problems, with a hard limit on the number of influences.
+//!
+//! How the paper's symbols map to the code:
+//!
+//! | method.md | code |
+//! |---|---|
+//! | `v_i`, `alpha_ik` | [`SkinnedMesh::positions`], [`SkinnedMesh::influences`] |
+//! | `S_k^j` | [`Pose::skin`] of pose `j` |
+//! | `Q_i^j` | [`quadric::Quadric`], one per vertex and fit pose |
+//! | `E(v, alpha)` | [`solve::Candidate::cost`] |
+//! | step 1 (position) | [`solve::solve_position`] |
+//! | step 2 (weights on the simplex) | [`weights::solve_simplex_qp`] |
+//! | influence limit `n` | [`influence::limit_influences`] |
+//!
+//! The crate does no I/O: glTF lives in `skinlod-gltf`, the command line in `skinlod-cli`.
+//!
+//! Modules, in pipeline order: [`mesh`] and [`pose`] (data), [`quadric`] (per-pose plane
+//! quadrics), [`weights`] (the simplex QP), [`solve`] (alternating minimisation),
+//! [`influence`] (the n-influence limit), [`collapse`] (queue, topology checks, seams),
+//! [`metric`] (pose-aware surface distance), [`models`] (built-in procedural characters).
+
+pub mod collapse;
+pub mod influence;
+pub mod mesh;
+pub mod metric;
+pub mod models;
+pub mod pose;
+pub mod quadric;
+pub mod solve;
+pub mod topology;
+pub mod weights;
+
+pub use collapse::{
+    simplify, simplify_chain, simplify_chain_with_progress, Method, SimplifyOptions, Target,
+};
+pub use mesh::{Attributes, Influences, SkinnedMesh};
+pub use pose::{Pose, PoseSet};
+
+/// Errors the library reports instead of panicking.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum Error {
+    /// The mesh breaks an invariant (the message names the element).
+    #[error("invalid mesh: {0}")]
+    InvalidMesh(String),
+    /// A pose does not fit the mesh (wrong bone count, non-finite matrix).
+    #[error("invalid pose: {0}")]
+    InvalidPose(String),
+    /// The options are inconsistent.
+    #[error("invalid options: {0}")]
+    InvalidOptions(String),
+}

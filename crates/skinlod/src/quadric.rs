@@ -1,0 +1,1 @@
+//! quadric (being written)
