@@ -1,1 +1,40 @@
-fn main() {}
+//! `skinlod`: levels of detail for skinned, animated characters that stay accurate while they
+//! animate. See the README for a tour.
+
+mod bench;
+mod demo;
+mod output;
+mod peers;
+mod progress;
+
+use clap::{Parser, Subcommand};
+
+/// Makes LODs of skinned, animated meshes that stay accurate in every pose, by optimising rest
+/// positions and skin weights against example poses (Landreneau & Schaefer 2009).
+#[derive(Parser, Debug)]
+#[command(name = "skinlod", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Simplify the built-in models with every method and print the error table (default).
+    Demo(demo::DemoArgs),
+    /// Time the engine on the built-in models, with meshoptimizer as the in-run baseline.
+    Bench(bench::BenchArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::Demo(a)) => demo::run(&a),
+        Some(Command::Bench(a)) => bench::run(&a),
+        None => demo::run(&demo::DemoArgs::default_args()),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -1,6 +1,44 @@
-//! Edge-collapse simplification driven by per-pose quadrics (STUB: being written).
+//! Edge-collapse simplification driven by per-pose quadrics.
+//!
+//! The pipeline, in the order of the code below:
+//!
+//! 1. `State::new`: weld-level adjacency (vertex -> triangles), per-pose area-weighted face
+//!    quadrics plus constraint planes along borders and attribute seams, posed positions for
+//!    the flip test.
+//! 2. Every edge is evaluated ([`crate::solve::solve_candidate`]) in parallel and pushed on a
+//!    min-heap keyed by its cost `E(v, alpha)`.
+//! 3. The cheapest edge is popped, re-evaluated (its cost may be stale), checked for
+//!    topology safety and collapsed; the edges around the merged vertex are re-evaluated.
+//!
+//! ## Vertex kinds
+//!
+//! A vertex is *interior*, or *constrained* when it lies on a border edge (one triangle) or on
+//! an attribute seam (its triangles use more than one wedge; material borders are seams because
+//! groups never share wedges). The rules, as in meshoptimizer:
+//!
+//! * interior + interior: free placement;
+//! * interior + constrained: the merged vertex stays exactly at the constrained one;
+//! * constrained + constrained: only along a border or seam edge, and the merged vertex stays
+//!   on that edge (so borders and seams move only along themselves); otherwise refused.
+//!
+//! Wedges are mapped through the triangles that share the edge: each wedge of the removed
+//! vertex must map to exactly one wedge of the kept vertex. That rule alone forbids collapsing
+//! across a seam and locks seam junctions, so no triangle ever straddles a seam.
+//!
+//! ## Safety
+//!
+//! A collapse is refused when it breaks the link condition (would make the surface
+//! non-manifold), would create a duplicate triangle, or flips or degenerates a triangle in any
+//! example pose (the static baseline checks only the bind pose, as rest-pose tools do).
+//! Vertices on non-manifold edges are locked.
 
-use crate::{Error, Pose, SkinnedMesh};
+use crate::quadric::Quadric;
+use crate::solve::{solve_candidate, EdgeProblem, Placement, SolveScratch, SolveSettings};
+use crate::{Error, Influences, Pose, SkinnedMesh};
+use glam::DVec3;
+use rayon::prelude::*;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
 
 /// Which error model drives the collapses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
@@ -16,6 +54,34 @@ pub enum Method {
     Articulated,
 }
 
+impl Method {
+    /// The method's name as used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Static => "static",
+            Method::Mohr => "mohr",
+            Method::Articulated => "articulated",
+        }
+    }
+
+    /// All methods, baselines first.
+    pub const ALL: [Method; 3] = [Method::Static, Method::Mohr, Method::Articulated];
+}
+
+impl std::str::FromStr for Method {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self, Error> {
+        match s {
+            "static" => Ok(Method::Static),
+            "mohr" => Ok(Method::Mohr),
+            "articulated" => Ok(Method::Articulated),
+            _ => Err(Error::InvalidOptions(format!(
+                "unknown method '{s}' (expected static, mohr or articulated)"
+            ))),
+        }
+    }
+}
+
 /// How far to simplify.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Target {
@@ -25,13 +91,40 @@ pub enum Target {
     Ratio(f64),
 }
 
+impl Target {
+    fn triangles(self, input: usize) -> usize {
+        match self {
+            Target::Triangles(n) => n,
+            Target::Ratio(r) => (input as f64 * r).round() as usize,
+        }
+    }
+}
+
 /// Options of [`simplify`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimplifyOptions {
     /// Error model.
     pub method: Method,
-    /// Maximum nonzero influences per output vertex; 0 means unlimited.
+    /// Maximum nonzero influences per output vertex; 0 means unlimited. The articulated
+    /// method solves for the best weights under the limit; the baselines carry weights that
+    /// already satisfy it when the input does (input weights over the limit are truncated and
+    /// renormalised first).
     pub max_influences: usize,
+    /// Tikhonov weight pulling optimised weights towards the interpolated ones (relative to
+    /// the weights Hessian's mean diagonal). Keeps the weights problem strictly convex when
+    /// the example poses do not determine all weights, and helps on held-out poses.
+    pub regularization: f64,
+    /// Maximum position/weights alternations per candidate.
+    pub iterations: usize,
+    /// Error bound: stop before a collapse whose RMS distance to its planes (square root of
+    /// the quadric error over the quadric weight) exceeds this fraction of the bind-pose
+    /// bounding-box diagonal. `None` simplifies to the target only.
+    pub max_error: Option<f64>,
+    /// Weight of border and seam constraint planes relative to the face quadrics.
+    pub border_weight: f64,
+    /// Weight of the point quadric that keeps triangles evenly sized in flat regions,
+    /// relative to the face quadrics (0 disables it; see `fill_quadrics`).
+    pub regularize_vertices: f64,
 }
 
 impl Default for SimplifyOptions {
@@ -39,22 +132,30 @@ impl Default for SimplifyOptions {
         SimplifyOptions {
             method: Method::Articulated,
             max_influences: 4,
+            regularization: 1e-3,
+            iterations: 4,
+            max_error: None,
+            border_weight: 1.0,
+            regularize_vertices: 1e-3,
         }
     }
 }
 
 /// Simplifies `mesh` against the example poses `poses` down to `target`.
+///
+/// `poses` are the fit poses; an empty slice means the bind pose only. The static method
+/// ignores them (it sees the bind pose only, by definition).
 pub fn simplify(
     mesh: &SkinnedMesh,
     poses: &[Pose],
     target: Target,
     options: &SimplifyOptions,
 ) -> Result<SkinnedMesh, Error> {
-    let _ = (mesh, poses, target, options);
-    unimplemented!()
+    Ok(simplify_chain(mesh, poses, &[target], options)?.remove(0))
 }
 
-/// Simplifies once through a decreasing list of targets, returning one mesh per target.
+/// Simplifies once through a decreasing list of targets, returning one mesh per target: a LOD
+/// chain in a single pass, each level a further simplification of the previous one.
 pub fn simplify_chain(
     mesh: &SkinnedMesh,
     poses: &[Pose],
@@ -72,6 +173,876 @@ pub fn simplify_chain_with_progress(
     options: &SimplifyOptions,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Vec<SkinnedMesh>, Error> {
-    let _ = (mesh, poses, targets, options, progress);
-    unimplemented!()
+    check_targets(targets)?;
+    let mut simplifier = Simplifier::new(mesh, poses, options)?;
+    let first = simplifier.triangle_count();
+    let counts: Vec<usize> = targets.iter().map(|t| t.triangles(first)).collect();
+    let last = counts.iter().copied().min().unwrap_or(first).min(first);
+    // Levels are produced coarsening, whatever order they were asked in.
+    let mut order: Vec<usize> = (0..counts.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(counts[i]));
+    let mut out: Vec<Option<SkinnedMesh>> = vec![None; counts.len()];
+    for &i in &order {
+        let span = (first - last).max(1) as f64;
+        out[i] = Some(
+            simplifier.simplify_to(Target::Triangles(counts[i]), &mut |live| {
+                progress(((first - live.min(first)) as f64 / span).clamp(0.0, 1.0));
+            }),
+        );
+    }
+    progress(1.0);
+    Ok(out.into_iter().map(|m| m.expect("every level")).collect())
+}
+
+/// A simplification in progress, for LOD chains and for callers that want to time or inspect
+/// each level: every call to [`Simplifier::simplify_to`] continues from the previous level.
+pub struct Simplifier {
+    state: State,
+    input_triangles: usize,
+}
+
+impl Simplifier {
+    /// Prepares the quadrics of every fit pose and the queue of candidate collapses (the
+    /// expensive setup, done in parallel). `poses` empty means the bind pose only.
+    pub fn new(
+        mesh: &SkinnedMesh,
+        poses: &[Pose],
+        options: &SimplifyOptions,
+    ) -> Result<Self, Error> {
+        mesh.validate()?;
+        check_options(mesh, poses, options)?;
+        let fit: Vec<Pose> = if options.method == Method::Static || poses.is_empty() {
+            vec![Pose::bind(mesh.bone_count)]
+        } else {
+            poses.to_vec()
+        };
+        let state = State::new(mesh, fit, options);
+        Ok(Simplifier {
+            input_triangles: state.live_triangles,
+            state,
+        })
+    }
+
+    /// Triangles left now.
+    pub fn triangle_count(&self) -> usize {
+        self.state.live_triangles
+    }
+
+    /// True when the last call stopped short of its target: the error bound was reached or no
+    /// valid collapse was left.
+    pub fn is_exhausted(&self) -> bool {
+        self.state.exhausted
+    }
+
+    /// The collapse the queue would consider for edge `{x, y}` in the current mesh: the
+    /// vertex removed, the vertex kept, and the merged vertex with the cost the queue orders
+    /// by. `None` when the vertex kinds forbid the collapse. For tests and diagnostics.
+    pub fn candidate(&mut self, x: u32, y: u32) -> Option<(u32, u32, crate::solve::Candidate)> {
+        self.state.evaluate(x, y).map(|p| (p.a, p.b, p.cand))
+    }
+
+    /// Collapses until `target` is met (a ratio refers to the input's triangle count) and
+    /// returns the mesh at that level. `progress` receives the live triangle count now and then.
+    pub fn simplify_to(&mut self, target: Target, progress: &mut dyn FnMut(usize)) -> SkinnedMesh {
+        let goal = target.triangles(self.input_triangles);
+        self.state.run(goal, progress);
+        self.state.extract()
+    }
+}
+
+fn check_targets(targets: &[Target]) -> Result<(), Error> {
+    for t in targets {
+        let ok = match *t {
+            Target::Ratio(r) => r.is_finite() && (0.0..=1.0).contains(&r),
+            Target::Triangles(_) => true,
+        };
+        if !ok {
+            return Err(Error::InvalidOptions(format!(
+                "target {t:?}: a ratio must be between 0 and 1"
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn check_options(
+    mesh: &SkinnedMesh,
+    poses: &[Pose],
+    options: &SimplifyOptions,
+) -> Result<(), Error> {
+    for (j, p) in poses.iter().enumerate() {
+        if p.skin.len() != mesh.bone_count {
+            return Err(Error::InvalidPose(format!(
+                "pose {j} has {} skin matrices, the mesh has {} bones",
+                p.skin.len(),
+                mesh.bone_count
+            )));
+        }
+        for (k, s) in p.skin.iter().enumerate() {
+            if !(s.matrix3.is_finite() && s.translation.is_finite()) {
+                return Err(Error::InvalidPose(format!(
+                    "pose {j} has a non-finite matrix for bone {k}"
+                )));
+            }
+        }
+    }
+    if !(options.regularization >= 0.0 && options.regularization.is_finite()) {
+        return Err(Error::InvalidOptions(
+            "regularization must be finite and >= 0".into(),
+        ));
+    }
+    if let Some(e) = options.max_error {
+        if !(e >= 0.0) {
+            return Err(Error::InvalidOptions("max_error must be >= 0".into()));
+        }
+    }
+    Ok(())
+}
+
+/// A heap entry: an edge and the cost it had when its endpoints had these versions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Entry {
+    cost: f64,
+    a: u32,
+    b: u32,
+    va: u32,
+    vb: u32,
+}
+
+impl Eq for Entry {}
+
+impl Ord for Entry {
+    fn cmp(&self, o: &Self) -> Ordering {
+        // Reversed: BinaryHeap is a max-heap and we pop the cheapest. Ties are broken by the
+        // vertex indices so the order, hence the output, is fully deterministic.
+        o.cost
+            .total_cmp(&self.cost)
+            .then_with(|| o.a.cmp(&self.a))
+            .then_with(|| o.b.cmp(&self.b))
+    }
+}
+
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+/// A collapse ready to apply: remove `a`, move `b` to the candidate.
+struct Plan {
+    a: u32,
+    b: u32,
+    cand: crate::solve::Candidate,
+}
+
+struct State {
+    poses: Vec<Pose>,
+    settings: SolveSettings,
+    positions: Vec<DVec3>,
+    weights: Vec<Influences>,
+    /// `quadrics[v * J + j]` is `Q_v^j`.
+    quadrics: Vec<Quadric>,
+    /// `posed[v * J + j]`: posed position of v in pose j, for the flip test.
+    posed: Vec<DVec3>,
+    vertex_tris: Vec<Vec<u32>>,
+    version: Vec<u32>,
+    alive: Vec<bool>,
+    locked: Vec<bool>,
+    /// Cached [`State::compute_constrained`] of every vertex, refreshed around each collapse.
+    constrained: Vec<bool>,
+    triangles: Vec<[u32; 3]>,
+    tri_alive: Vec<bool>,
+    triangle_group: Vec<u32>,
+    wedge_vertex: Vec<u32>,
+    attr_dim: usize,
+    attributes: Vec<f32>,
+    bone_count: usize,
+    live_triangles: usize,
+    heap: BinaryHeap<Entry>,
+    scratch: SolveScratch,
+    /// Squared error bound in the units of `cost / weight`, if any.
+    max_error2: Option<f64>,
+    regularize: f64,
+    exhausted: bool,
+}
+
+impl State {
+    fn new(mesh: &SkinnedMesh, poses: Vec<Pose>, options: &SimplifyOptions) -> Self {
+        let nv = mesh.vertex_count();
+        let j = poses.len();
+        let mut weights = mesh.influences.clone();
+        if options.max_influences > 0 {
+            for w in &mut weights {
+                crate::influence::limit_influences(w, options.max_influences);
+            }
+        }
+        // Triangles with a repeated vertex have no area and no orientation: drop them.
+        let mut tri_alive: Vec<bool> = (0..mesh.triangle_count())
+            .map(|t| {
+                let v = mesh.triangle_vertices(t);
+                v[0] != v[1] && v[1] != v[2] && v[0] != v[2]
+            })
+            .collect();
+        let mut vertex_tris: Vec<Vec<u32>> = vec![Vec::new(); nv];
+        for (t, alive) in tri_alive.iter().enumerate() {
+            if *alive {
+                for v in mesh.triangle_vertices(t) {
+                    vertex_tris[v as usize].push(t as u32);
+                }
+            }
+        }
+        let posed: Vec<DVec3> = (0..nv)
+            .into_par_iter()
+            .flat_map_iter(|v| {
+                let w = &weights[v];
+                poses
+                    .iter()
+                    .map(move |p| p.skin_point(mesh.positions[v], w))
+            })
+            .collect();
+        let live = tri_alive.iter().filter(|&&a| a).count();
+        let diag = bbox_diagonal(&mesh.positions);
+        let mut s = State {
+            poses,
+            settings: SolveSettings {
+                method: options.method,
+                max_influences: options.max_influences,
+                regularization: options.regularization,
+                iterations: options.iterations,
+            },
+            positions: mesh.positions.clone(),
+            weights,
+            quadrics: vec![Quadric::default(); nv * j],
+            posed,
+            vertex_tris,
+            version: vec![0; nv],
+            alive: vec![true; nv],
+            locked: vec![false; nv],
+            constrained: vec![false; nv],
+            triangles: mesh.triangles.clone(),
+            tri_alive: std::mem::take(&mut tri_alive),
+            triangle_group: mesh.triangle_group.clone(),
+            wedge_vertex: mesh.wedge_vertex.clone(),
+            attr_dim: mesh.attributes.dim,
+            attributes: mesh.attributes.values.clone(),
+            bone_count: mesh.bone_count,
+            live_triangles: live,
+            heap: BinaryHeap::new(),
+            scratch: SolveScratch::default(),
+            max_error2: options.max_error.map(|e| (e * diag) * (e * diag)),
+            regularize: options.regularize_vertices,
+            exhausted: false,
+        };
+        s.fill_quadrics(options.border_weight);
+        s.lock_nonmanifold();
+        let this = &s;
+        let constrained: Vec<bool> = (0..nv as u32)
+            .into_par_iter()
+            .map(|v| this.compute_constrained(v))
+            .collect();
+        s.constrained = constrained;
+        s.fill_heap();
+        s
+    }
+
+    fn vertex_of(&self, w: u32) -> u32 {
+        self.wedge_vertex[w as usize]
+    }
+
+    fn tri_vertices(&self, t: u32) -> [u32; 3] {
+        let w = self.triangles[t as usize];
+        [
+            self.vertex_of(w[0]),
+            self.vertex_of(w[1]),
+            self.vertex_of(w[2]),
+        ]
+    }
+
+    /// Face quadrics of every pose, and constraint planes along borders and seams.
+    fn fill_quadrics(&mut self, border_weight: f64) {
+        let j = self.poses.len();
+        let nt = self.triangles.len();
+        // Per-triangle quadrics are computed in parallel, then accumulated sequentially in
+        // triangle order so that the sums do not depend on the thread count.
+        let this = &*self;
+        let per_tri: Vec<Quadric> = (0..nt)
+            .into_par_iter()
+            .flat_map_iter(|t| {
+                let alive = this.tri_alive[t];
+                let v = this.tri_vertices(t as u32);
+                (0..j).map(move |pj| {
+                    if !alive {
+                        return Quadric::default();
+                    }
+                    let p = |k: usize| this.posed[v[k] as usize * j + pj];
+                    Quadric::from_triangle(p(0), p(1), p(2))
+                })
+            })
+            .collect();
+        for t in 0..nt {
+            if !self.tri_alive[t] {
+                continue;
+            }
+            let v = self.tri_vertices(t as u32);
+            for pj in 0..j {
+                let q = per_tri[t * j + pj];
+                for &vi in &v {
+                    self.quadrics[vi as usize * j + pj] += q;
+                }
+            }
+        }
+        // Vertex regularisation: a faint point quadric at every vertex's own position, weighted
+        // by a third of its triangles' area. On flat or ruled regions the plane quadrics are
+        // zero or singular and every collapse ties; this term then prefers merging nearby
+        // vertices with small areas, which keeps triangles evenly sized instead of growing fans
+        // (and keeps the position solve well posed). Below a deviation of about
+        // sqrt(regularize) times the edge length it is negligible next to the plane error.
+        if self.regularize > 0.0 {
+            let mut area = vec![0.0f64; self.positions.len()];
+            for t in 0..nt {
+                if self.tri_alive[t] {
+                    let v = self.tri_vertices(t as u32);
+                    for pj in 0..j {
+                        let w = per_tri[t * j + pj].weight / 3.0;
+                        for &vi in &v {
+                            area[vi as usize] += w;
+                        }
+                    }
+                }
+            }
+            for (v, &a) in area.iter().enumerate() {
+                let w = self.regularize * a / j as f64;
+                for pj in 0..j {
+                    let p = self.posed[v * j + pj];
+                    let q = &mut self.quadrics[v * j + pj];
+                    for axis in [DVec3::X, DVec3::Y, DVec3::Z] {
+                        let mut pq = Quadric::from_plane(axis, -axis.dot(p), w);
+                        // The point term must not count as surface in the error bound.
+                        pq.weight = 0.0;
+                        *q += pq;
+                    }
+                }
+            }
+        }
+        if border_weight <= 0.0 {
+            return;
+        }
+        // Constraint planes: through a border or seam edge, perpendicular to its triangle, so
+        // moving the edge sideways costs as much as it would if the surface continued.
+        for t in 0..nt {
+            if !self.tri_alive[t] {
+                continue;
+            }
+            let v = self.tri_vertices(t as u32);
+            let w = self.triangles[t];
+            for k in 0..3 {
+                let (a, b) = (v[k], v[(k + 1) % 3]);
+                let (wa, wb) = (w[k], w[(k + 1) % 3]);
+                let others = self.edge_triangles(a, b);
+                let factor = match others.len() {
+                    1 => border_weight,
+                    2 => {
+                        let o = if others[0] == t as u32 {
+                            others[1]
+                        } else {
+                            others[0]
+                        };
+                        let ow = self.triangles[o as usize];
+                        let ov = self.tri_vertices(o);
+                        let same = |x: u32, wx: u32| (0..3).any(|i| ov[i] == x && ow[i] == wx);
+                        if same(a, wa) && same(b, wb) {
+                            continue;
+                        }
+                        // Each side of a seam adds half of the plane.
+                        0.5 * border_weight
+                    }
+                    _ => continue,
+                };
+                for pj in 0..j {
+                    let p0 = self.posed[a as usize * j + pj];
+                    let p1 = self.posed[b as usize * j + pj];
+                    let p2 = self.posed[v[(k + 2) % 3] as usize * j + pj];
+                    let e = p1 - p0;
+                    let n = e.cross(p2 - p0);
+                    let m = e.cross(n);
+                    let len = m.length();
+                    if !(len > 0.0) {
+                        continue;
+                    }
+                    let m = m / len;
+                    let q = Quadric::from_plane(m, -m.dot(p0), factor * e.length_squared());
+                    self.quadrics[a as usize * j + pj] += q;
+                    self.quadrics[b as usize * j + pj] += q;
+                }
+            }
+        }
+    }
+
+    /// Live triangles containing both `a` and `b`.
+    fn edge_triangles(&self, a: u32, b: u32) -> Vec<u32> {
+        self.vertex_tris[a as usize]
+            .iter()
+            .copied()
+            .filter(|&t| self.tri_vertices(t).contains(&b))
+            .collect()
+    }
+
+    /// Locks vertices where the surface is not a manifold (edges of three or more triangles,
+    /// or more than two border edges meeting): no collapse rule is safe there.
+    fn lock_nonmanifold(&mut self) {
+        let live: Vec<[u32; 3]> = (0..self.triangles.len())
+            .filter(|&t| self.tri_alive[t])
+            .map(|t| self.tri_vertices(t as u32))
+            .collect();
+        let counts = crate::topology::edge_counts(&live);
+        let mut border_edges = vec![0u32; self.positions.len()];
+        let mut keys: Vec<_> = counts.into_iter().collect();
+        keys.sort_unstable();
+        for ((a, b), n) in keys {
+            if n > 2 {
+                self.locked[a as usize] = true;
+                self.locked[b as usize] = true;
+            } else if n == 1 {
+                border_edges[a as usize] += 1;
+                border_edges[b as usize] += 1;
+            }
+        }
+        for (v, &n) in border_edges.iter().enumerate() {
+            if n > 2 {
+                self.locked[v] = true;
+            }
+        }
+    }
+
+    /// Number of live triangles containing both `a` and `b`, without allocating.
+    fn edge_triangle_count(&self, a: u32, b: u32) -> usize {
+        self.vertex_tris[a as usize]
+            .iter()
+            .filter(|&&t| self.tri_vertices(t).contains(&b))
+            .count()
+    }
+
+    /// Whether `v` lies on a border edge or an attribute seam.
+    fn compute_constrained(&self, v: u32) -> bool {
+        let tris = &self.vertex_tris[v as usize];
+        let mut first_wedge = None;
+        for &t in tris {
+            let w = self.triangles[t as usize];
+            for k in 0..3 {
+                if self.vertex_of(w[k]) == v {
+                    match first_wedge {
+                        None => first_wedge = Some(w[k]),
+                        Some(f) if f != w[k] => return true,
+                        _ => {}
+                    }
+                }
+            }
+        }
+        // Border: some edge at v has a single triangle.
+        for &t in tris {
+            let tv = self.tri_vertices(t);
+            for &o in &tv {
+                if o != v && self.edge_triangle_count(v, o) == 1 {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// Whether edge (a, b) is a border edge or a seam edge.
+    fn is_feature_edge(&self, a: u32, b: u32) -> bool {
+        let tris = self.edge_triangles(a, b);
+        if tris.len() != 2 {
+            return tris.len() == 1;
+        }
+        let wedge = |t: u32, x: u32| {
+            let w = self.triangles[t as usize];
+            (0..3)
+                .map(|k| w[k])
+                .find(|&wk| self.vertex_of(wk) == x)
+                .expect("vertex in triangle")
+        };
+        wedge(tris[0], a) != wedge(tris[1], a) || wedge(tris[0], b) != wedge(tris[1], b)
+    }
+
+    /// Decides direction and placement of the collapse of edge {x, y}: `Some((remove, keep,
+    /// placement))`, or `None` when the kinds forbid it.
+    fn orient(&self, x: u32, y: u32) -> Option<(u32, u32, Placement)> {
+        if self.locked[x as usize] || self.locked[y as usize] {
+            return None;
+        }
+        let (cx, cy) = (self.constrained[x as usize], self.constrained[y as usize]);
+        match (cx, cy) {
+            (false, false) => Some((x.max(y), x.min(y), Placement::Free)),
+            (true, false) => Some((y, x, Placement::AtB)),
+            (false, true) => Some((x, y, Placement::AtB)),
+            (true, true) => {
+                self.is_feature_edge(x, y)
+                    .then_some((x.max(y), x.min(y), Placement::Segment))
+            }
+        }
+    }
+
+    fn evaluate(&mut self, x: u32, y: u32) -> Option<Plan> {
+        let (a, b, placement) = self.orient(x, y)?;
+        let j = self.poses.len();
+        let (ai, bi) = (a as usize, b as usize);
+        let problem = EdgeProblem {
+            pa: self.positions[ai],
+            pb: self.positions[bi],
+            wa: &self.weights[ai],
+            wb: &self.weights[bi],
+            qa: &self.quadrics[ai * j..(ai + 1) * j],
+            qb: &self.quadrics[bi * j..(bi + 1) * j],
+            poses: &self.poses,
+            placement,
+        };
+        let cand = solve_candidate(&problem, &self.settings, &mut self.scratch);
+        Some(Plan { a, b, cand })
+    }
+
+    /// All live edges, each once, in a deterministic order.
+    fn all_edges(&self) -> Vec<(u32, u32)> {
+        let mut edges: Vec<(u32, u32)> = Vec::with_capacity(self.live_triangles * 3 / 2);
+        for t in 0..self.triangles.len() {
+            if !self.tri_alive[t] {
+                continue;
+            }
+            let v = self.tri_vertices(t as u32);
+            for k in 0..3 {
+                let (a, b) = (v[k], v[(k + 1) % 3]);
+                edges.push((a.min(b), a.max(b)));
+            }
+        }
+        edges.sort_unstable();
+        edges.dedup();
+        edges
+    }
+
+    fn fill_heap(&mut self) {
+        let edges = self.all_edges();
+        let this = &*self;
+        let entries: Vec<Option<Entry>> = edges
+            .par_iter()
+            .map_init(SolveScratch::default, |scratch, &(x, y)| {
+                let (a, b, placement) = this.orient(x, y)?;
+                let j = this.poses.len();
+                let (ai, bi) = (a as usize, b as usize);
+                let problem = EdgeProblem {
+                    pa: this.positions[ai],
+                    pb: this.positions[bi],
+                    wa: &this.weights[ai],
+                    wb: &this.weights[bi],
+                    qa: &this.quadrics[ai * j..(ai + 1) * j],
+                    qb: &this.quadrics[bi * j..(bi + 1) * j],
+                    poses: &this.poses,
+                    placement,
+                };
+                let cand = solve_candidate(&problem, &this.settings, scratch);
+                Some(this.entry(a, b, cand.cost))
+            })
+            .collect();
+        self.heap = entries.into_iter().flatten().collect();
+    }
+
+    fn entry(&self, a: u32, b: u32, cost: f64) -> Entry {
+        Entry {
+            cost,
+            a,
+            b,
+            va: self.version[a as usize],
+            vb: self.version[b as usize],
+        }
+    }
+
+    /// Collapses until at most `goal` triangles remain, the error bound is reached, or no
+    /// valid collapse is left.
+    fn run(&mut self, goal: usize, progress: &mut dyn FnMut(usize)) {
+        let mut since_report = 0usize;
+        let mut rebuilt_without_progress = false;
+        while self.live_triangles > goal && !self.exhausted {
+            let Some(e) = self.heap.pop() else {
+                // Edges refused earlier may have become valid as their neighbourhood changed:
+                // one fresh pass over all edges before giving up.
+                if rebuilt_without_progress {
+                    self.exhausted = true;
+                    break;
+                }
+                rebuilt_without_progress = true;
+                self.fill_heap();
+                continue;
+            };
+            let (ai, bi) = (e.a as usize, e.b as usize);
+            if !self.alive[ai]
+                || !self.alive[bi]
+                || self.version[ai] != e.va
+                || self.version[bi] != e.vb
+            {
+                continue;
+            }
+            let Some(plan) = self.evaluate(e.a, e.b) else {
+                continue;
+            };
+            if (plan.a, plan.b) != (e.a, e.b) || plan.cand.cost > e.cost * (1.0 + 1e-9) + 1e-300 {
+                // The neighbourhood changed its kind since the entry was made: requeue.
+                let fresh = self.entry(plan.a, plan.b, plan.cand.cost);
+                if fresh != e {
+                    self.heap.push(fresh);
+                }
+                continue;
+            }
+            if let Some(bound) = self.max_error2 {
+                let j = self.poses.len();
+                let w: f64 = (0..j)
+                    .map(|pj| self.quadrics[ai * j + pj].weight + self.quadrics[bi * j + pj].weight)
+                    .sum();
+                if w > 0.0 && plan.cand.cost / w > bound {
+                    self.exhausted = true;
+                    break;
+                }
+            }
+            let Some(map) = self.wedge_map(plan.a, plan.b) else {
+                continue;
+            };
+            if !self.is_safe(&plan) {
+                continue;
+            }
+            self.apply(&plan, &map);
+            rebuilt_without_progress = false;
+            since_report += 1;
+            if since_report >= 1024 {
+                since_report = 0;
+                progress(self.live_triangles);
+            }
+        }
+        progress(self.live_triangles);
+    }
+
+    /// Maps each wedge of `a` to the wedge of `b` it becomes, through the triangles that share
+    /// the edge. `None` when that map is not a total function (the collapse would cross a
+    /// seam), or when the edge has no triangle.
+    fn wedge_map(&self, a: u32, b: u32) -> Option<Vec<(u32, u32)>> {
+        let shared = self.edge_triangles(a, b);
+        if shared.is_empty() {
+            return None;
+        }
+        let mut map: Vec<(u32, u32)> = Vec::with_capacity(2);
+        for &t in &shared {
+            let w = self.triangles[t as usize];
+            let wa = w.iter().copied().find(|&x| self.vertex_of(x) == a)?;
+            let wb = w.iter().copied().find(|&x| self.vertex_of(x) == b)?;
+            match map.iter().find(|m| m.0 == wa) {
+                Some(m) if m.1 != wb => return None,
+                Some(_) => {}
+                None => map.push((wa, wb)),
+            }
+        }
+        for &t in &self.vertex_tris[a as usize] {
+            let w = self.triangles[t as usize];
+            let wa = w.iter().copied().find(|&x| self.vertex_of(x) == a)?;
+            if !map.iter().any(|m| m.0 == wa) {
+                return None;
+            }
+        }
+        Some(map)
+    }
+
+    /// Link condition, duplicate faces, and flips or degeneracies in every checked pose.
+    fn is_safe(&self, plan: &Plan) -> bool {
+        let (a, b) = (plan.a, plan.b);
+        let mut na: Vec<u32> = Vec::with_capacity(16);
+        let mut nb: Vec<u32> = Vec::with_capacity(16);
+        for (v, out) in [(a, &mut na), (b, &mut nb)] {
+            for &t in &self.vertex_tris[v as usize] {
+                for o in self.tri_vertices(t) {
+                    if o != v {
+                        out.push(o);
+                    }
+                }
+            }
+            out.sort_unstable();
+            out.dedup();
+        }
+        let mut opposite: Vec<u32> = self
+            .edge_triangles(a, b)
+            .into_iter()
+            .flat_map(|t| self.tri_vertices(t))
+            .filter(|&o| o != a && o != b)
+            .collect();
+        opposite.sort_unstable();
+        opposite.dedup();
+        let common = na.iter().filter(|x| nb.binary_search(x).is_ok()).count();
+        if common != opposite.len() {
+            return false;
+        }
+        // Surviving triangles around a and b, with a replaced by b.
+        let j = self.poses.len();
+        let mut seen: Vec<[u32; 3]> = Vec::with_capacity(16);
+        let new_posed: Vec<DVec3> = self
+            .poses
+            .iter()
+            .map(|p| p.skin_point(plan.cand.position, &plan.cand.weights))
+            .collect();
+        for v in [a, b] {
+            for &t in &self.vertex_tris[v as usize] {
+                let tv = self.tri_vertices(t);
+                if tv.contains(&a) && tv.contains(&b) {
+                    continue;
+                }
+                let nv = tv.map(|x| if x == a { b } else { x });
+                let mut key = nv;
+                key.sort_unstable();
+                if v == a {
+                    seen.push(key);
+                } else if seen.contains(&key) {
+                    return false;
+                }
+                for pj in 0..j {
+                    let old = |k: usize| self.posed[tv[k] as usize * j + pj];
+                    let new = |k: usize| {
+                        if nv[k] == b {
+                            new_posed[pj]
+                        } else {
+                            self.posed[nv[k] as usize * j + pj]
+                        }
+                    };
+                    let n0 = (old(1) - old(0)).cross(old(2) - old(0));
+                    let n1 = (new(1) - new(0)).cross(new(2) - new(0));
+                    let l0 = n0.length();
+                    let l1 = n1.length();
+                    if l0 == 0.0 {
+                        continue;
+                    }
+                    // Refuse flips and near-flips (normal turning by more than ~78 degrees),
+                    // and triangles collapsing to a sliver of no area.
+                    if n0.dot(n1) <= 0.2 * l0 * l1 || l1 <= 1e-12 * l0 {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
+    }
+
+    fn apply(&mut self, plan: &Plan, map: &[(u32, u32)]) {
+        let (a, b) = (plan.a, plan.b);
+        let (ai, bi) = (a as usize, b as usize);
+        let j = self.poses.len();
+        let tris_a = std::mem::take(&mut self.vertex_tris[ai]);
+        for &t in &tris_a {
+            let tv = self.tri_vertices(t);
+            if tv.contains(&b) {
+                self.tri_alive[t as usize] = false;
+                self.live_triangles -= 1;
+                for &o in &tv {
+                    if o != a {
+                        self.vertex_tris[o as usize].retain(|&x| x != t);
+                    }
+                }
+            } else {
+                let w = &mut self.triangles[t as usize];
+                for wk in w.iter_mut() {
+                    if self.wedge_vertex[*wk as usize] == a {
+                        *wk = map.iter().find(|m| m.0 == *wk).expect("mapped wedge").1;
+                    }
+                }
+                self.vertex_tris[bi].push(t);
+            }
+        }
+        self.vertex_tris[bi].sort_unstable();
+        // Attributes follow the position along the edge.
+        let t = plan.cand.t as f32;
+        let d = self.attr_dim;
+        for &(wa, wb) in map {
+            for c in 0..d {
+                let xa = self.attributes[wa as usize * d + c];
+                let xb = &mut self.attributes[wb as usize * d + c];
+                *xb = (1.0 - t) * xa + t * *xb;
+            }
+        }
+        for pj in 0..j {
+            let qa = self.quadrics[ai * j + pj];
+            self.quadrics[bi * j + pj] += qa;
+        }
+        self.positions[bi] = plan.cand.position;
+        self.weights[bi] = plan.cand.weights.clone();
+        for (pj, p) in self.poses.iter().enumerate() {
+            self.posed[bi * j + pj] = p.skin_point(plan.cand.position, &plan.cand.weights);
+        }
+        self.alive[ai] = false;
+        self.version[bi] += 1;
+        // Re-evaluate the edges of the merged vertex.
+        let mut nbrs: Vec<u32> = Vec::with_capacity(16);
+        for &tt in &self.vertex_tris[bi] {
+            for o in self.tri_vertices(tt) {
+                if o != b {
+                    nbrs.push(o);
+                }
+            }
+        }
+        nbrs.sort_unstable();
+        nbrs.dedup();
+        // Kinds may change only where triangles changed: at b and around it.
+        self.constrained[bi] = self.compute_constrained(b);
+        for &o in &nbrs {
+            self.constrained[o as usize] = self.compute_constrained(o);
+        }
+        for o in nbrs {
+            if let Some(p) = self.evaluate(b, o) {
+                let e = self.entry(p.a, p.b, p.cand.cost);
+                self.heap.push(e);
+            }
+        }
+    }
+
+    /// The current mesh, compacted.
+    fn extract(&self) -> SkinnedMesh {
+        let mut vmap = vec![u32::MAX; self.positions.len()];
+        let mut wmap = vec![u32::MAX; self.wedge_vertex.len()];
+        let mut out = SkinnedMesh {
+            bone_count: self.bone_count,
+            ..Default::default()
+        };
+        out.attributes.dim = self.attr_dim;
+        for t in 0..self.triangles.len() {
+            if !self.tri_alive[t] {
+                continue;
+            }
+            let mut nt = [0u32; 3];
+            for (k, &w) in self.triangles[t].iter().enumerate() {
+                if wmap[w as usize] == u32::MAX {
+                    let v = self.wedge_vertex[w as usize] as usize;
+                    if vmap[v] == u32::MAX {
+                        vmap[v] = out.positions.len() as u32;
+                        out.positions.push(self.positions[v]);
+                        out.influences.push(self.weights[v].clone());
+                    }
+                    wmap[w as usize] = out.wedge_vertex.len() as u32;
+                    out.wedge_vertex.push(vmap[v]);
+                    let d = self.attr_dim;
+                    out.attributes
+                        .values
+                        .extend_from_slice(&self.attributes[w as usize * d..(w as usize + 1) * d]);
+                }
+                nt[k] = wmap[w as usize];
+            }
+            out.triangles.push(nt);
+            out.triangle_group.push(self.triangle_group[t]);
+        }
+        out
+    }
+}
+
+/// Bounding-box diagonal of a point set (0 for an empty set).
+pub fn bbox_diagonal(points: &[DVec3]) -> f64 {
+    if points.is_empty() {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = (points[0], points[0]);
+    for &p in points {
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    (hi - lo).length()
 }

@@ -24,6 +24,11 @@
 //! [`influence`] (the n-influence limit), [`collapse`] (queue, topology checks, seams),
 //! [`metric`] (pose-aware surface distance), [`models`] (built-in procedural characters).
 
+// `!(x > 0.0)` is how this crate says "not positive, or NaN": rewriting it as `x <= 0.0` would
+// let NaN through. Index loops are kept where several arrays are indexed together, as in the
+// equations they implement.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+
 pub mod collapse;
 pub mod influence;
 pub mod mesh;
@@ -36,7 +41,8 @@ pub mod topology;
 pub mod weights;
 
 pub use collapse::{
-    simplify, simplify_chain, simplify_chain_with_progress, Method, SimplifyOptions, Target,
+    simplify, simplify_chain, simplify_chain_with_progress, Method, Simplifier, SimplifyOptions,
+    Target,
 };
 pub use mesh::{Attributes, Influences, SkinnedMesh};
 pub use pose::{Pose, PoseSet};

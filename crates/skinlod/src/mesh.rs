@@ -49,7 +49,9 @@ impl Influences {
         if !(s.is_finite() && s > 0.0) {
             return None;
         }
-        Some(Influences(self.0.iter().map(|&(b, w)| (b, w / s)).collect()))
+        Some(Influences(
+            self.0.iter().map(|&(b, w)| (b, w / s)).collect(),
+        ))
     }
 
     /// Sum of the weights (one for valid skin weights).

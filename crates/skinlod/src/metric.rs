@@ -1,1 +1,611 @@
-//! metric (being written)
+//! Pose-aware surface distance between an original and a simplified skinned mesh.
+//!
+//! This is how method.md ("How results are judged") scores a simplification: for every
+//! evaluation pose, pose the original and the simplified mesh, each with its **own** skin
+//! weights, and take the two-sided (METRO-style) surface distance between them. Sample points are
+//! spread over each surface, the distance from every sample to the *other* surface is measured,
+//! and the distances give an RMS (over area samples, both directions weighted equally) and a
+//! maximum (over area samples and vertices), both divided by the bounding-box diagonal
+//! of the posed original so that models of any size are comparable. Poses are summarised
+//! separately for the fit poses (the ones the simplifier saw) and the held-out poses (the honest
+//! test).
+//!
+//! The pieces, from small to large:
+//!
+//! * [`Surface`]: one posed triangle surface, with a BVH for closest-point queries (parry's
+//!   [`TriMesh`]) and a fixed, deterministic set of sample points (area-weighted stratified
+//!   samples plus every vertex).
+//! * [`two_sided`]: the distance between two [`Surface`]s, as [`DistanceStats`].
+//! * [`Reference`]: the original mesh posed at every pose of a [`PoseSet`], built once, so that
+//!   the many simplified meshes of a run (one per face count, per method) are cheap to score.
+//! * [`evaluate`]: the one-call convenience for a single comparison.
+//!
+//! # Determinism
+//!
+//! Sampling uses a hand-written SplitMix64 stream seeded from [`MetricOptions::seed`], never a
+//! global or time-based RNG. Distance queries run in parallel with rayon, but every per-sample
+//! distance is collected in sample order and reduced sequentially, so results are bit-identical
+//! whatever the number of threads.
+//!
+//! # Degenerate input
+//!
+//! Nothing here panics on bad geometry; the special cases give documented values:
+//!
+//! * A surface without triangles is empty. Every point is [`f64::INFINITY`] away from it, so
+//!   comparing a non-empty surface with an empty one gives an infinite RMS and maximum (the
+//!   simplification lost the whole surface). Two empty surfaces are at distance zero.
+//! * Zero-area triangles get no area samples but stay in the BVH (parry projects onto their
+//!   longest edge), and their vertices are still samples.
+//! * Vertices that no triangle uses are not part of the surface: they are neither sampled nor
+//!   counted in the bounding box.
+//! * A non-finite coordinate on a used vertex, a triangle index past the vertex list, or a pose
+//!   that names a bone it does not have makes the surface *invalid*: its distances, and every
+//!   statistic computed from it, are NaN. NaN is never dropped on the way (the maxima here
+//!   propagate it, unlike [`f64::max`]), so a NaN in a report always means broken input and is
+//!   never produced by valid input.
+//! * Distances below `1e-12` times the coordinate magnitude of the surface are floating-point
+//!   rounding of "on the surface" and are reported as exactly zero, so that a mesh compared with
+//!   itself scores exactly zero.
+
+use crate::mesh::SkinnedMesh;
+use crate::pose::{Pose, PoseSet};
+use glam::DVec3;
+use parry3d_f64::math::Vector as PVec;
+use parry3d_f64::query::PointQuery;
+use parry3d_f64::shape::TriMesh;
+use rayon::prelude::*;
+
+/// Distances below this fraction of a surface's coordinate magnitude are treated as rounding
+/// noise and reported as exactly zero. Coordinates carry about `1.1e-16` relative error, and
+/// barycentric interpolation plus projection amplify that by a few orders of magnitude at
+/// most, while any simplification error worth reporting is many orders of magnitude larger.
+const SNAP_RELATIVE: f64 = 1e-12;
+
+/// Number of consecutive samples one rayon task queries, each bounded by its predecessor's
+/// distance (see `Surface::distances`). Large enough to amortise the task and to let the bound
+/// work, small enough to balance two or more threads. It does not affect results.
+const QUERY_CHUNK: usize = 1024;
+
+/// RMS and maximum of a distance sample set, as fractions of a bounding-box diagonal.
+///
+/// Relative numbers make models of different sizes comparable, as in METRO and the paper's
+/// error plots. Both fields are `0.0` for identical surfaces, [`f64::INFINITY`] when one surface
+/// is empty and the other is not, and NaN only for invalid (non-finite) input.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct DistanceStats {
+    /// Root mean square distance over the area samples of both directions (each direction
+    /// weighted equally), divided by the diagonal.
+    pub rms: f64,
+    /// Largest sample distance, divided by the diagonal.
+    pub max: f64,
+}
+
+/// How densely surfaces are sampled, and the seed of the sampling.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MetricOptions {
+    /// Number of area-weighted random points sampled on each surface per pose (the vertices are
+    /// sampled in addition). Default 20 000, which puts the RMS's sampling noise well below the
+    /// differences between simplification methods while keeping a pose cheap.
+    pub samples: usize,
+    /// Seed of the sampling stream, so that every run samples the same points.
+    pub seed: u64,
+}
+
+impl Default for MetricOptions {
+    /// 20 000 samples per surface and a fixed seed.
+    fn default() -> Self {
+        MetricOptions {
+            samples: 20_000,
+            seed: 0x5EED_5C1A_u64,
+        }
+    }
+}
+
+/// A posed triangle surface prepared for distance queries: BVH (parry TriMesh) + deterministic
+/// area-weighted sample points (plus its vertices), built once.
+///
+/// Building the BVH is the expensive part of a distance query set, so a surface is built once
+/// per posed mesh and then queried by every sample of every surface it is compared with.
+pub struct Surface {
+    /// The BVH over the usable triangles; `None` for an empty or invalid surface.
+    mesh: Option<TriMesh>,
+    /// Sample points: the area-weighted samples, then every used vertex in index order.
+    samples: Vec<DVec3>,
+    /// How many of `samples` are area samples (the rest are vertices).
+    area_count: usize,
+    /// Bounding-box diagonal of the used vertices.
+    diagonal: f64,
+    /// Distances below this are rounding noise and snap to zero.
+    snap: f64,
+    /// False when the input had non-finite coordinates or broken indices.
+    valid: bool,
+}
+
+impl Surface {
+    /// Prepares the surface of `triangles` (vertex indices into `positions`) for distance
+    /// queries: builds the BVH and draws `options.samples` stratified, area-weighted samples
+    /// (zero-area triangles get none), then appends every vertex a triangle uses.
+    ///
+    /// Never panics: an index past `positions` or a non-finite used position gives an invalid
+    /// surface whose distances are NaN (see the module docs).
+    pub fn new(positions: &[DVec3], triangles: &[[u32; 3]], options: &MetricOptions) -> Surface {
+        let n = positions.len();
+        let mut used = vec![false; n];
+        let mut valid = true;
+        for tri in triangles {
+            for &v in tri {
+                match used.get_mut(v as usize) {
+                    Some(u) => *u = true,
+                    None => valid = false,
+                }
+            }
+        }
+        if valid {
+            valid = used
+                .iter()
+                .zip(positions)
+                .all(|(&u, p)| !u || p.is_finite());
+        }
+        if !valid {
+            return Surface {
+                mesh: None,
+                samples: Vec::new(),
+                area_count: 0,
+                diagonal: f64::NAN,
+                snap: 0.0,
+                valid: false,
+            };
+        }
+
+        // Bounding box and coordinate magnitude of the used vertices.
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        let mut any = false;
+        for (p, _) in positions.iter().zip(&used).filter(|(_, &u)| u) {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+            any = true;
+        }
+        let (diagonal, magnitude) = if any {
+            let d = (hi - lo).length();
+            (d, lo.abs().max(hi.abs()).max_element().max(d))
+        } else {
+            (0.0, 0.0)
+        };
+
+        let mut samples = area_samples(positions, triangles, options);
+        let area_count = samples.len();
+        samples.extend(
+            positions
+                .iter()
+                .zip(&used)
+                .filter(|(_, &u)| u)
+                .map(|(p, _)| *p),
+        );
+
+        let mesh = if triangles.is_empty() {
+            None
+        } else {
+            // Unused vertices may be anything; they are not part of the surface, so replace
+            // non-finite ones to keep them out of parry's way.
+            let vertices: Vec<PVec> = positions
+                .iter()
+                .map(|p| {
+                    if p.is_finite() {
+                        to_parry(*p)
+                    } else {
+                        PVec::ZERO
+                    }
+                })
+                .collect();
+            // `TriMesh::new` only fails on an empty index list, excluded above.
+            TriMesh::new(vertices, triangles.to_vec()).ok()
+        };
+
+        Surface {
+            mesh,
+            samples,
+            area_count,
+            diagonal,
+            snap: SNAP_RELATIVE * magnitude,
+            valid: true,
+        }
+    }
+
+    /// Bounding-box diagonal of the surface (of the vertices its triangles use); `0.0` for an
+    /// empty surface, NaN for an invalid one. [`Reference`] divides distances by the posed
+    /// original's diagonal.
+    pub fn diagonal(&self) -> f64 {
+        self.diagonal
+    }
+
+    /// Distance from `p` to the nearest point of the surface.
+    ///
+    /// [`f64::INFINITY`] for an empty surface; NaN for an invalid surface or a non-finite `p`;
+    /// exactly `0.0` when `p` lies on the surface up to rounding (see the module docs).
+    pub fn distance(&self, p: DVec3) -> f64 {
+        if !self.valid || !p.is_finite() {
+            return f64::NAN;
+        }
+        let Some(mesh) = &self.mesh else {
+            return f64::INFINITY;
+        };
+        let q = to_parry(p);
+        let proj = mesh.project_local_point(q, false);
+        self.snap_distance((proj.point - q).length())
+    }
+
+    /// The sample points of this surface, in a fixed order: the area-weighted samples, then
+    /// every used vertex by increasing index. Exposed so that callers and tests can check or
+    /// visualise what is measured.
+    pub fn samples(&self) -> &[DVec3] {
+        &self.samples
+    }
+
+    /// The area-weighted samples only (the first part of [`Surface::samples`]): the ones the
+    /// RMS integrates over.
+    pub fn area_samples(&self) -> &[DVec3] {
+        &self.samples[..self.area_count]
+    }
+
+    /// False when the surface was built from non-finite positions or out-of-range indices; its
+    /// distances are then NaN.
+    pub fn is_valid(&self) -> bool {
+        self.valid
+    }
+
+    /// Distances from each of `points` to this surface, in order, computed in parallel.
+    ///
+    /// Points are processed in fixed chunks; inside a chunk, the previous point's distance plus
+    /// the step between the points bounds the next distance (triangle inequality), which lets
+    /// the BVH traversal prune most of the tree when consecutive samples are close, as they are
+    /// (samples follow the triangle order, vertices the index order). The bound only prunes:
+    /// every distance is still the exact minimum, so results do not depend on the chunking.
+    fn distances(&self, points: &[DVec3]) -> Vec<f64> {
+        let mut out = vec![0.0; points.len()];
+        out.par_chunks_mut(QUERY_CHUNK)
+            .zip(points.par_chunks(QUERY_CHUNK))
+            .for_each(|(out, points)| {
+                let mut prev: Option<(DVec3, f64)> = None;
+                for (o, &p) in out.iter_mut().zip(points) {
+                    let d = match prev {
+                        Some((q, dq)) => self.distance_bounded(p, dq + (p - q).length()),
+                        None => self.distance(p),
+                    };
+                    *o = d;
+                    prev = d.is_finite().then_some((p, d));
+                }
+            });
+        out
+    }
+
+    /// [`Surface::distance`] given an upper bound on the answer, used to prune the BVH.
+    fn distance_bounded(&self, p: DVec3, bound: f64) -> f64 {
+        let Some(mesh) = &self.mesh else {
+            return self.distance(p);
+        };
+        if !self.valid || !p.is_finite() || !bound.is_finite() {
+            return self.distance(p);
+        }
+        let q = to_parry(p);
+        // Slack so that rounding in the bound never excludes the true nearest triangle; if it
+        // still does, fall back to the unbounded query.
+        let slack = bound * (1.0 + 1e-9) + self.snap + f64::MIN_POSITIVE;
+        match mesh.project_local_point_with_max_dist(q, false, slack) {
+            Some(proj) => self.snap_distance((proj.point - q).length()),
+            None => self.distance(p),
+        }
+    }
+
+    #[inline]
+    fn snap_distance(&self, d: f64) -> f64 {
+        if d <= self.snap {
+            0.0
+        } else {
+            d
+        }
+    }
+}
+
+/// Converts a glam 0.30 vector (this crate's) to parry's glam vector (a different glam version).
+#[inline]
+fn to_parry(p: DVec3) -> PVec {
+    PVec::new(p.x, p.y, p.z)
+}
+
+/// SplitMix64 (Steele, Lea & Flood 2014): a tiny, fast, well-mixed 64-bit generator. Written by
+/// hand so that the samples do not depend on an external crate's version.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in `[0, 1)` with 53 random bits.
+    fn next_f64(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+}
+
+/// `count` area-weighted samples on the triangles, stratified along the cumulative area: sample
+/// `i` falls in the `i`-th of `count` equal slices of total area, so every part of the surface
+/// gets its share (lower variance than independent draws). Inside its triangle a sample is
+/// uniform. Triangles with zero (or non-finite) area are skipped.
+fn area_samples(
+    positions: &[DVec3],
+    triangles: &[[u32; 3]],
+    options: &MetricOptions,
+) -> Vec<DVec3> {
+    let corners = |t: &[u32; 3]| {
+        [
+            positions[t[0] as usize],
+            positions[t[1] as usize],
+            positions[t[2] as usize],
+        ]
+    };
+    // (triangle, cumulative area up to and including it), positive-area triangles only.
+    let mut cumulative: Vec<(usize, f64)> = Vec::with_capacity(triangles.len());
+    let mut total = 0.0;
+    for (i, t) in triangles.iter().enumerate() {
+        let [a, b, c] = corners(t);
+        let area = 0.5 * (b - a).cross(c - a).length();
+        if area > 0.0 && area.is_finite() {
+            total += area;
+            cumulative.push((i, total));
+        }
+    }
+    let count = options.samples;
+    if cumulative.is_empty() || count == 0 || !total.is_finite() {
+        return Vec::new();
+    }
+
+    let mut rng = SplitMix64(options.seed);
+    let mut out = Vec::with_capacity(count);
+    let mut j = 0;
+    let last = cumulative.len() - 1;
+    for i in 0..count {
+        let u = ((i as f64 + rng.next_f64()) / count as f64 * total).min(total);
+        // `u` increases with `i`, so the triangle pointer only moves forward.
+        while j < last && cumulative[j].1 <= u {
+            j += 1;
+        }
+        let [a, b, c] = corners(&triangles[cumulative[j].0]);
+        let s = rng.next_f64().sqrt();
+        let r = rng.next_f64();
+        out.push(a * (1.0 - s) + b * (s * (1.0 - r)) + c * (s * r));
+    }
+    out
+}
+
+/// Maximum that propagates NaN (unlike [`f64::max`], which drops it), so that invalid input
+/// can never hide behind a valid pose.
+#[inline]
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
+/// Divides a raw distance by the diagonal, keeping an exact zero at zero even when the diagonal
+/// is zero (a surface compared with itself).
+#[inline]
+fn relative(raw: f64, diagonal: f64) -> f64 {
+    if raw == 0.0 {
+        0.0
+    } else {
+        raw / diagonal
+    }
+}
+
+/// Two-sided (METRO-style) distance: samples of a to surface b and samples of b to surface a.
+/// The RMS is `sqrt((ms(a->b) + ms(b->a)) / 2)` over area samples, the max covers every sample
+/// including vertices; both are divided by `diagonal` (callers pass the original's posed bbox
+/// diagonal).
+///
+/// Two-sided because either one-sided distance misses errors: a simplified mesh can lie close
+/// to the original everywhere while leaving holes or shrinking a limb, which only the samples
+/// of the original see, and vice versa. With no samples at all (two empty surfaces) the result
+/// is zero. A zero `diagonal` turns any nonzero distance into infinity.
+pub fn two_sided(a: &Surface, b: &Surface, diagonal: f64) -> DistanceStats {
+    if !a.valid || !b.valid {
+        return DistanceStats {
+            rms: f64::NAN,
+            max: f64::NAN,
+        };
+    }
+    let ab = b.distances(&a.samples);
+    let ba = a.distances(&b.samples);
+    if ab.is_empty() && ba.is_empty() {
+        return DistanceStats::default();
+    }
+    // RMS integrates over area: each direction's mean square over its area samples, and the
+    // two directions weigh the same whatever their sample counts. Vertices are extra samples
+    // for the maximum only (a dense original would otherwise dominate the RMS).
+    let mean_sq = |d: &[f64]| -> Option<f64> {
+        (!d.is_empty()).then(|| d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64)
+    };
+    let ms: Vec<f64> = [
+        mean_sq(&ab[..a.area_count.min(ab.len())]),
+        mean_sq(&ba[..b.area_count.min(ba.len())]),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let sum_sq = if ms.is_empty() {
+        0.0
+    } else {
+        ms.iter().sum::<f64>() / ms.len() as f64
+    };
+    let mut max = 0.0;
+    for &d in ab.iter().chain(&ba) {
+        max = nan_max(max, d);
+    }
+    DistanceStats {
+        rms: relative(sum_sq.sqrt(), diagonal),
+        max: relative(max, diagonal),
+    }
+}
+
+/// Summary over a list of poses: rms = mean over poses of per-pose rms; max = worst pose's max;
+/// worst_rms = largest per-pose rms.
+///
+/// The mean RMS is the headline number (how good the LOD looks on average), the maximum and
+/// worst RMS show whether some pose breaks it.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Summary {
+    /// Mean over poses of the per-pose RMS.
+    pub rms: f64,
+    /// Largest per-pose maximum.
+    pub max: f64,
+    /// Largest per-pose RMS.
+    pub worst_rms: f64,
+    /// The per-pose statistics, in pose order.
+    pub per_pose: Vec<DistanceStats>,
+}
+
+impl Summary {
+    /// Summarises per-pose statistics (in pose order). An empty list gives all zeros and an
+    /// empty `per_pose`; a NaN in any pose makes the corresponding summary fields NaN.
+    pub fn from_poses(per_pose: Vec<DistanceStats>) -> Summary {
+        if per_pose.is_empty() {
+            return Summary::default();
+        }
+        let mut sum = 0.0;
+        let mut max = 0.0;
+        let mut worst_rms = 0.0;
+        for s in &per_pose {
+            sum += s.rms;
+            max = nan_max(max, s.max);
+            worst_rms = nan_max(worst_rms, s.rms);
+        }
+        Summary {
+            rms: sum / per_pose.len() as f64,
+            max,
+            worst_rms,
+            per_pose,
+        }
+    }
+}
+
+/// The error of one simplified mesh: summaries over the fit poses and over the held-out poses.
+///
+/// Kept apart because the simplifier optimised for the fit poses; only the held-out numbers show
+/// whether the result generalises to poses it never saw.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct ErrorReport {
+    /// Over [`PoseSet::fit`].
+    pub fit: Summary,
+    /// Over [`PoseSet::heldout`].
+    pub heldout: Summary,
+}
+
+/// The original mesh posed at every fit and held-out pose, prepared once so many simplified
+/// versions can be measured against it cheaply.
+///
+/// Each pose's original [`Surface`] (BVH, samples, diagonal) is cached; evaluating a simplified
+/// mesh only poses and prepares the (much smaller) simplified mesh.
+pub struct Reference {
+    /// The poses, fit first, then held-out.
+    poses: Vec<Pose>,
+    /// Number of fit poses at the front of `poses`.
+    fit_count: usize,
+    /// The posed original, one surface per pose in `poses`.
+    surfaces: Vec<Surface>,
+    options: MetricOptions,
+}
+
+impl Reference {
+    /// Poses `original` (with its own weights) at every pose of `poses` and prepares each posed
+    /// surface, in parallel over poses.
+    pub fn new(original: &SkinnedMesh, poses: &PoseSet, options: &MetricOptions) -> Reference {
+        let all: Vec<Pose> = poses.fit.iter().chain(&poses.heldout).cloned().collect();
+        let triangles = safe_vertex_triangles(original);
+        let surfaces = all
+            .par_iter()
+            .map(|pose| Surface::new(&posed_positions(pose, original), &triangles, options))
+            .collect();
+        Reference {
+            poses: all,
+            fit_count: poses.fit.len(),
+            surfaces,
+            options: options.clone(),
+        }
+    }
+
+    /// Poses `simplified` (with ITS OWN weights, crate::Pose::skin_mesh) at the same poses and
+    /// measures it against the original.
+    ///
+    /// Each pose's distance is [`two_sided`] divided by the posed original's diagonal.
+    pub fn evaluate(&self, simplified: &SkinnedMesh) -> ErrorReport {
+        let triangles = safe_vertex_triangles(simplified);
+        let stats: Vec<DistanceStats> = self
+            .poses
+            .par_iter()
+            .zip(&self.surfaces)
+            .map(|(pose, original)| {
+                let posed = posed_positions(pose, simplified);
+                let s = Surface::new(&posed, &triangles, &self.options);
+                two_sided(original, &s, original.diagonal())
+            })
+            .collect();
+        let heldout = stats[self.fit_count..].to_vec();
+        let mut fit = stats;
+        fit.truncate(self.fit_count);
+        ErrorReport {
+            fit: Summary::from_poses(fit),
+            heldout: Summary::from_poses(heldout),
+        }
+    }
+}
+
+/// Convenience: Reference::new(original, poses, options).evaluate(simplified).
+///
+/// Use a [`Reference`] directly when measuring several simplified meshes against the same
+/// original: it prepares the original only once.
+pub fn evaluate(
+    original: &SkinnedMesh,
+    simplified: &SkinnedMesh,
+    poses: &PoseSet,
+    options: &MetricOptions,
+) -> ErrorReport {
+    Reference::new(original, poses, options).evaluate(simplified)
+}
+
+/// [`SkinnedMesh::vertex_triangles`] without its panic on a wedge index past the wedge list:
+/// such a corner becomes `u32::MAX`, which [`Surface::new`] reports as an invalid surface.
+fn safe_vertex_triangles(mesh: &SkinnedMesh) -> Vec<[u32; 3]> {
+    mesh.triangles
+        .iter()
+        .map(|t| {
+            t.map(|w| {
+                mesh.wedge_vertex
+                    .get(w as usize)
+                    .copied()
+                    .unwrap_or(u32::MAX)
+            })
+        })
+        .collect()
+}
+
+/// [`Pose::skin_mesh`], except that a mesh the pose cannot skin (weights naming a bone the pose
+/// lacks, or a weight list per vertex missing) gives all-NaN positions instead of a panic, so
+/// that the surface is invalid and the report says NaN.
+fn posed_positions(pose: &Pose, mesh: &SkinnedMesh) -> Vec<DVec3> {
+    let skinnable = mesh.influences.len() == mesh.positions.len()
+        && mesh
+            .influences
+            .iter()
+            .all(|inf| inf.0.iter().all(|&(b, _)| (b as usize) < pose.skin.len()));
+    if skinnable {
+        pose.skin_mesh(mesh)
+    } else {
+        vec![DVec3::NAN; mesh.positions.len()]
+    }
+}

@@ -1,1 +1,230 @@
-//! quadric (being written)
+//! Plane quadrics (Garland & Heckbert 1997), one per vertex and example pose.
+//!
+//! A quadric `Q` is a symmetric 4x4 matrix; the error of a point `p` is `[p;1]^T Q [p;1]`,
+//! the weighted sum of squared distances from `p` to the planes accumulated into `Q`.
+//! Following method.md, triangle `f` in pose `j` contributes `K_f^j = area * [n;d][n;d]^T`.
+//!
+//! Besides the matrix, a quadric carries the total weight (area) it accumulated, so that
+//! `error / weight` is a mean squared distance: that is what the error-bounded mode compares
+//! against a distance threshold.
+
+use glam::{DAffine3, DMat3, DVec3};
+use std::ops::{Add, AddAssign};
+
+/// A symmetric 4x4 quadric `[[A, b], [b^T, c]]` plus the weight it accumulated.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Quadric {
+    /// Upper triangle of the 3x3 block `A`: `a00, a01, a02, a11, a12, a22`.
+    pub a: [f64; 6],
+    /// The vector `b` (last column without the corner).
+    pub b: DVec3,
+    /// The corner `c`.
+    pub c: f64,
+    /// Sum of the weights of the planes in this quadric.
+    pub weight: f64,
+}
+
+impl Quadric {
+    /// The quadric of the plane `n . p + d = 0` (n of unit length), scaled by `weight`.
+    pub fn from_plane(n: DVec3, d: f64, weight: f64) -> Self {
+        Quadric {
+            a: [
+                weight * n.x * n.x,
+                weight * n.x * n.y,
+                weight * n.x * n.z,
+                weight * n.y * n.y,
+                weight * n.y * n.z,
+                weight * n.z * n.z,
+            ],
+            b: n * (weight * d),
+            c: weight * d * d,
+            weight,
+        }
+    }
+
+    /// The area-weighted plane quadric of triangle `(p0, p1, p2)`. A degenerate triangle has no
+    /// plane and contributes nothing.
+    pub fn from_triangle(p0: DVec3, p1: DVec3, p2: DVec3) -> Self {
+        let cross = (p1 - p0).cross(p2 - p0);
+        let len = cross.length();
+        if !(len > 0.0 && len.is_finite()) {
+            return Quadric::default();
+        }
+        let n = cross / len;
+        Quadric::from_plane(n, -n.dot(p0), 0.5 * len)
+    }
+
+    /// The 3x3 block `A` as a matrix.
+    pub fn a_matrix(&self) -> DMat3 {
+        let a = &self.a;
+        DMat3::from_cols(
+            DVec3::new(a[0], a[1], a[2]),
+            DVec3::new(a[1], a[3], a[4]),
+            DVec3::new(a[2], a[4], a[5]),
+        )
+    }
+
+    /// `A p` without building the matrix.
+    #[inline]
+    pub fn a_mul(&self, p: DVec3) -> DVec3 {
+        let a = &self.a;
+        DVec3::new(
+            a[0] * p.x + a[1] * p.y + a[2] * p.z,
+            a[1] * p.x + a[3] * p.y + a[4] * p.z,
+            a[2] * p.x + a[4] * p.y + a[5] * p.z,
+        )
+    }
+
+    /// `Q [u; s]` for a homogeneous vector with last coordinate `s`, returned as
+    /// `(xyz part, w part)`.
+    #[inline]
+    pub fn mul_homogeneous(&self, u: DVec3, s: f64) -> (DVec3, f64) {
+        (self.a_mul(u) + self.b * s, self.b.dot(u) + self.c * s)
+    }
+
+    /// The error `[p;1]^T Q [p;1]`.
+    #[inline]
+    pub fn error(&self, p: DVec3) -> f64 {
+        p.dot(self.a_mul(p)) + 2.0 * self.b.dot(p) + self.c
+    }
+
+    /// The quadric `T^T Q T` of the rest-space point `v` that the affine map `T` sends into
+    /// the space where `Q` was built: `error(T v) == pulled_back(T).error(v)`.
+    ///
+    /// This is how a posed quadric becomes a function of the rest position (method.md step 1).
+    pub fn pulled_back(&self, t: &DAffine3) -> Quadric {
+        let m = t.matrix3;
+        let tr = t.translation;
+        let am = DMat3::from_cols(
+            self.a_mul(m.x_axis),
+            self.a_mul(m.y_axis),
+            self.a_mul(m.z_axis),
+        );
+        // A' = M^T A M, symmetric: only its upper triangle is needed.
+        let c0 = am.x_axis;
+        let c1 = am.y_axis;
+        let c2 = am.z_axis;
+        let a = [
+            m.x_axis.dot(c0),
+            m.x_axis.dot(c1),
+            m.x_axis.dot(c2),
+            m.y_axis.dot(c1),
+            m.y_axis.dot(c2),
+            m.z_axis.dot(c2),
+        ];
+        let atb = self.a_mul(tr) + self.b;
+        let b = DVec3::new(m.x_axis.dot(atb), m.y_axis.dot(atb), m.z_axis.dot(atb));
+        let c = tr.dot(self.a_mul(tr)) + 2.0 * self.b.dot(tr) + self.c;
+        Quadric {
+            a,
+            b,
+            c,
+            weight: self.weight,
+        }
+    }
+
+    /// The point minimising the error, or `None` when `A` is too ill-conditioned for the
+    /// minimiser to be meaningful (flat or linear neighbourhoods), in which case callers fall
+    /// back to a constrained placement.
+    pub fn minimizer(&self) -> Option<DVec3> {
+        let a = self.a_matrix();
+        let det = a.determinant();
+        let scale = (self.a[0] + self.a[3] + self.a[5]) / 3.0;
+        // A relative determinant test: det(A) compared with the cube of its mean eigenvalue.
+        if !(scale > 0.0) || det.abs() <= 1e-9 * scale * scale * scale {
+            return None;
+        }
+        let p = -(a.inverse() * self.b);
+        p.is_finite().then_some(p)
+    }
+
+    /// The point of the segment `p0 + t (p1 - p0)`, `t` in `[0, 1]`, minimising the error,
+    /// with its parameter `t`. Exact: the error restricted to a line is a 1-D quadratic.
+    pub fn segment_minimizer(&self, p0: DVec3, p1: DVec3) -> (DVec3, f64) {
+        let e = p1 - p0;
+        let ae = self.a_mul(e);
+        let curvature = e.dot(ae);
+        let slope = ae.dot(p0) + self.b.dot(e);
+        let t = if curvature > 1e-300 {
+            (-slope / curvature).clamp(0.0, 1.0)
+        } else {
+            // Constant or linear along the edge: the better endpoint, or the midpoint on a tie.
+            let (e0, e1) = (self.error(p0), self.error(p1));
+            if e0 < e1 {
+                0.0
+            } else if e1 < e0 {
+                1.0
+            } else {
+                0.5
+            }
+        };
+        (p0 + e * t, t)
+    }
+}
+
+impl Add for Quadric {
+    type Output = Quadric;
+    fn add(mut self, o: Quadric) -> Quadric {
+        self += o;
+        self
+    }
+}
+
+impl AddAssign for Quadric {
+    fn add_assign(&mut self, o: Quadric) {
+        for i in 0..6 {
+            self.a[i] += o.a[i];
+        }
+        self.b += o.b;
+        self.c += o.c;
+        self.weight += o.weight;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plane_error_is_squared_distance() {
+        let q = Quadric::from_plane(DVec3::Z, -1.0, 2.0);
+        assert!((q.error(DVec3::new(3.0, -2.0, 4.0)) - 2.0 * 9.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn pulled_back_matches_transformed_error() {
+        let q = Quadric::from_triangle(
+            DVec3::new(0.1, 0.2, 0.3),
+            DVec3::new(1.0, 0.0, 0.5),
+            DVec3::new(0.0, 1.2, -0.4),
+        ) + Quadric::from_plane(DVec3::X, 0.5, 1.5);
+        let t = DAffine3::from_scale_rotation_translation(
+            DVec3::new(1.0, 2.0, 0.5),
+            glam::DQuat::from_euler(glam::EulerRot::XYZ, 0.3, -0.7, 1.1),
+            DVec3::new(0.4, -1.0, 2.0),
+        );
+        let v = DVec3::new(-0.3, 0.8, 1.7);
+        let direct = q.error(t.transform_point3(v));
+        let pulled = q.pulled_back(&t).error(v);
+        assert!((direct - pulled).abs() < 1e-10 * direct.abs().max(1.0));
+    }
+
+    #[test]
+    fn minimizer_of_three_planes_is_their_intersection() {
+        let q = Quadric::from_plane(DVec3::X, -1.0, 1.0)
+            + Quadric::from_plane(DVec3::Y, -2.0, 1.0)
+            + Quadric::from_plane(DVec3::Z, 3.0, 1.0);
+        let p = q.minimizer().unwrap();
+        assert!((p - DVec3::new(1.0, 2.0, -3.0)).length() < 1e-12);
+        let flat = Quadric::from_plane(DVec3::Z, 0.0, 1.0);
+        assert!(flat.minimizer().is_none());
+    }
+
+    #[test]
+    fn segment_minimizer_is_exact() {
+        let q = Quadric::from_plane(DVec3::X, -0.25, 1.0);
+        let (p, t) = q.segment_minimizer(DVec3::ZERO, DVec3::new(1.0, 1.0, 0.0));
+        assert!((t - 0.25).abs() < 1e-12);
+        assert!((p.x - 0.25).abs() < 1e-12);
+    }
+}

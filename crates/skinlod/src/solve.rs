@@ -1,1 +1,383 @@
-//! solve (being written)
+//! Where the vertex of a collapsed edge goes, and with which skin weights.
+//!
+//! For an edge `(a, b)` the merged vertex inherits the quadrics `Q^j = Q_a^j + Q_b^j` of every
+//! example pose `j`, and its error is (method.md)
+//!
+//! ```text
+//! E(v, alpha) = sum_j [v;1]^T T_j(alpha)^T Q^j T_j(alpha) [v;1],   T_j(alpha) = sum_k alpha_k S_k^j
+//! ```
+//!
+//! quartic jointly but quadratic in each of `v` and `alpha`. [`solve_candidate`] alternates:
+//! [`solve_position`] (a 3x3 QEM solve on the pulled-back quadric `sum_j T_j^T Q^j T_j`) and the
+//! weights QP on the simplex ([`crate::weights`]), with the influence limit applied inside the
+//! weights step ([`crate::influence`]).
+//!
+//! The same code computes the two baselines, so that the comparison measures the error model
+//! and not implementation details: `static` sees only the bind pose and carries the weights of
+//! the endpoint nearest to the new position; `mohr` sees all poses and optimises the position
+//! for each endpoint's weights, keeping the better.
+
+use crate::influence::top_n_mask;
+use crate::quadric::Quadric;
+use crate::weights::{solve_simplex_qp, QpWorkspace};
+use crate::{Influences, Method, Pose};
+use glam::{DAffine3, DMat3, DVec3};
+
+/// Where the merged vertex may be placed. Seam and border vertices must stay on their seam or
+/// border, which the collapse logic expresses through this.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Placement {
+    /// Anywhere: the quadric's minimiser (falling back to the edge when ill-conditioned).
+    Free,
+    /// On the segment from `a` to `b` (collapses along a border or seam edge).
+    Segment,
+    /// Exactly at `b` (an interior vertex collapsing onto a border or seam vertex).
+    AtB,
+}
+
+/// The parameters of one candidate evaluation that do not change during a simplification.
+#[derive(Clone, Copy, Debug)]
+pub struct SolveSettings {
+    /// Error model.
+    pub method: Method,
+    /// Maximum nonzero weights (0 = unlimited).
+    pub max_influences: usize,
+    /// Tikhonov weight `lambda` pulling the weights towards the interpolated ones, relative to
+    /// the mean diagonal of the weights Hessian.
+    pub regularization: f64,
+    /// Maximum number of position/weights alternations.
+    pub iterations: usize,
+}
+
+/// The best merged vertex found for an edge.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Candidate {
+    /// Rest position of the merged vertex.
+    pub position: DVec3,
+    /// Its skin weights.
+    pub weights: Influences,
+    /// `E(v, alpha)`: the pose-summed, area-weighted squared plane distance.
+    pub cost: f64,
+    /// Where the position projects onto the edge (0 at `a`, 1 at `b`), used to interpolate
+    /// wedge attributes.
+    pub t: f64,
+}
+
+/// Everything [`solve_candidate`] needs to know about one edge.
+pub struct EdgeProblem<'a> {
+    /// Rest positions of the endpoints.
+    pub pa: DVec3,
+    /// See `pa`.
+    pub pb: DVec3,
+    /// Weights of the endpoints.
+    pub wa: &'a Influences,
+    /// See `wa`.
+    pub wb: &'a Influences,
+    /// Quadrics of `a`, one per pose of `poses`.
+    pub qa: &'a [Quadric],
+    /// Quadrics of `b`, one per pose of `poses`.
+    pub qb: &'a [Quadric],
+    /// The poses the quadrics were built in.
+    pub poses: &'a [Pose],
+    /// Placement constraint.
+    pub placement: Placement,
+}
+
+/// Scratch buffers reused across evaluations.
+#[derive(Default, Debug, Clone)]
+pub struct SolveScratch {
+    q: Vec<Quadric>,
+    bones: Vec<u32>,
+    alpha: Vec<f64>,
+    alpha0: Vec<f64>,
+    best_alpha: Vec<f64>,
+    wa: Vec<f64>,
+    wb: Vec<f64>,
+    h: Vec<f64>,
+    gm: Vec<f64>,
+    gv: Vec<f64>,
+    u: Vec<DVec3>,
+    qu: Vec<(DVec3, f64)>,
+    mask: Vec<bool>,
+    qp: QpWorkspace,
+}
+
+/// `sum_j T_j^T Q^j T_j` for weights `alpha` over `bones`: the quadric of the rest position.
+fn pulled_back_quadric(q: &[Quadric], poses: &[Pose], bones: &[u32], alpha: &[f64]) -> Quadric {
+    let mut m = Quadric::default();
+    for (qj, pose) in q.iter().zip(poses) {
+        let mut mat = DMat3::ZERO;
+        let mut tr = DVec3::ZERO;
+        for (&b, &w) in bones.iter().zip(alpha) {
+            if w != 0.0 {
+                let s = &pose.skin[b as usize];
+                mat += s.matrix3 * w;
+                tr += s.translation * w;
+            }
+        }
+        m += qj.pulled_back(&DAffine3 {
+            matrix3: mat,
+            translation: tr,
+        });
+    }
+    m
+}
+
+/// Method.md step 1: the rest position minimising `v^T M v` under the placement constraint.
+/// A free placement falls back to the best point of the edge when `M` is ill-conditioned or
+/// its minimiser lies far from the edge (a nearly flat or linear neighbourhood, where the
+/// unconstrained optimum is numerically meaningless).
+pub fn solve_position(m: &Quadric, pa: DVec3, pb: DVec3, placement: Placement) -> DVec3 {
+    match placement {
+        Placement::AtB => pb,
+        Placement::Segment => m.segment_minimizer(pa, pb).0,
+        Placement::Free => {
+            let mid = 0.5 * (pa + pb);
+            let reach = (pb - pa).length().max(1e-12);
+            match m.minimizer() {
+                Some(p) if (p - mid).length() <= 2.0 * reach => p,
+                _ => m.segment_minimizer(pa, pb).0,
+            }
+        }
+    }
+}
+
+fn edge_parameter(pa: DVec3, pb: DVec3, p: DVec3) -> f64 {
+    let e = pb - pa;
+    let l2 = e.length_squared();
+    if l2 > 0.0 {
+        ((p - pa).dot(e) / l2).clamp(0.0, 1.0)
+    } else {
+        0.5
+    }
+}
+
+/// Dense weights over `bones` from sparse influences.
+fn densify(inf: &Influences, bones: &[u32], out: &mut [f64]) {
+    for (o, b) in out.iter_mut().zip(bones) {
+        *o = inf.weight(*b);
+    }
+}
+
+fn sparsify(bones: &[u32], alpha: &[f64]) -> Influences {
+    Influences(
+        bones
+            .iter()
+            .zip(alpha)
+            .filter(|(_, &w)| w > 0.0)
+            .map(|(&b, &w)| (b, w))
+            .collect(),
+    )
+}
+
+/// Method.md step 2's Hessian: `H_kl = sum_j [S_k^j v;1]^T Q^j [S_l^j v;1]`, so that
+/// `E(alpha) = alpha^T H alpha` on the simplex.
+fn weights_hessian(s: &mut SolveScratch, poses: &[Pose], v: DVec3) {
+    let n = s.bones.len();
+    s.h.clear();
+    s.h.resize(n * n, 0.0);
+    for (qj, pose) in s.q.iter().zip(poses) {
+        s.u.clear();
+        s.qu.clear();
+        for &b in &s.bones {
+            let u = pose.skin[b as usize].transform_point3(v);
+            s.u.push(u);
+            s.qu.push(qj.mul_homogeneous(u, 1.0));
+        }
+        for k in 0..n {
+            for l in k..n {
+                let val = s.u[k].dot(s.qu[l].0) + s.qu[l].1;
+                s.h[k * n + l] += val;
+            }
+        }
+    }
+    for k in 0..n {
+        for l in 0..k {
+            s.h[k * n + l] = s.h[l * n + k];
+        }
+    }
+}
+
+fn quadratic_form(h: &[f64], x: &[f64]) -> f64 {
+    let n = x.len();
+    let mut e = 0.0;
+    for k in 0..n {
+        let mut row = 0.0;
+        for l in 0..n {
+            row += h[k * n + l] * x[l];
+        }
+        e += x[k] * row;
+    }
+    e
+}
+
+/// Method.md step 2 with the influence limit: weights at position `v` minimising
+/// `alpha^T H alpha + lambda' |alpha - alpha0|^2` on the simplex, limited to
+/// `max_influences` bones by keep-the-largest-and-re-solve. Leaves the result in `s.alpha`.
+fn solve_weights(s: &mut SolveScratch, poses: &[Pose], v: DVec3, settings: &SolveSettings) {
+    weights_hessian(s, poses, v);
+    let n = s.bones.len();
+    let trace: f64 = (0..n).map(|k| s.h[k * n + k]).sum();
+    let lambda = settings.regularization * trace / n as f64;
+    s.gm.clear();
+    s.gm.extend(s.h.iter().map(|h| 2.0 * h));
+    for k in 0..n {
+        s.gm[k * n + k] += 2.0 * lambda;
+    }
+    s.gv.clear();
+    s.gv.extend(s.alpha0.iter().map(|a| -2.0 * lambda * a));
+    solve_simplex_qp(&s.gm, &s.gv, None, &mut s.alpha, &mut s.qp);
+    let limit = settings.max_influences;
+    if limit > 0 && crate::influence::support_size(&s.alpha) > limit {
+        let mut mask = std::mem::take(&mut s.mask);
+        top_n_mask(&s.alpha, limit, &mut mask);
+        for (a, &m) in s.alpha.iter_mut().zip(&mask) {
+            if !m {
+                *a = 0.0;
+            }
+        }
+        let sum: f64 = s.alpha.iter().sum();
+        s.alpha.iter_mut().for_each(|a| *a /= sum);
+        solve_simplex_qp(&s.gm, &s.gv, Some(&mask), &mut s.alpha, &mut s.qp);
+        s.mask = mask;
+    }
+}
+
+/// Finds the merged vertex of an edge under the given error model.
+pub fn solve_candidate(
+    p: &EdgeProblem<'_>,
+    settings: &SolveSettings,
+    s: &mut SolveScratch,
+) -> Candidate {
+    s.q.clear();
+    s.q.extend(p.qa.iter().zip(p.qb).map(|(a, b)| *a + *b));
+    match settings.method {
+        Method::Static | Method::Mohr => carried_weights_candidate(p, settings, s),
+        Method::Articulated => articulated_candidate(p, settings, s),
+    }
+}
+
+/// Baselines: the weights of one endpoint are carried unchanged.
+fn carried_weights_candidate(
+    p: &EdgeProblem<'_>,
+    settings: &SolveSettings,
+    s: &mut SolveScratch,
+) -> Candidate {
+    let mut best: Option<Candidate> = None;
+    // b first, so that on a tie the kept endpoint is b, as in a half-edge collapse a -> b.
+    for w in [p.wb, p.wa] {
+        s.bones.clear();
+        s.bones.extend(w.0.iter().map(|x| x.0));
+        s.alpha.clear();
+        s.alpha.extend(w.0.iter().map(|x| x.1));
+        let m = pulled_back_quadric(&s.q, p.poses, &s.bones, &s.alpha);
+        let v = solve_position(&m, p.pa, p.pb, p.placement);
+        let cost = m.error(v).max(0.0);
+        let t = edge_parameter(p.pa, p.pb, v);
+        let weights = if settings.method == Method::Static {
+            // Rest-pose error does not depend on weights; carry the nearer endpoint's.
+            if t >= 0.5 {
+                p.wb.clone()
+            } else {
+                p.wa.clone()
+            }
+        } else {
+            w.clone()
+        };
+        let cand = Candidate {
+            position: v,
+            weights,
+            cost,
+            t,
+        };
+        if best.as_ref().is_none_or(|b| cand.cost < b.cost) {
+            best = Some(cand);
+        }
+        if settings.method == Method::Static {
+            break;
+        }
+    }
+    best.expect("at least one endpoint evaluated")
+}
+
+/// The paper's method: alternate position and weights until the error stops decreasing.
+fn articulated_candidate(
+    p: &EdgeProblem<'_>,
+    settings: &SolveSettings,
+    s: &mut SolveScratch,
+) -> Candidate {
+    // Candidate bones: the union of both endpoints' bones (both lists are sorted).
+    s.bones.clear();
+    s.bones.extend(p.wa.0.iter().map(|x| x.0));
+    s.bones.extend(p.wb.0.iter().map(|x| x.0));
+    s.bones.sort_unstable();
+    s.bones.dedup();
+    let n = s.bones.len();
+    s.alpha.resize(n, 0.0);
+    s.alpha0.resize(n, 0.0);
+    let mut wa = std::mem::take(&mut s.wa);
+    let mut wb = std::mem::take(&mut s.wb);
+    wa.resize(n, 0.0);
+    wb.resize(n, 0.0);
+    densify(p.wa, &s.bones, &mut wa);
+    densify(p.wb, &s.bones, &mut wb);
+    for k in 0..n {
+        s.alpha[k] = 0.5 * (wa[k] + wb[k]);
+    }
+
+    let mut best_cost = f64::INFINITY;
+    let mut best_v = p.pb;
+    s.best_alpha.clear();
+    s.best_alpha.extend_from_slice(&s.alpha);
+    let mut prev = f64::INFINITY;
+    for _ in 0..settings.iterations.max(1) {
+        let m = pulled_back_quadric(&s.q, p.poses, &s.bones, &s.alpha);
+        let v = solve_position(&m, p.pa, p.pb, p.placement);
+        let cost_v = m.error(v);
+        if cost_v < best_cost {
+            best_cost = cost_v;
+            best_v = v;
+            s.best_alpha.copy_from_slice(&s.alpha);
+        }
+        // Regularise towards the weights interpolated where the new vertex sits on the edge.
+        let t = edge_parameter(p.pa, p.pb, v);
+        for k in 0..n {
+            s.alpha0[k] = (1.0 - t) * wa[k] + t * wb[k];
+        }
+        solve_weights(s, p.poses, v, settings);
+        let cost_alpha = quadratic_form(&s.h, &s.alpha);
+        if cost_alpha < best_cost {
+            best_cost = cost_alpha;
+            best_v = v;
+            s.best_alpha.copy_from_slice(&s.alpha);
+        }
+        if !(cost_alpha < prev * (1.0 - 1e-6)) {
+            break;
+        }
+        prev = cost_alpha;
+    }
+    // The starting weights are interpolated and may exceed the influence limit: they never
+    // leave this function. Then one last position step for the final weights (method.md: "then
+    // re-solve the position").
+    if settings.max_influences > 0
+        && crate::influence::support_size(&s.best_alpha) > settings.max_influences
+    {
+        s.best_alpha.copy_from_slice(&s.alpha);
+        best_cost = f64::INFINITY;
+    }
+    let m = pulled_back_quadric(&s.q, p.poses, &s.bones, &s.best_alpha);
+    let v = solve_position(&m, p.pa, p.pb, p.placement);
+    let cost = m.error(v);
+    if cost < best_cost {
+        best_cost = cost;
+        best_v = v;
+    }
+    s.wa = wa;
+    s.wb = wb;
+    Candidate {
+        position: best_v,
+        weights: sparsify(&s.bones, &s.best_alpha),
+        cost: best_cost.max(0.0),
+        t: edge_parameter(p.pa, p.pb, best_v),
+    }
+}

@@ -1,0 +1,28 @@
+//! Progress bars for long steps (hidden with `--quiet` or when stderr is not a terminal).
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+/// Positions of a bar run from 0 to this.
+pub const SCALE: u64 = 1000;
+
+/// A bar labelled `label`, hidden when `quiet`.
+pub fn bar(quiet: bool, label: &str) -> ProgressBar {
+    let bar = ProgressBar::new(SCALE);
+    if quiet {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        ProgressStyle::with_template("{msg:>32} [{bar:40}] {percent:>3}% {elapsed_precise}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(label.to_string());
+    bar
+}
+
+/// Bar position for a simplification from `first` to `last` triangles now at `live`.
+pub fn fraction(first: usize, last: usize, live: usize) -> u64 {
+    let span = first.saturating_sub(last).max(1) as f64;
+    let done = first.saturating_sub(live) as f64;
+    ((done / span).clamp(0.0, 1.0) * SCALE as f64) as u64
+}

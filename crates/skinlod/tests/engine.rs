@@ -1,0 +1,492 @@
+//! Tests of the simplification engine against independent references.
+
+use glam::{DAffine3, DQuat, DVec3};
+use proptest::prelude::*;
+use skinlod::metric::{MetricOptions, Reference};
+use skinlod::models::{self, SplitMix64};
+use skinlod::topology::manifold_report;
+use skinlod::weights::{qp_objective, solve_dense, solve_simplex_qp, QpWorkspace};
+use skinlod::{
+    simplify, Influences, Method, Pose, PoseSet, Simplifier, SimplifyOptions, SkinnedMesh, Target,
+};
+
+/// Brute force for the simplex QP: every support set, its equality-constrained KKT point,
+/// the best feasible one.
+fn brute_force_qp(g: &[f64], c: &[f64], n: usize) -> f64 {
+    let mut best = f64::INFINITY;
+    for mask in 1u32..(1 << n) {
+        let free: Vec<usize> = (0..n).filter(|i| mask & (1 << i) != 0).collect();
+        let m = free.len();
+        let k = m + 1;
+        let mut a = vec![0.0; k * k];
+        let mut b = vec![0.0; k];
+        for (r, &i) in free.iter().enumerate() {
+            for (s, &j) in free.iter().enumerate() {
+                a[r * k + s] = g[i * n + j];
+            }
+            a[r * k + m] = 1.0;
+            a[m * k + r] = 1.0;
+            b[r] = -c[i];
+        }
+        b[m] = 1.0;
+        if !solve_dense(&mut a, &mut b, k) {
+            continue;
+        }
+        if b[..m].iter().any(|&x| x < -1e-12) {
+            continue;
+        }
+        let mut x = vec![0.0; n];
+        for (r, &i) in free.iter().enumerate() {
+            x[i] = b[r].max(0.0);
+        }
+        best = best.min(qp_objective(g, c, &x));
+    }
+    best
+}
+
+fn random_psd(n: usize, rank: usize, seed: u64) -> (Vec<f64>, Vec<f64>) {
+    let mut rng = SplitMix64(seed);
+    let a: Vec<f64> = (0..rank * n).map(|_| rng.range(-1.0, 1.0)).collect();
+    let mut g = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            g[i * n + j] = (0..rank).map(|r| a[r * n + i] * a[r * n + j]).sum();
+        }
+    }
+    let c: Vec<f64> = (0..n).map(|_| rng.range(-1.0, 1.0)).collect();
+    (g, c)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    #[test]
+    fn weights_qp_matches_brute_force(n in 1usize..=8, rank_gap in 0usize..3, seed in any::<u64>()) {
+        let rank = n.saturating_sub(rank_gap).max(1);
+        let (g, c) = random_psd(n, rank, seed);
+        let mut x = vec![0.0; n];
+        let mut ws = QpWorkspace::default();
+        let r = solve_simplex_qp(&g, &c, None, &mut x, &mut ws);
+        prop_assert!(x.iter().all(|&v| v >= 0.0));
+        prop_assert!((x.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        let brute = brute_force_qp(&g, &c, n);
+        let scale = 1.0 + brute.abs();
+        // Never worse than the best support set, and never better (it is feasible).
+        prop_assert!(r.objective <= brute + 1e-9 * scale, "active set {} > brute {}", r.objective, brute);
+        prop_assert!(r.objective >= brute - 1e-9 * scale, "active set {} < brute {}", r.objective, brute);
+    }
+
+    #[test]
+    fn restricted_qp_respects_its_support(n in 2usize..=8, seed in any::<u64>()) {
+        let (g, c) = random_psd(n, n, seed);
+        let allowed: Vec<bool> = (0..n).map(|i| (seed >> i) & 1 == 1 || i == 0).collect();
+        let mut x = vec![0.0; n];
+        let mut ws = QpWorkspace::default();
+        solve_simplex_qp(&g, &c, Some(&allowed), &mut x, &mut ws);
+        for i in 0..n {
+            prop_assert!(allowed[i] || x[i] == 0.0);
+        }
+        // Equal to the brute force over the allowed variables only.
+        let idx: Vec<usize> = (0..n).filter(|&i| allowed[i]).collect();
+        let m = idx.len();
+        let gs: Vec<f64> = idx.iter().flat_map(|&i| idx.iter().map(move |&j| (i, j))).map(|(i, j)| g[i * n + j]).collect();
+        let cs: Vec<f64> = idx.iter().map(|&i| c[i]).collect();
+        let brute = brute_force_qp(&gs, &cs, m);
+        let obj = qp_objective(&g, &c, &x);
+        prop_assert!((obj - brute).abs() <= 1e-9 * (1.0 + brute.abs()));
+    }
+}
+
+/// A UV sphere with radial noise (irregular, so no two collapses tie) and one bone.
+fn noisy_sphere(rings: u32, segments: u32, bones: usize, seed: u64) -> SkinnedMesh {
+    let mut rng = SplitMix64(seed);
+    let mut positions = vec![DVec3::new(0.0, 1.0, 0.0)];
+    for r in 1..rings {
+        let th = std::f64::consts::PI * r as f64 / rings as f64;
+        for s in 0..segments {
+            let ph = std::f64::consts::TAU * s as f64 / segments as f64;
+            let rad = 1.0 + rng.range(-0.05, 0.05);
+            positions.push(rad * DVec3::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin()));
+        }
+    }
+    positions.push(DVec3::new(0.0, -1.0, 0.0));
+    let last = positions.len() as u32 - 1;
+    let ring = |r: u32, s: u32| 1 + (r - 1) * segments + s % segments;
+    let mut tris = Vec::new();
+    for s in 0..segments {
+        tris.push([0, ring(1, s + 1), ring(1, s)]);
+        tris.push([last, ring(rings - 1, s), ring(rings - 1, s + 1)]);
+    }
+    for r in 1..rings - 1 {
+        for s in 0..segments {
+            tris.push([ring(r, s), ring(r, s + 1), ring(r + 1, s + 1)]);
+            tris.push([ring(r, s), ring(r + 1, s + 1), ring(r + 1, s)]);
+        }
+    }
+    // Bones split the sphere by height, blended smoothly in between.
+    let influences = positions
+        .iter()
+        .map(|p| {
+            if bones == 1 {
+                return Influences::rigid(0);
+            }
+            let t = ((p.y + 1.0) / 2.0 * (bones - 1) as f64).clamp(0.0, (bones - 1) as f64);
+            let k = (t.floor() as usize).min(bones - 2);
+            let f = t - k as f64;
+            Influences::from_pairs([(k as u32, 1.0 - f), (k as u32 + 1, f)])
+        })
+        .collect();
+    SkinnedMesh::from_vertices(positions, influences, bones, tris)
+}
+
+fn rigid_pose(seed: u64) -> Pose {
+    let mut rng = SplitMix64(seed);
+    let q = DQuat::from_euler(
+        glam::EulerRot::XYZ,
+        rng.range(-1.0, 1.0),
+        rng.range(-1.0, 1.0),
+        rng.range(-1.0, 1.0),
+    );
+    let t = DVec3::new(
+        rng.range(-2.0, 2.0),
+        rng.range(-2.0, 2.0),
+        rng.range(-2.0, 2.0),
+    );
+    Pose {
+        skin: vec![DAffine3::from_rotation_translation(q, t)],
+    }
+}
+
+fn opts(method: Method) -> SimplifyOptions {
+    SimplifyOptions {
+        method,
+        ..SimplifyOptions::default()
+    }
+}
+
+#[test]
+fn single_bone_mesh_reduces_to_static_qem() {
+    let mesh = noisy_sphere(24, 48, 1, 7);
+    let poses: Vec<Pose> = (0..3).map(rigid_pose).collect();
+    let target = Target::Triangles(300);
+    let s = simplify(&mesh, &poses, target, &opts(Method::Static)).unwrap();
+    for method in [Method::Mohr, Method::Articulated] {
+        let a = simplify(&mesh, &poses, target, &opts(method)).unwrap();
+        assert_eq!(a.triangle_count(), s.triangle_count());
+        // Same collapses in the same order: the same triangles, and positions equal up to the
+        // rounding of summing rigidly transformed quadrics.
+        assert_eq!(a.vertex_triangles(), s.vertex_triangles(), "{method:?}");
+        for (p, q) in a.positions.iter().zip(&s.positions) {
+            assert!((*p - *q).length() < 1e-9, "{method:?}: {p} vs {q}");
+        }
+    }
+}
+
+#[test]
+fn bind_pose_only_gives_static_error() {
+    let mesh = noisy_sphere(20, 40, 4, 11);
+    let bind = vec![Pose::bind(4); 4];
+    let eval = PoseSet {
+        fit: vec![Pose::bind(4)],
+        heldout: vec![],
+    };
+    let reference = Reference::new(&mesh, &eval, &MetricOptions::default());
+    let target = Target::Triangles(250);
+    let e_static =
+        reference.evaluate(&simplify(&mesh, &bind, target, &opts(Method::Static)).unwrap());
+    for method in [Method::Mohr, Method::Articulated] {
+        let e = reference.evaluate(&simplify(&mesh, &bind, target, &opts(method)).unwrap());
+        let rel = (e.fit.rms - e_static.fit.rms).abs() / e_static.fit.rms;
+        assert!(
+            rel < 1e-6,
+            "{method:?}: {} vs static {}",
+            e.fit.rms,
+            e_static.fit.rms
+        );
+    }
+}
+
+/// The queue's cost is exactly the pose-summed, area-weighted squared distance of the merged
+/// vertex, posed with its new weights, to the planes of the original triangles around both
+/// endpoints in every pose (each shared triangle counted once per endpoint).
+#[test]
+fn queue_cost_is_the_modelled_plane_distance() {
+    let model = models::creature(0.08, 0);
+    let mesh = &model.mesh;
+    let poses = &model.poses.fit;
+    let options = SimplifyOptions {
+        regularize_vertices: 0.0,
+        max_influences: 0,
+        ..SimplifyOptions::default()
+    };
+    assert_eq!(
+        manifold_report(&mesh.vertex_triangles()).border_edges,
+        0,
+        "closed mesh: no border planes"
+    );
+    let mut simplifier = Simplifier::new(mesh, poses, &options).unwrap();
+    let tris = mesh.vertex_triangles();
+    let posed: Vec<Vec<DVec3>> = poses.iter().map(|p| p.skin_mesh(mesh)).collect();
+    let mut checked = 0;
+    // Edges in joint regions, where several bones blend and the weights are optimised.
+    for t in tris.iter().step_by(37) {
+        let (x, y) = (t[0], t[1]);
+        let Some((a, b, cand)) = simplifier.candidate(x, y) else {
+            continue;
+        };
+        let mut expected = 0.0;
+        // Evaluating a quadric cancels terms of size area * |p|^2; rounding is relative to that.
+        let mut scale = 0.0;
+        for (j, pose) in poses.iter().enumerate() {
+            let p = pose.skin_point(cand.position, &cand.weights);
+            for f in &tris {
+                let k = f.contains(&a) as u32 + f.contains(&b) as u32;
+                if k == 0 {
+                    continue;
+                }
+                let [p0, p1, p2] = f.map(|v| posed[j][v as usize]);
+                let cross = (p1 - p0).cross(p2 - p0);
+                let area = 0.5 * cross.length();
+                let n = cross.normalize();
+                let d = n.dot(p - p0);
+                expected += k as f64 * area * d * d;
+                scale += k as f64 * area * (1.0 + p.length_squared() + p0.length_squared());
+            }
+        }
+        assert!(
+            (cand.cost - expected).abs() <= 1e-9 * expected + 1e-13 * scale,
+            "edge ({a},{b}): queue cost {} vs direct {}",
+            cand.cost,
+            expected
+        );
+        checked += 1;
+    }
+    assert!(checked > 20);
+}
+
+#[test]
+fn no_collapse_flips_a_triangle_in_any_fit_pose() {
+    let model = models::column(0.25, 0);
+    let mesh = &model.mesh;
+    let out = simplify(
+        mesh,
+        &model.poses.fit,
+        Target::Triangles(600),
+        &opts(Method::Articulated),
+    )
+    .unwrap();
+    let tris = mesh.vertex_triangles();
+    for pose in &model.poses.fit {
+        let orig = pose.skin_mesh(mesh);
+        let simp = pose.skin_mesh(&out);
+        for t in out.vertex_triangles() {
+            let [p0, p1, p2] = t.map(|v| simp[v as usize]);
+            let n = (p1 - p0).cross(p2 - p0);
+            assert!(n.length() > 0.0, "degenerate output triangle");
+            let c = (p0 + p1 + p2) / 3.0;
+            // The nearest original triangle (by centroid) must face the same way.
+            let nearest = tris
+                .iter()
+                .min_by(|a, b| {
+                    let ca =
+                        (orig[a[0] as usize] + orig[a[1] as usize] + orig[a[2] as usize]) / 3.0;
+                    let cb =
+                        (orig[b[0] as usize] + orig[b[1] as usize] + orig[b[2] as usize]) / 3.0;
+                    (ca - c)
+                        .length_squared()
+                        .total_cmp(&(cb - c).length_squared())
+                })
+                .unwrap();
+            let [q0, q1, q2] = nearest.map(|v| orig[v as usize]);
+            let m = (q1 - q0).cross(q2 - q0);
+            assert!(
+                n.dot(m) > 0.0,
+                "output triangle {t:?} is flipped in a fit pose"
+            );
+        }
+    }
+}
+
+#[test]
+fn manifold_input_stays_manifold() {
+    for model in [models::column(0.25, 0), models::creature(0.15, 0)] {
+        assert!(manifold_report(&model.mesh.vertex_triangles()).is_manifold());
+        for method in Method::ALL {
+            let n = model.mesh.triangle_count() / 10;
+            let out = simplify(
+                &model.mesh,
+                &model.poses.fit,
+                Target::Triangles(n),
+                &opts(method),
+            )
+            .unwrap();
+            let r = manifold_report(&out.vertex_triangles());
+            assert!(r.is_manifold(), "{} {method:?}: {r:?}", model.name);
+            assert!(out.triangle_count() <= n);
+        }
+    }
+}
+
+/// A noisy sphere skinned to `bones` bones stacked along y with wide, overlapping weights
+/// (up to 5 influences per vertex), and random poses bending every bone.
+fn many_influence_blob(bones: usize, poses: usize) -> (SkinnedMesh, Vec<Pose>) {
+    let mut mesh = noisy_sphere(24, 48, bones, 3);
+    for (p, inf) in mesh.positions.iter().zip(&mut mesh.influences) {
+        let pairs = (0..bones).map(|k| {
+            let c = -1.0 + 2.0 * (k as f64 + 0.5) / bones as f64;
+            (k as u32, (-((p.y - c) / 0.45).powi(2)).exp())
+        });
+        let w = Influences::from_pairs(pairs.filter(|x| x.1 > 0.03));
+        *inf = w.normalized().unwrap();
+    }
+    let mut rng = SplitMix64(99);
+    let poses = (0..poses)
+        .map(|_| {
+            let skin = (0..bones)
+                .map(|k| {
+                    let c = DVec3::new(0.0, -1.0 + 2.0 * k as f64 / bones as f64, 0.0);
+                    let q = DQuat::from_euler(
+                        glam::EulerRot::XYZ,
+                        rng.range(-0.5, 0.5),
+                        0.0,
+                        rng.range(-0.5, 0.5),
+                    );
+                    DAffine3::from_translation(c)
+                        * DAffine3::from_quat(q)
+                        * DAffine3::from_translation(-c)
+                })
+                .collect();
+            Pose { skin }
+        })
+        .collect();
+    (mesh, poses)
+}
+
+#[test]
+fn influence_limit_holds_and_weights_are_on_the_simplex() {
+    let (mesh, poses) = many_influence_blob(8, 4);
+    assert!(mesh.max_influences() >= 4, "{}", mesh.max_influences());
+    for limit in [1usize, 2, 4] {
+        for method in Method::ALL {
+            let o = SimplifyOptions {
+                method,
+                max_influences: limit,
+                ..SimplifyOptions::default()
+            };
+            let out = simplify(&mesh, &poses, Target::Ratio(0.1), &o).unwrap();
+            for inf in &out.influences {
+                assert!(inf.len() <= limit && !inf.is_empty());
+                assert!(inf.0.iter().all(|p| p.1 > 0.0));
+                assert!((inf.sum() - 1.0).abs() < 1e-6);
+            }
+        }
+    }
+}
+
+#[test]
+fn the_limit_costs_accuracy_only_where_it_binds() {
+    // With no limit the optimiser may use the union of both endpoints' bones; a tight limit
+    // must then cost some accuracy on the fit poses, a loose one none.
+    let (mesh, poses) = many_influence_blob(8, 4);
+    let set = PoseSet {
+        fit: poses.clone(),
+        heldout: vec![],
+    };
+    let reference = Reference::new(&mesh, &set, &MetricOptions::default());
+    let run = |limit: usize| {
+        let o = SimplifyOptions {
+            max_influences: limit,
+            ..SimplifyOptions::default()
+        };
+        let out = simplify(&mesh, &poses, Target::Ratio(0.1), &o).unwrap();
+        out.validate().unwrap();
+        (out.max_influences(), reference.evaluate(&out).fit.rms)
+    };
+    let (n_free, e_free) = run(0);
+    let (n1, e1) = run(1);
+    assert!(n_free > 1 && n1 == 1);
+    assert!(
+        e1 > e_free,
+        "a single influence ({e1}) should cost accuracy over {n_free} ({e_free})"
+    );
+}
+
+#[test]
+fn thread_count_does_not_change_the_output() {
+    let model = models::creature(0.15, 0);
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                Method::ALL.map(|m| {
+                    simplify(&model.mesh, &model.poses.fit, Target::Ratio(0.1), &opts(m)).unwrap()
+                })
+            })
+    };
+    assert_eq!(run(1), run(2));
+}
+
+#[test]
+fn lod_chain_equals_separate_runs() {
+    let model = models::column(0.25, 0);
+    let chain = skinlod::simplify_chain(
+        &model.mesh,
+        &model.poses.fit,
+        &[Target::Ratio(0.5), Target::Ratio(0.1)],
+        &opts(Method::Articulated),
+    )
+    .unwrap();
+    let direct = simplify(
+        &model.mesh,
+        &model.poses.fit,
+        Target::Ratio(0.1),
+        &opts(Method::Articulated),
+    )
+    .unwrap();
+    assert_eq!(chain[1], direct);
+    assert!(chain[0].triangle_count() > chain[1].triangle_count());
+}
+
+#[test]
+fn error_bound_stops_early() {
+    let model = models::column(0.25, 0);
+    let o = SimplifyOptions {
+        max_error: Some(1e-4),
+        ..SimplifyOptions::default()
+    };
+    let bounded = simplify(&model.mesh, &model.poses.fit, Target::Triangles(0), &o).unwrap();
+    let unbounded = simplify(
+        &model.mesh,
+        &model.poses.fit,
+        Target::Triangles(100),
+        &opts(Method::Articulated),
+    )
+    .unwrap();
+    assert!(bounded.triangle_count() > unbounded.triangle_count());
+    assert!(bounded.triangle_count() < model.mesh.triangle_count());
+}
+
+#[test]
+fn bad_input_is_reported_not_panicked() {
+    let mut mesh = noisy_sphere(6, 8, 2, 1);
+    mesh.positions[3].x = f64::NAN;
+    let e = simplify(&mesh, &[], Target::Ratio(0.5), &opts(Method::Static)).unwrap_err();
+    assert!(e.to_string().contains("vertex 3"), "{e}");
+    let mut mesh = noisy_sphere(6, 8, 2, 1);
+    mesh.influences[5] = Influences(vec![(0, 0.3), (1, 0.3)]);
+    let e = simplify(&mesh, &[], Target::Ratio(0.5), &opts(Method::Static)).unwrap_err();
+    assert!(e.to_string().contains("summing to"), "{e}");
+    let mesh = noisy_sphere(6, 8, 2, 1);
+    let e = simplify(
+        &mesh,
+        &[Pose::bind(3)],
+        Target::Ratio(0.5),
+        &opts(Method::Mohr),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("bones"), "{e}");
+    let e = simplify(&mesh, &[], Target::Ratio(1.5), &opts(Method::Mohr)).unwrap_err();
+    assert!(e.to_string().contains("ratio"), "{e}");
+}

@@ -1,0 +1,299 @@
+#!/usr/bin/env node
+// Load glTF/GLB files with three.js GLTFLoader inside headless Debian Chromium.
+//
+//   node three_load.mjs FILE... [--frames N] [--timeout SECONDS] [--screenshot DIR]
+//
+// Serves three.js (from .node/node_modules) and each file's folder from a local HTTP
+// server on 127.0.0.1 (ephemeral port); an import map maps 'three' and 'three/addons/'.
+// For each file, in a fresh page: GLTFLoader.loadAsync, count SkinnedMesh / triangles /
+// bones / animations, play the first animation for N frames with an AnimationMixer and
+// render each frame with WebGLRenderer (SwiftShader; no GPU). Prints ONE JSON LINE per file.
+//
+// Exit 1 if any file fails to load, has 0 SkinnedMesh, or throws while animating/rendering
+// (page errors, WebGL errors, non-finite bone matrices). Exit 2 on usage/setup problems.
+//
+// Chromium gets no network: flags turn off its background services, a host-resolver rule
+// makes every name except 127.0.0.1 unresolvable, a proxy that does not exist catches
+// anything else, and requests leaving the local origin are aborted (and reported).
+import http from 'node:http';
+import { createReadStream, existsSync, statSync, mkdirSync, mkdtempSync, rmSync } from 'node:fs';
+import os from 'node:os';
+import { spawnSync } from 'node:child_process';
+import { fileURLToPath } from 'node:url';
+import path from 'node:path';
+import { NODE_MODULES, requireInstalled } from './lib.mjs';
+
+const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
+const CHROMIUM_FLAGS = [
+  '--headless', '--no-sandbox', '--disable-gpu',
+  '--disable-background-networking', '--disable-component-update', '--disable-sync',
+  '--no-first-run', '--disable-quic',
+  // WebGL on SwiftShader (software); newer Chromium needs the explicit opt-in.
+  '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
+  // Belt and braces against any network access from the browser itself.
+  '--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1',
+  '--proxy-server=127.0.0.1:9', // loopback is implicitly bypassed; everything else goes nowhere
+  '--disable-domain-reliability', '--disable-breakpad', '--disable-crash-reporter',
+  '--disable-default-apps', '--disable-extensions', '--no-default-browser-check',
+  '--metrics-recording-only', '--safebrowsing-disable-auto-update', '--password-store=basic',
+];
+
+function usage(msg) {
+  if (msg) console.error(`error: ${msg}`);
+  console.error('usage: three_load.mjs FILE... [--frames N] [--timeout SECONDS] [--screenshot DIR]');
+  process.exit(2);
+}
+
+const args = process.argv.slice(2);
+const files = [];
+let frames = 8;
+let timeoutS = 120;
+let shotDir = null;
+for (let i = 0; i < args.length; i++) {
+  const a = args[i];
+  if (a === '--frames') frames = Number(args[++i]);
+  else if (a === '--timeout') timeoutS = Number(args[++i]);
+  else if (a === '--screenshot') shotDir = args[++i];
+  else if (a === '-h' || a === '--help') usage();
+  else if (a.startsWith('--')) usage(`unknown option ${a}`);
+  else files.push(a);
+}
+if (!files.length) usage('no input file');
+if (!(frames >= 1) || !(timeoutS > 0)) usage('bad --frames/--timeout');
+if (!existsSync(CHROMIUM)) {
+  console.error(`error: ${CHROMIUM} not found; run tests/external/setup.sh (installs Debian's chromium)`);
+  process.exit(2);
+}
+// Strongest guard: re-run this script inside a fresh network namespace that has only a
+// loopback interface (unshare -n; needs root or user namespaces). Then Chromium has no
+// route anywhere but 127.0.0.1. SKINLOD_NETNS=auto (default) uses it when it works,
+// =1 requires it, =0 turns it off. Without it the flags and request routing below apply.
+const NETNS_MODE = process.env.SKINLOD_NETNS ?? 'auto';
+const IN_NETNS = process.env.SKINLOD_NETNS_INNER === '1';
+if (!IN_NETNS && NETNS_MODE !== '0') {
+  const ip = ['/usr/sbin/ip', '/sbin/ip', '/usr/bin/ip', '/bin/ip'].find((p) => existsSync(p));
+  const probe = ip ? spawnSync('unshare', ['-n', ip, 'link', 'set', 'lo', 'up'], { stdio: 'ignore' }) : null;
+  if (probe && probe.status === 0) {
+    const inner = spawnSync('unshare', ['-n', 'sh', '-c', `"${ip}" link set lo up && exec "$0" "$@"`,
+      process.execPath, fileURLToPath(import.meta.url), ...args],
+    { stdio: 'inherit', env: { ...process.env, SKINLOD_NETNS_INNER: '1' } });
+    process.exit(inner.status ?? 2);
+  }
+  if (NETNS_MODE === '1') {
+    console.error('error: SKINLOD_NETNS=1 but `unshare -n` (with `ip link set lo up`) does not work here');
+    process.exit(2);
+  }
+  console.error('three_load: note: no network namespace available (unshare -n); relying on Chromium flags + request blocking');
+}
+const { chromium } = requireInstalled('playwright-core');
+const THREE_DIR = path.join(NODE_MODULES, 'three');
+
+// ------------------------------------------------------------------ HTTP server
+const MIME = {
+  '.html': 'text/html; charset=utf-8', '.js': 'text/javascript; charset=utf-8', '.mjs': 'text/javascript; charset=utf-8',
+  '.json': 'application/json', '.gltf': 'model/gltf+json', '.glb': 'model/gltf-binary', '.bin': 'application/octet-stream',
+  '.png': 'image/png', '.jpg': 'image/jpeg', '.jpeg': 'image/jpeg', '.webp': 'image/webp', '.ktx2': 'image/ktx2',
+  '.wasm': 'application/wasm',
+};
+const roots = files.map((f) => path.dirname(path.resolve(f))); // /f/<i>/... -> roots[i]
+
+const PAGE = `<!doctype html><html><head><meta charset="utf-8">
+<script type="importmap">{"imports":{"three":"/three/build/three.module.js","three/addons/":"/three/examples/jsm/"}}</script>
+</head><body style="margin:0;background:#000"><canvas id="c" width="256" height="256"></canvas>
+<script type="module">
+import * as THREE from 'three';
+import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
+
+function triCount(g) {
+  const n = g.index ? g.index.count : (g.attributes.position ? g.attributes.position.count : 0);
+  return Math.floor(n / 3);
+}
+
+window.runOne = async (url, frames) => {
+  const out = { warnings: [] };
+  const t0 = performance.now();
+  const gltf = await new GLTFLoader().loadAsync(url);
+  out.loadMs = Math.round(performance.now() - t0);
+  const scene = gltf.scene || gltf.scenes[0];
+  const boneSet = new Set(), skeletons = new Set(), skinned = [];
+  let meshes = 0, triangles = 0, skinnedTriangles = 0, boneNodes = 0;
+  scene.traverse((o) => {
+    if (o.isBone) boneNodes++;
+    if (o.isMesh && o.geometry) {
+      meshes++;
+      const t = (o.isPoints || o.isLine) ? 0 : triCount(o.geometry);
+      triangles += t;
+      if (o.isSkinnedMesh) {
+        skinned.push(o);
+        skinnedTriangles += t;
+        skeletons.add(o.skeleton);
+        for (const b of o.skeleton.bones) boneSet.add(b);
+        if (!o.geometry.attributes.skinIndex || !o.geometry.attributes.skinWeight)
+          out.warnings.push('SkinnedMesh without skinIndex/skinWeight: ' + o.name);
+      }
+    }
+  });
+  Object.assign(out, {
+    skinnedMeshes: skinned.length, skinnedTriangles, meshes, triangles,
+    bones: boneSet.size, boneNodes, skeletons: skeletons.size,
+    animations: gltf.animations.length,
+    animationNames: gltf.animations.map((a) => a.name),
+  });
+
+  const canvas = document.getElementById('c');
+  const renderer = new THREE.WebGLRenderer({ canvas, antialias: false, preserveDrawingBuffer: true });
+  renderer.setSize(256, 256, false);
+  const gl = renderer.getContext();
+  const dbg = gl.getExtension('WEBGL_debug_renderer_info');
+  out.webgl = dbg ? gl.getParameter(dbg.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER);
+  renderer.debug.checkShaderErrors = true;
+
+  scene.updateMatrixWorld(true);
+  const box = new THREE.Box3();
+  for (const m of skinned) { m.computeBoundingBox(); box.union(m.boundingBox.clone().applyMatrix4(m.matrixWorld)); }
+  if (box.isEmpty()) box.setFromObject(scene);
+  const size = box.getSize(new THREE.Vector3()), center = box.getCenter(new THREE.Vector3());
+  const radius = Math.max(size.length() / 2, 1e-6);
+  const camera = new THREE.PerspectiveCamera(45, 1, radius / 100, radius * 100);
+  camera.position.copy(center).add(new THREE.Vector3(0, 0, radius * 2.6));
+  camera.lookAt(center);
+  scene.add(new THREE.AmbientLight(0xffffff, 1.5));
+  const sun = new THREE.DirectionalLight(0xffffff, 2); sun.position.set(1, 2, 3); scene.add(sun);
+  out.restSize = size.toArray().map((v) => +v.toPrecision(4));
+
+  const mixer = new THREE.AnimationMixer(scene);
+  let clip = null;
+  if (gltf.animations.length) {
+    clip = gltf.animations[0];
+    mixer.clipAction(clip).play();
+  }
+  const dt = clip && clip.duration > 0 ? clip.duration / frames : 1 / 30;
+  out.frames = 0;
+  for (let i = 0; i < frames; i++) {
+    if (clip) mixer.update(dt);
+    renderer.render(scene, camera);
+    const err = gl.getError();
+    if (err !== gl.NO_ERROR) throw new Error('WebGL error 0x' + err.toString(16) + ' at frame ' + i);
+    out.frames++;
+  }
+  out.animationPlayed = clip ? (clip.name || '(unnamed)') : null;
+  out.animationDuration = clip ? +clip.duration.toFixed(3) : null;
+  for (const m of skinned) {
+    const bm = m.skeleton.boneMatrices;
+    for (let i = 0; i < bm.length; i++) if (!Number.isFinite(bm[i])) throw new Error('non-finite bone matrix in ' + m.name);
+  }
+  // Rough "did it draw anything" measure: fraction of non-black pixels in the last frame.
+  const px = new Uint8Array(256 * 256 * 4);
+  gl.readPixels(0, 0, 256, 256, gl.RGBA, gl.UNSIGNED_BYTE, px);
+  let lit = 0;
+  for (let i = 0; i < px.length; i += 4) if (px[i] | px[i + 1] | px[i + 2]) lit++;
+  out.coverage = +(lit / (256 * 256)).toFixed(4);
+  const info = renderer.info;
+  out.drawCalls = info.render.calls;
+  out.renderedTriangles = info.render.triangles;
+  renderer.dispose();
+  return out;
+};
+window.__ready = true;
+</script></body></html>`;
+
+function send404(res) { res.writeHead(404, { 'content-type': 'text/plain' }); res.end('not found'); }
+
+function serveUnder(root, rel, res) {
+  const p = path.resolve(root, rel);
+  if (p !== root && !p.startsWith(root + path.sep)) return send404(res);
+  let st;
+  try { st = statSync(p); } catch { return send404(res); }
+  if (!st.isFile()) return send404(res);
+  res.writeHead(200, {
+    'content-type': MIME[path.extname(p).toLowerCase()] || 'application/octet-stream',
+    'content-length': st.size, 'cache-control': 'no-store',
+  });
+  createReadStream(p).pipe(res);
+}
+
+const server = http.createServer((req, res) => {
+  let u;
+  try { u = decodeURIComponent(new URL(req.url, 'http://x').pathname); } catch { return send404(res); }
+  if (u === '/' || u === '/index.html') {
+    res.writeHead(200, { 'content-type': MIME['.html'], 'cache-control': 'no-store' });
+    return res.end(PAGE);
+  }
+  if (u === '/favicon.ico') { res.writeHead(204); return res.end(); }
+  let m;
+  if ((m = u.match(/^\/three\/(.+)$/))) return serveUnder(THREE_DIR, m[1], res);
+  if ((m = u.match(/^\/f\/(\d+)\/(.+)$/)) && roots[+m[1]]) return serveUnder(roots[+m[1]], m[2], res);
+  return send404(res);
+});
+await new Promise((r) => server.listen(0, '127.0.0.1', r));
+const ORIGIN = `http://127.0.0.1:${server.address().port}`;
+
+// ------------------------------------------------------------------ browser
+const profile = mkdtempSync(path.join(os.tmpdir(), 'skinlod-chromium-'));
+let context;
+try {
+  // launchPersistentContext = a fresh --user-data-dir we own (removed at the end).
+  context = await chromium.launchPersistentContext(profile, {
+    executablePath: CHROMIUM, headless: true, args: CHROMIUM_FLAGS,
+    viewport: { width: 256, height: 256 }, timeout: 60_000,
+  });
+} catch (e) {
+  console.error(`error: could not start ${CHROMIUM}: ${e.message.split('\n')[0]}`);
+  server.close();
+  rmSync(profile, { recursive: true, force: true });
+  process.exit(2);
+}
+const blocked = [];
+await context.route('**/*', (route) => {
+  const url = route.request().url();
+  if (url.startsWith(ORIGIN + '/') || url.startsWith('data:') || url.startsWith('blob:')) return route.continue();
+  blocked.push(url);
+  return route.abort('blockedbyclient');
+});
+if (shotDir) mkdirSync(shotDir, { recursive: true });
+
+let failed = false;
+for (let i = 0; i < files.length; i++) {
+  const file = files[i];
+  const t0 = Date.now();
+  const rec = { file, ok: false, netns: IN_NETNS };
+  const pageErrors = [], consoleMsgs = [];
+  const page = await context.newPage();
+  page.on('pageerror', (e) => pageErrors.push(String(e.message || e)));
+  page.on('console', (m) => { if (m.type() === 'error' || m.type() === 'warning') consoleMsgs.push(`${m.type()}: ${m.text()}`); });
+  page.on('crash', () => pageErrors.push('page crashed'));
+  try {
+    if (!existsSync(file)) throw new Error('file not found');
+    await page.goto(`${ORIGIN}/index.html`, { timeout: timeoutS * 1000 });
+    await page.waitForFunction(() => window.__ready === true, null, { timeout: timeoutS * 1000 });
+    const url = `${ORIGIN}/f/${i}/${encodeURIComponent(path.basename(file))}`;
+    const r = await Promise.race([
+      page.evaluate(([u, n]) => window.runOne(u, n), [url, frames]),
+      new Promise((_, rej) => setTimeout(() => rej(new Error(`timeout after ${timeoutS}s`)), timeoutS * 1000)),
+    ]);
+    Object.assign(rec, r);
+    if (shotDir) await page.screenshot({ path: path.join(shotDir, `${i}-${path.basename(file)}.png`) });
+    const problems = [];
+    if (rec.skinnedMeshes === 0) problems.push('no SkinnedMesh in the loaded scene');
+    if (pageErrors.length) problems.push(`page error(s): ${pageErrors.join(' | ')}`);
+    rec.ok = problems.length === 0;
+    if (problems.length) rec.error = problems.join('; ');
+  } catch (e) {
+    rec.error = String(e && e.message ? e.message : e).split('\n')[0];
+    if (pageErrors.length) rec.error += ` | page error(s): ${pageErrors.join(' | ')}`;
+  }
+  // Keep loader warnings (unsupported extensions, ...) but drop the page's own noise.
+  rec.console = consoleMsgs.filter((m) => !/favicon|GPU stall due to ReadPixels/.test(m)).slice(0, 20);
+  rec.ms = Date.now() - t0;
+  if (!rec.ok) failed = true;
+  console.log(JSON.stringify(rec));
+  await page.close();
+}
+await context.close();
+server.close();
+rmSync(profile, { recursive: true, force: true });
+if (blocked.length) {
+  console.error(`three_load: blocked ${blocked.length} non-local request(s): ${[...new Set(blocked)].slice(0, 5).join(' ')}`);
+  failed = true;
+}
+process.exit(failed ? 1 : 0);
