@@ -614,14 +614,6 @@ impl State {
         }
     }
 
-    /// Number of live triangles containing both `a` and `b`, without allocating.
-    fn edge_triangle_count(&self, a: u32, b: u32) -> usize {
-        self.vertex_tris[a as usize]
-            .iter()
-            .filter(|&&t| self.tri_vertices(t).contains(&b))
-            .count()
-    }
-
     /// Whether `v` lies on a border edge or an attribute seam.
     fn compute_constrained(&self, v: u32) -> bool {
         let tris = &self.vertex_tris[v as usize];
@@ -638,14 +630,22 @@ impl State {
                 }
             }
         }
-        // Border: some edge at v has a single triangle.
+        // Border: some edge (v, o) has a single triangle, i.e. o appears once around v.
+        let mut others: Vec<u32> = Vec::with_capacity(2 * tris.len());
         for &t in tris {
-            let tv = self.tri_vertices(t);
-            for &o in &tv {
-                if o != v && self.edge_triangle_count(v, o) == 1 {
-                    return true;
-                }
+            others.extend(self.tri_vertices(t).into_iter().filter(|&o| o != v));
+        }
+        others.sort_unstable();
+        let mut i = 0;
+        while i < others.len() {
+            let mut j = i + 1;
+            while j < others.len() && others[j] == others[i] {
+                j += 1;
             }
+            if j - i == 1 {
+                return true;
+            }
+            i = j;
         }
         false
     }

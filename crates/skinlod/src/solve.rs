@@ -313,6 +313,11 @@ fn articulated_candidate(
     s.bones.sort_unstable();
     s.bones.dedup();
     let n = s.bones.len();
+    if n == 1 {
+        // One candidate bone: the weights are fixed at 1 and E is quadratic in the position
+        // alone, so one position solve is exact (this is most of a character's surface).
+        return carried_weights_candidate(p, settings, s);
+    }
     s.alpha.resize(n, 0.0);
     s.alpha0.resize(n, 0.0);
     let mut wa = std::mem::take(&mut s.wa);

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# The glTF conformance suite CI runs: every shared model simplified at ratios 0.25 and 0.1,
+# each output checked by the Khronos validator (no error, no warning the input lacks), three.js
+# (loads as skinned meshes and plays) and Blender (imports with its armature and animations).
+# Skips with a message when ../shared/models is absent, so a user's clone still passes.
+set -euo pipefail
+HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+REPO="$(cd "$HERE/../.." && pwd)"
+MODELS="${SKINLOD_MODELS:-$REPO/../shared/models}"
+if [[ ! -d "$MODELS" ]]; then
+  echo "external checks skipped: no shared models at $MODELS"
+  exit 0
+fi
+"$HERE/setup.sh"
+cargo build --release -q -p skinlod-cli --manifest-path "$REPO/Cargo.toml"
+BIN="$REPO/target/release/skinlod"
+WORK="$REPO/target/external"
+rm -rf "$WORK"; mkdir -p "$WORK"
+PAIRS=()
+for f in SimpleSkin/SimpleSkin.gltf RiggedFigure.glb Fox.glb RobotExpressive.glb CesiumMan.glb \
+         KayKitMannequin/manny_med_mod.gltf Ely.glb Michelle.glb BrainStem.glb; do
+  name="$(basename "${f%.*}")"
+  for r in 0.25 0.1; do
+    out="$WORK/${name}_${r}.glb"
+    "$BIN" simplify "$MODELS/$f" -o "$out" --ratio "$r" --quiet
+    PAIRS+=("$MODELS/$f" "$out")
+  done
+done
+"$HERE/check_outputs.sh" "${PAIRS[@]}"
