@@ -3,6 +3,7 @@
 
 mod bench;
 mod demo;
+mod gltf_cmd;
 mod output;
 mod peers;
 mod progress;
@@ -22,6 +23,10 @@ struct Cli {
 enum Command {
     /// Simplify the built-in models with every method and print the error table (default).
     Demo(demo::DemoArgs),
+    /// Simplify a skinned glTF/GLB into one .glb.
+    Simplify(gltf_cmd::SimplifyArgs),
+    /// Write a LOD chain of a skinned glTF/GLB, one .glb per level.
+    Lods(gltf_cmd::LodsArgs),
     /// Time the engine on the built-in models, with meshoptimizer as the in-run baseline.
     Bench(bench::BenchArgs),
 }
@@ -30,6 +35,8 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Demo(a)) => demo::run(&a),
+        Some(Command::Simplify(a)) => gltf_cmd::run_simplify(&a),
+        Some(Command::Lods(a)) => gltf_cmd::run_lods(&a),
         Some(Command::Bench(a)) => bench::run(&a),
         None => demo::run(&demo::DemoArgs::default_args()),
     };

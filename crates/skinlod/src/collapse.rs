@@ -958,7 +958,8 @@ impl State {
             for c in 0..d {
                 let xa = self.attributes[wa as usize * d + c];
                 let xb = &mut self.attributes[wb as usize * d + c];
-                *xb = (1.0 - t) * xa + t * *xb;
+                // This form keeps an attribute that both wedges share exactly unchanged.
+                *xb = xa + t * (*xb - xa);
             }
         }
         for pj in 0..j {

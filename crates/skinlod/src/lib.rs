@@ -28,6 +28,7 @@
 // let NaN through. Index loops are kept where several arrays are indexed together, as in the
 // equations they implement.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+#![warn(missing_docs)]
 
 pub mod collapse;
 pub mod influence;

@@ -1,6 +1,6 @@
 //! Built-in procedural characters, so that the method can be run and tested without any file.
 //!
-//! * [`column`]: the paper's square column (114,688 triangles at full size), an open square
+//! * [`column()`]: the paper's square column (114,688 triangles at full size), an open square
 //!   tube bent and twisted by a chain of bones.
 //! * [`creature`]: a centipede-like body (about 200,000 triangles at full size): a segmented
 //!   trunk with a bone per segment and two legs per segment, each leg an upper and a lower bone.
@@ -21,6 +21,8 @@ pub struct Model {
     pub mesh: SkinnedMesh,
     /// Fit and held-out poses.
     pub poses: PoseSet,
+    /// The bones' hierarchy and joint positions, for exporting the model with its skeleton.
+    pub skeleton: Skeleton,
 }
 
 /// A tiny deterministic generator (SplitMix64): the models must not change with a dependency.
@@ -48,12 +50,15 @@ impl SplitMix64 {
     }
 }
 
-/// A skeleton for posing procedural models: bones in parent-before-child order, each rotating
-/// about its head (the joint), in bind space.
+/// The skeleton of a procedural model: bones in parent-before-child order, each rotating about
+/// its head (the joint). In the bind pose every joint frame is a pure translation to its head,
+/// so a bone's inverse bind matrix is the translation by `-head`.
 #[derive(Clone, Debug)]
-struct Skeleton {
-    parent: Vec<Option<usize>>,
-    head: Vec<DVec3>,
+pub struct Skeleton {
+    /// Parent of each bone (`None` for roots); parents come before children.
+    pub parent: Vec<Option<usize>>,
+    /// Joint position of each bone in bind space.
+    pub head: Vec<DVec3>,
 }
 
 impl Skeleton {
@@ -191,6 +196,7 @@ pub fn column(resolution: f64, heldout: usize) -> Model {
         name: "column".into(),
         mesh,
         poses: PoseSet { fit, heldout: held },
+        skeleton,
     }
 }
 
@@ -381,6 +387,7 @@ pub fn creature(resolution: f64, heldout: usize) -> Model {
         name: "creature".into(),
         mesh,
         poses: PoseSet { fit, heldout: held },
+        skeleton,
     }
 }
 

@@ -1,0 +1,603 @@
+//! `skinlod simplify` and `skinlod lods`: a skinned glTF in, simplified .glb files out.
+//!
+//! Every glTF mesh is one part ([`skinlod_gltf::Part`]). Skinned parts are simplified with the
+//! chosen method against poses sampled from the file's animations; rigid parts (meshes without
+//! a skin, e.g. hanging under a joint node) always with `Method::Static`, since no pose deforms
+//! them. Errors are measured per part on the fit and on the held-out poses, relative to that
+//! part's posed bounding-box diagonal.
+
+use crate::progress;
+use anyhow::{bail, Context, Result};
+use serde::Serialize;
+use skinlod::metric::{ErrorReport, MetricOptions, Reference, Summary};
+use skinlod::{Method, SimplifyOptions, SkinnedMesh, Target};
+use skinlod_gltf::{Asset, ClipSelector, Part, PoseOptions, SampledPoses};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// How poses are taken from the file (shared by `simplify` and `lods`).
+#[derive(clap::Args, Debug, Clone)]
+pub struct PoseArgs {
+    /// Frames sampled per animation clip (also the number of generated poses for a file
+    /// without animation).
+    #[arg(long, default_value_t = 30)]
+    pub frames: usize,
+    /// Number of fit (example) poses, the bind pose included; the other frames are held out
+    /// for the error report.
+    #[arg(long = "fit-poses", default_value_t = 8)]
+    pub fit_poses: usize,
+    /// Clips to sample, by name or index, comma-separated (default: all).
+    #[arg(long, value_delimiter = ',')]
+    pub clips: Option<Vec<String>>,
+    /// Fit to every sampled frame (nothing is held out).
+    #[arg(long)]
+    pub all_frames: bool,
+}
+
+impl PoseArgs {
+    fn options(&self) -> PoseOptions {
+        PoseOptions {
+            frames_per_clip: self.frames,
+            clips: self
+                .clips
+                .as_ref()
+                .map(|c| c.iter().map(|s| ClipSelector::Name(s.clone())).collect()),
+            fit_count: self.fit_poses,
+            all_frames_fit: self.all_frames,
+            ..PoseOptions::default()
+        }
+    }
+}
+
+fn parse_method(s: &str) -> Result<Method, String> {
+    s.parse::<Method>().map_err(|e| e.to_string())
+}
+
+fn parse_influences(s: &str) -> Result<usize, String> {
+    let n: usize = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if n > skinlod_gltf::MAX_EXPORT_INFLUENCES {
+        return Err(format!(
+            "glTF files carry at most {} influences per vertex (JOINTS_0/1)",
+            skinlod_gltf::MAX_EXPORT_INFLUENCES
+        ));
+    }
+    Ok(n)
+}
+
+fn parse_ratio(s: &str) -> Result<f64, String> {
+    let r: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if !(r > 0.0 && r <= 1.0) {
+        return Err(format!("ratio {s} is not in (0, 1]"));
+    }
+    Ok(r)
+}
+
+/// Options of `skinlod simplify`.
+#[derive(clap::Args, Debug)]
+pub struct SimplifyArgs {
+    /// Input .glb or .gltf (external buffers and images next to it are read and embedded).
+    #[arg(value_name = "IN")]
+    pub input: PathBuf,
+    /// Output .glb (never the input).
+    #[arg(short, long, value_name = "OUT")]
+    pub output: PathBuf,
+    /// Fraction of triangles to keep, in every mesh (default 0.5).
+    #[arg(long, value_parser = parse_ratio, conflicts_with = "triangles")]
+    pub ratio: Option<f64>,
+    /// Triangles to keep in the whole file, spread over the meshes in proportion to their size.
+    #[arg(long)]
+    pub triangles: Option<usize>,
+    /// Maximum influences per vertex in the output (1 to 8; 0 = as many as glTF allows, 8).
+    #[arg(long, default_value_t = 4, value_parser = parse_influences)]
+    pub max_influences: usize,
+    /// Error model for skinned meshes: static, mohr or articulated.
+    #[arg(long, default_value = "articulated", value_parser = parse_method)]
+    pub method: Method,
+    #[command(flatten)]
+    pub poses: PoseArgs,
+    /// Print the result as JSON on stdout instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// No progress bar, warnings or notes.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Options of `skinlod lods`.
+#[derive(clap::Args, Debug)]
+pub struct LodsArgs {
+    /// Input .glb or .gltf.
+    #[arg(value_name = "IN")]
+    pub input: PathBuf,
+    /// Output folder; level i is written as `<stem>_lod<i>.glb` (created if missing).
+    #[arg(short, long, value_name = "DIR")]
+    pub output: PathBuf,
+    /// Fractions of triangles to keep, one LOD each, computed in one pass per mesh.
+    #[arg(long, value_delimiter = ',', value_parser = parse_ratio, default_value = "0.5,0.25,0.1")]
+    pub ratios: Vec<f64>,
+    /// Maximum influences per vertex in the output (1 to 8; 0 = as many as glTF allows, 8).
+    #[arg(long, default_value_t = 4, value_parser = parse_influences)]
+    pub max_influences: usize,
+    /// Error model for skinned meshes: static, mohr or articulated.
+    #[arg(long, default_value = "articulated", value_parser = parse_method)]
+    pub method: Method,
+    #[command(flatten)]
+    pub poses: PoseArgs,
+    /// Print the result as JSON on stdout instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// No progress bar, warnings or notes.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// `{"rms": .., "max": ..}`, fractions of the posed original's bounding-box diagonal.
+#[derive(Serialize, Clone, Copy, Debug)]
+struct ErrorPair {
+    rms: f64,
+    max: f64,
+}
+
+impl ErrorPair {
+    fn of(s: &Summary, poses: usize) -> Option<ErrorPair> {
+        (poses > 0).then_some(ErrorPair {
+            rms: s.rms,
+            max: s.max,
+        })
+    }
+}
+
+#[derive(Serialize, Clone, Debug)]
+struct PartRecord {
+    mesh: usize,
+    name: String,
+    kind: &'static str,
+    method: &'static str,
+    primitives: usize,
+    triangles_in: usize,
+    triangles_out: usize,
+    max_influences: usize,
+    fit_poses: usize,
+    heldout_poses: usize,
+    synthetic_poses: bool,
+    fit: Option<ErrorPair>,
+    heldout: Option<ErrorPair>,
+}
+
+#[derive(Serialize, Debug)]
+struct SimplifyRecord {
+    input: String,
+    output: String,
+    triangles_in: usize,
+    triangles_out: usize,
+    max_influences: usize,
+    method: &'static str,
+    fit_poses: usize,
+    heldout_poses: usize,
+    /// Means over parts weighted by input triangles (rms) and worst part (max); rigid parts
+    /// count with their bind-pose error in `heldout` too.
+    fit: Option<ErrorPair>,
+    heldout: Option<ErrorPair>,
+    seconds: f64,
+    parts: Vec<PartRecord>,
+    warnings: Vec<String>,
+}
+
+#[derive(Serialize, Debug)]
+struct LodRecord {
+    ratio: f64,
+    output: String,
+    triangles_out: usize,
+    max_influences: usize,
+    fit: Option<ErrorPair>,
+    heldout: Option<ErrorPair>,
+    parts: Vec<PartRecord>,
+}
+
+#[derive(Serialize, Debug)]
+struct LodsRecord {
+    input: String,
+    output_dir: String,
+    triangles_in: usize,
+    method: &'static str,
+    max_influences: usize,
+    fit_poses: usize,
+    heldout_poses: usize,
+    seconds: f64,
+    lods: Vec<LodRecord>,
+    warnings: Vec<String>,
+}
+
+/// What every part needs: its poses and its simplifier options.
+struct Prepared {
+    poses: SampledPoses,
+    options: SimplifyOptions,
+}
+
+fn prepare(
+    asset: &Asset,
+    pose_args: &PoseArgs,
+    method: Method,
+    max_influences: usize,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<Prepared>> {
+    let pose_options = pose_args.options();
+    let limit = if max_influences == 0 {
+        skinlod_gltf::MAX_EXPORT_INFLUENCES
+    } else {
+        max_influences
+    };
+    let mut out = Vec::with_capacity(asset.parts.len());
+    for (i, part) in asset.parts.iter().enumerate() {
+        let poses = skinlod_gltf::sample_poses(asset, i, &pose_options)?;
+        if !part.is_rigid() {
+            for n in poses.notes.iter().filter(|n| n.contains("generated")) {
+                warnings.push(format!("mesh {} '{}': {n}", part.mesh_index, part.name));
+            }
+        }
+        let options = SimplifyOptions {
+            method: if part.is_rigid() {
+                Method::Static
+            } else {
+                method
+            },
+            max_influences: limit,
+            ..Default::default()
+        };
+        out.push(Prepared { poses, options });
+    }
+    Ok(out)
+}
+
+fn part_record(part: &Part, prep: &Prepared, out: &SkinnedMesh, err: &ErrorReport) -> PartRecord {
+    let p = &prep.poses.poses;
+    PartRecord {
+        mesh: part.mesh_index,
+        name: part.name.clone(),
+        kind: if part.is_rigid() { "rigid" } else { "skinned" },
+        method: prep.options.method.name(),
+        primitives: part.primitives.len(),
+        triangles_in: part.mesh.triangle_count(),
+        triangles_out: out.triangle_count(),
+        max_influences: out.max_influences(),
+        fit_poses: p.fit.len(),
+        heldout_poses: p.heldout.len(),
+        synthetic_poses: prep.poses.synthetic,
+        fit: ErrorPair::of(&err.fit, p.fit.len()),
+        heldout: ErrorPair::of(&err.heldout, p.heldout.len()),
+    }
+}
+
+/// A rigid part's relative error is the same in every pose (its poses are rigid motions), so
+/// its bind-pose error stands in for the held-out error in file-level numbers.
+fn heldout_or_rigid(p: &PartRecord) -> Option<ErrorPair> {
+    if p.kind == "rigid" {
+        p.heldout.or(p.fit)
+    } else {
+        p.heldout
+    }
+}
+
+/// Triangle-weighted mean RMS and worst maximum over the parts that have the summary.
+fn combine(parts: &[PartRecord], pick: fn(&PartRecord) -> Option<ErrorPair>) -> Option<ErrorPair> {
+    let (mut w, mut rms, mut max) = (0.0, 0.0, 0.0f64);
+    for p in parts {
+        if let Some(e) = pick(p) {
+            let t = p.triangles_in.max(1) as f64;
+            w += t;
+            rms += t * e.rms;
+            max = max.max(e.max);
+        }
+    }
+    (w > 0.0).then(|| ErrorPair { rms: rms / w, max })
+}
+
+fn fmt_err(e: Option<ErrorPair>) -> String {
+    match e {
+        Some(e) => format!("{:.3e} / {:.3e}", e.rms, e.max),
+        None => "-".into(),
+    }
+}
+
+fn print_table(parts: &[PartRecord]) {
+    println!(
+        "{:>4}  {:<28} {:<8} {:>8} -> {:<8} {:>4}  {:>5} {:>5}  {:>21}  {:>21}",
+        "mesh",
+        "name",
+        "kind",
+        "tris in",
+        "out",
+        "infl",
+        "fit",
+        "held",
+        "fit rms / max",
+        "held-out rms / max"
+    );
+    for p in parts {
+        let mut name = p.name.clone();
+        if name.chars().count() > 28 {
+            name = name.chars().take(27).collect::<String>() + "~";
+        }
+        println!(
+            "{:>4}  {:<28} {:<8} {:>8} -> {:<8} {:>4}  {:>5} {:>5}  {:>21}  {:>21}",
+            p.mesh,
+            name,
+            p.kind,
+            p.triangles_in,
+            p.triangles_out,
+            p.max_influences,
+            p.fit_poses,
+            p.heldout_poses,
+            fmt_err(p.fit),
+            fmt_err(p.heldout)
+        );
+    }
+}
+
+fn load(path: &Path, quiet: bool, warnings: &mut Vec<String>) -> Result<Asset> {
+    let asset = skinlod_gltf::load(path)?;
+    warnings.extend(asset.warnings.iter().cloned());
+    if !quiet {
+        for w in &asset.warnings {
+            eprintln!("warning: {w}");
+        }
+    }
+    Ok(asset)
+}
+
+fn print_notes(quiet: bool, warnings: &[String], from: usize) {
+    if !quiet {
+        for w in &warnings[from..] {
+            eprintln!("note: {w}");
+        }
+    }
+}
+
+/// Runs `skinlod simplify`: one simplified .glb.
+pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
+    let start = Instant::now();
+    let mut warnings = Vec::new();
+    let asset = load(&args.input, args.quiet, &mut warnings)?;
+    asset.check_output(&args.output)?;
+    let total = asset.triangle_count();
+    if total == 0 {
+        bail!("{}: no triangles to simplify", args.input.display());
+    }
+    let ratio = match (args.ratio, args.triangles) {
+        (Some(r), _) => r,
+        (None, Some(n)) => (n as f64 / total as f64).min(1.0),
+        (None, None) => 0.5,
+    };
+    let n_warn = warnings.len();
+    let prepared = prepare(
+        &asset,
+        &args.poses,
+        args.method,
+        args.max_influences,
+        &mut warnings,
+    )?;
+    print_notes(args.quiet, &warnings, n_warn);
+
+    let bar = progress::bar(args.quiet, "simplifying");
+    let mut done = 0usize;
+    let mut outputs = Vec::with_capacity(asset.parts.len());
+    for (part, prep) in asset.parts.iter().zip(&prepared) {
+        let tris = part.mesh.triangle_count();
+        let fit: &[skinlod::Pose] = if part.is_rigid() {
+            &[]
+        } else {
+            &prep.poses.poses.fit
+        };
+        let out = skinlod::simplify_chain_with_progress(
+            &part.mesh,
+            fit,
+            &[Target::Ratio(ratio)],
+            &prep.options,
+            &mut |f| {
+                let at = (done as f64 + f * tris as f64) / total as f64;
+                bar.set_position((at * progress::SCALE as f64) as u64);
+            },
+        )
+        .with_context(|| format!("simplifying mesh {} '{}'", part.mesh_index, part.name))?
+        .remove(0);
+        done += tris;
+        outputs.push(out);
+    }
+    bar.set_message("measuring");
+    let mut parts = Vec::with_capacity(outputs.len());
+    for ((part, prep), out) in asset.parts.iter().zip(&prepared).zip(&outputs) {
+        let err =
+            Reference::new(&part.mesh, &prep.poses.poses, &MetricOptions::default()).evaluate(out);
+        parts.push(part_record(part, prep, out, &err));
+    }
+    bar.finish_and_clear();
+
+    let replacements: Vec<(usize, &SkinnedMesh)> = outputs.iter().enumerate().collect();
+    let report = skinlod_gltf::save(&asset, &replacements, &args.output)?;
+    warnings.extend(report.warnings.iter().cloned());
+    print_notes(
+        args.quiet,
+        &warnings,
+        warnings.len() - report.warnings.len(),
+    );
+
+    let record = SimplifyRecord {
+        input: args.input.display().to_string(),
+        output: args.output.display().to_string(),
+        triangles_in: total,
+        triangles_out: outputs.iter().map(SkinnedMesh::triangle_count).sum(),
+        max_influences: outputs
+            .iter()
+            .map(SkinnedMesh::max_influences)
+            .max()
+            .unwrap_or(0),
+        method: args.method.name(),
+        fit_poses: parts.iter().map(|p| p.fit_poses).max().unwrap_or(0),
+        heldout_poses: parts.iter().map(|p| p.heldout_poses).max().unwrap_or(0),
+        fit: combine(&parts, |p| p.fit),
+        heldout: combine(&parts, heldout_or_rigid),
+        seconds: start.elapsed().as_secs_f64(),
+        parts,
+        warnings,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&record)?);
+    } else {
+        print_table(&record.parts);
+        println!(
+            "{} -> {}: {} -> {} triangles, {} ({} influences max), fit {}, held-out {}, {:.1} s",
+            record.input,
+            record.output,
+            record.triangles_in,
+            record.triangles_out,
+            record.method,
+            record.max_influences,
+            fmt_err(record.fit),
+            fmt_err(record.heldout),
+            record.seconds
+        );
+    }
+    Ok(())
+}
+
+/// Runs `skinlod lods`: one .glb per ratio, each level a further simplification of the last.
+pub fn run_lods(args: &LodsArgs) -> Result<()> {
+    let start = Instant::now();
+    if args.ratios.is_empty() {
+        bail!("--ratios needs at least one ratio");
+    }
+    let mut warnings = Vec::new();
+    let asset = load(&args.input, args.quiet, &mut warnings)?;
+    let total = asset.triangle_count();
+    if total == 0 {
+        bail!("{}: no triangles to simplify", args.input.display());
+    }
+    let n_warn = warnings.len();
+    let prepared = prepare(
+        &asset,
+        &args.poses,
+        args.method,
+        args.max_influences,
+        &mut warnings,
+    )?;
+    print_notes(args.quiet, &warnings, n_warn);
+    let stem = args
+        .input
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "model".into());
+    let paths: Vec<PathBuf> = (1..=args.ratios.len())
+        .map(|i| args.output.join(format!("{stem}_lod{i}.glb")))
+        .collect();
+    for p in &paths {
+        asset.check_output(p)?;
+    }
+    let targets: Vec<Target> = args.ratios.iter().map(|&r| Target::Ratio(r)).collect();
+
+    let bar = progress::bar(args.quiet, "simplifying");
+    let mut done = 0usize;
+    // levels[part][lod]
+    let mut levels: Vec<Vec<SkinnedMesh>> = Vec::with_capacity(asset.parts.len());
+    for (part, prep) in asset.parts.iter().zip(&prepared) {
+        let tris = part.mesh.triangle_count();
+        let fit: &[skinlod::Pose] = if part.is_rigid() {
+            &[]
+        } else {
+            &prep.poses.poses.fit
+        };
+        let chain = skinlod::simplify_chain_with_progress(
+            &part.mesh,
+            fit,
+            &targets,
+            &prep.options,
+            &mut |f| {
+                let at = (done as f64 + f * tris as f64) / total as f64;
+                bar.set_position((at * progress::SCALE as f64) as u64);
+            },
+        )
+        .with_context(|| format!("simplifying mesh {} '{}'", part.mesh_index, part.name))?;
+        done += tris;
+        levels.push(chain);
+    }
+    bar.set_message("measuring");
+    let references: Vec<Reference> = asset
+        .parts
+        .iter()
+        .zip(&prepared)
+        .map(|(part, prep)| {
+            Reference::new(&part.mesh, &prep.poses.poses, &MetricOptions::default())
+        })
+        .collect();
+    let mut lods = Vec::with_capacity(targets.len());
+    for (l, path) in paths.iter().enumerate() {
+        let mut parts = Vec::with_capacity(asset.parts.len());
+        for (p, (part, prep)) in asset.parts.iter().zip(&prepared).enumerate() {
+            let out = &levels[p][l];
+            let err = references[p].evaluate(out);
+            parts.push(part_record(part, prep, out, &err));
+        }
+        lods.push(LodRecord {
+            ratio: args.ratios[l],
+            output: path.display().to_string(),
+            triangles_out: parts.iter().map(|p| p.triangles_out).sum(),
+            max_influences: parts.iter().map(|p| p.max_influences).max().unwrap_or(0),
+            fit: combine(&parts, |p| p.fit),
+            heldout: combine(&parts, heldout_or_rigid),
+            parts,
+        });
+    }
+    bar.finish_and_clear();
+
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("cannot create {}", args.output.display()))?;
+    for (l, path) in paths.iter().enumerate() {
+        let replacements: Vec<(usize, &SkinnedMesh)> = levels
+            .iter()
+            .enumerate()
+            .map(|(p, chain)| (p, &chain[l]))
+            .collect();
+        let report = skinlod_gltf::save(&asset, &replacements, path)?;
+        let from = warnings.len();
+        warnings.extend(report.warnings.iter().cloned());
+        print_notes(args.quiet, &warnings, from);
+    }
+
+    let fit_poses = lods
+        .first()
+        .map(|l| l.parts.iter().map(|p| p.fit_poses).max().unwrap_or(0))
+        .unwrap_or(0);
+    let heldout_poses = lods
+        .first()
+        .map(|l| l.parts.iter().map(|p| p.heldout_poses).max().unwrap_or(0))
+        .unwrap_or(0);
+    let record = LodsRecord {
+        input: args.input.display().to_string(),
+        output_dir: args.output.display().to_string(),
+        triangles_in: total,
+        method: args.method.name(),
+        max_influences: args.max_influences,
+        fit_poses,
+        heldout_poses,
+        seconds: start.elapsed().as_secs_f64(),
+        lods,
+        warnings,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&record)?);
+    } else {
+        for lod in &record.lods {
+            println!(
+                "LOD ratio {}: {} -> {} triangles, fit {}, held-out {}  ({})",
+                lod.ratio,
+                record.triangles_in,
+                lod.triangles_out,
+                fmt_err(lod.fit),
+                fmt_err(lod.heldout),
+                lod.output
+            );
+            print_table(&lod.parts);
+        }
+        println!("{:.1} s", record.seconds);
+    }
+    Ok(())
+}

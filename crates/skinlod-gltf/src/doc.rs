@@ -1,0 +1,507 @@
+//! The parsed document with its buffers, and bounds-checked accessor decoding.
+
+use crate::container::{parse_container, resolve_uri, UriSource};
+use crate::error::{ErrorKind, KResult};
+use gltf::json;
+use json::accessor::{ComponentType, Type};
+use json::validation::Checked;
+use std::path::{Path, PathBuf};
+
+/// Largest accessor (in components) that may be materialised without any buffer data behind
+/// it (a sparse accessor over zeros): a corrupt `count` must not make us allocate terabytes.
+const MAX_VIRTUAL_COMPONENTS: u64 = 1 << 25;
+
+/// An image of the input and what export has to do with it.
+#[derive(Clone, Debug)]
+pub(crate) enum ImageSource {
+    /// Stored in a buffer view or a data URI: travels with the document as it is.
+    Internal,
+    /// A file next to the document, read at load time so that export can embed it.
+    External {
+        path: PathBuf,
+        bytes: Result<Vec<u8>, String>,
+    },
+}
+
+/// The glTF JSON document plus the bytes of every buffer.
+#[derive(Clone, Debug)]
+pub(crate) struct Doc {
+    pub root: json::Root,
+    /// Buffer bytes, or why they are not available. Errors are raised only when a buffer is
+    /// actually needed, so an unused broken buffer does not block the whole file.
+    pub buffers: Vec<Result<Vec<u8>, String>>,
+    pub images: Vec<ImageSource>,
+    /// Files the document was read from (the file itself, external buffers and images), so
+    /// that export can refuse to overwrite any of them.
+    pub sources: Vec<PathBuf>,
+}
+
+/// A decoded accessor: `count` elements of `comps` components each, as `f64`.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct AccessorData {
+    pub count: usize,
+    pub comps: usize,
+    pub values: Vec<f64>,
+    pub component_type: Option<ComponentType>,
+}
+
+impl AccessorData {
+    pub fn get(&self, i: usize) -> &[f64] {
+        &self.values[i * self.comps..(i + 1) * self.comps]
+    }
+}
+
+/// Extensions that change how vertex data is stored; without a decoder for them the mesh
+/// cannot be read at all, so they are refused up front with a hint.
+const GEOMETRY_EXTENSIONS: &[(&str, &str)] = &[
+    ("KHR_draco_mesh_compression", "Draco-compressed geometry"),
+    ("EXT_meshopt_compression", "meshopt-compressed buffers"),
+    ("KHR_meshopt_compression", "meshopt-compressed buffers"),
+    ("KHR_mesh_quantization", "quantised vertex attributes"),
+];
+
+pub(crate) fn fmt_json_error(e: &serde_json::Error) -> ErrorKind {
+    use serde_json::error::Category;
+    match e.classify() {
+        Category::Syntax | Category::Eof => ErrorKind::Json(e.to_string()),
+        Category::Data => ErrorKind::Invalid(format!("the JSON is not a glTF 2.0 document: {e}")),
+        Category::Io => ErrorKind::Io(e.to_string()),
+    }
+}
+
+impl Doc {
+    /// Reads and checks a .glb or .gltf file, loading external buffers and images.
+    pub fn load(path: &Path, warnings: &mut Vec<String>) -> KResult<Doc> {
+        let bytes = std::fs::read(path).map_err(|e| ErrorKind::Io(format!("cannot read: {e}")))?;
+        let container = parse_container(&bytes)?;
+        let root: json::Root =
+            serde_json::from_slice(&container.json).map_err(|e| fmt_json_error(&e))?;
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let major = root.asset.version.split('.').next().unwrap_or("");
+        if major != "2" {
+            return Err(ErrorKind::Unsupported(format!(
+                "asset.version is \"{}\", only glTF 2.x is supported",
+                root.asset.version
+            )));
+        }
+        for ext in &root.extensions_required {
+            if let Some((_, what)) = GEOMETRY_EXTENSIONS.iter().find(|(n, _)| n == ext) {
+                return Err(ErrorKind::Unsupported(format!(
+                    "{ext} ({what}) is required; decompress with gltfpack or gltf-transform first \
+                     (e.g. `gltf-transform copy in.glb out.glb` after `gltf-transform dedup`, or \
+                     `gltfpack -noq -i in.glb -o out.glb` without -cc)"
+                )));
+            }
+        }
+        check_references(&root)?;
+        validate(&root)?;
+
+        let mut sources = vec![path.to_path_buf()];
+        let mut buffers = Vec::with_capacity(root.buffers.len());
+        for (i, b) in root.buffers.iter().enumerate() {
+            let data = match &b.uri {
+                None if container.is_glb && i == 0 => container.bin.clone().ok_or_else(|| {
+                    "buffer 0 has no uri, so it is the .glb BIN chunk, but the file has none"
+                        .to_string()
+                }),
+                None => Err(format!(
+                    "buffer {i} has no uri{}",
+                    if container.is_glb {
+                        " (only buffer 0 may use the .glb BIN chunk)"
+                    } else {
+                        " and the file is not a .glb"
+                    }
+                )),
+                Some(uri) => match resolve_uri(uri, &dir) {
+                    Err(e) => Err(format!("buffer {i}: {e}")),
+                    Ok(UriSource::Data(bytes)) => Ok(bytes),
+                    Ok(UriSource::File(p)) => {
+                        sources.push(p.clone());
+                        std::fs::read(&p).map_err(|e| {
+                            format!("buffer {i} (uri '{uri}'): cannot read {}: {e}", p.display())
+                        })
+                    }
+                },
+            };
+            let data = data.and_then(|d| {
+                let want = b.byte_length.0;
+                if (d.len() as u64) < want {
+                    Err(format!(
+                        "buffer {i} declares byteLength {want} but only {} bytes are available",
+                        d.len()
+                    ))
+                } else {
+                    Ok(d)
+                }
+            });
+            buffers.push(data);
+        }
+
+        let mut images = Vec::with_capacity(root.images.len());
+        for (i, img) in root.images.iter().enumerate() {
+            let src = match (&img.uri, img.buffer_view) {
+                (Some(uri), _) => match resolve_uri(uri, &dir) {
+                    Ok(UriSource::File(p)) => {
+                        sources.push(p.clone());
+                        let bytes = std::fs::read(&p).map_err(|e| e.to_string());
+                        if let Err(e) = &bytes {
+                            warnings.push(format!(
+                                "image {i} (uri '{uri}'): cannot read {}: {e}; export keeps the uri as it is",
+                                p.display()
+                            ));
+                        }
+                        ImageSource::External { path: p, bytes }
+                    }
+                    Ok(UriSource::Data(_)) => ImageSource::Internal,
+                    Err(e) => {
+                        warnings.push(format!("image {i}: {e}; export keeps the uri as it is"));
+                        ImageSource::Internal
+                    }
+                },
+                _ => ImageSource::Internal,
+            };
+            images.push(src);
+        }
+        Ok(Doc {
+            root,
+            buffers,
+            images,
+            sources,
+        })
+    }
+
+    /// The bytes of a buffer view, after checking that the view lies inside its buffer.
+    pub fn view_bytes(&self, view: usize) -> KResult<&[u8]> {
+        let v = self.root.buffer_views.get(view).ok_or_else(|| {
+            ErrorKind::OutOfRange(format!(
+                "buffer view {view} does not exist (the file has {})",
+                self.root.buffer_views.len()
+            ))
+        })?;
+        let b = v.buffer.value();
+        let data = match self.buffers.get(b) {
+            None => {
+                return Err(ErrorKind::MissingData(format!(
+                    "buffer view {view} refers to buffer {b}, which does not exist"
+                )))
+            }
+            Some(Err(e)) => return Err(ErrorKind::MissingData(e.clone())),
+            Some(Ok(d)) => d,
+        };
+        let off = v.byte_offset.map(|o| o.0).unwrap_or(0);
+        let len = v.byte_length.0;
+        let end = off.saturating_add(len);
+        if end > data.len() as u64 {
+            return Err(ErrorKind::OutOfRange(format!(
+                "buffer view {view} covers bytes {off}..{end} of buffer {b}, which has only {} bytes",
+                data.len()
+            )));
+        }
+        Ok(&data[off as usize..end as usize])
+    }
+
+    /// Decodes an accessor to `f64`, applying `normalized` when `apply_normalized`, and the
+    /// sparse substitution if any. `ctx` says who uses the accessor, for error messages.
+    pub fn read_accessor(
+        &self,
+        idx: usize,
+        apply_normalized: bool,
+        ctx: &str,
+    ) -> KResult<AccessorData> {
+        let acc = self.root.accessors.get(idx).ok_or_else(|| {
+            ErrorKind::OutOfRange(format!(
+                "{ctx}: accessor {idx} does not exist (the file has {})",
+                self.root.accessors.len()
+            ))
+        })?;
+        let ct = match acc.component_type {
+            Checked::Valid(c) => c.0,
+            Checked::Invalid => {
+                return Err(ErrorKind::Invalid(format!(
+                    "{ctx}: accessor {idx} has an invalid componentType"
+                )))
+            }
+        };
+        let ty = match acc.type_ {
+            Checked::Valid(t) => t,
+            Checked::Invalid => {
+                return Err(ErrorKind::Invalid(format!(
+                    "{ctx}: accessor {idx} has an invalid type"
+                )))
+            }
+        };
+        let (cols, rows) = match ty {
+            Type::Scalar => (1, 1),
+            Type::Vec2 => (1, 2),
+            Type::Vec3 => (1, 3),
+            Type::Vec4 => (1, 4),
+            Type::Mat2 => (2, 2),
+            Type::Mat3 => (3, 3),
+            Type::Mat4 => (4, 4),
+        };
+        let csize = ct.size();
+        let comps = cols * rows;
+        // Matrix columns of 1- and 2-byte components are padded to 4 bytes (glTF 3.6.2.4).
+        let col_bytes = if cols > 1 {
+            (rows * csize).div_ceil(4) * 4
+        } else {
+            rows * csize
+        };
+        let elem = cols * col_bytes;
+        let count64 = acc.count.0;
+        let normalized = apply_normalized && acc.normalized;
+        let mut out = AccessorData {
+            count: 0,
+            comps,
+            values: Vec::new(),
+            component_type: Some(ct),
+        };
+        match acc.buffer_view {
+            Some(view) => {
+                let bytes = self
+                    .view_bytes(view.value())
+                    .map_err(|e| prefix(ctx, idx, e))?;
+                let v = &self.root.buffer_views[view.value()];
+                let stride = v.byte_stride.map(|s| s.0).unwrap_or(elem);
+                if stride < elem {
+                    return Err(ErrorKind::Invalid(format!(
+                        "{ctx}: accessor {idx}: buffer view {} has byteStride {stride}, smaller than one element ({elem} bytes)",
+                        view.value()
+                    )));
+                }
+                let off = acc.byte_offset.map(|o| o.0).unwrap_or(0);
+                let need = if count64 == 0 {
+                    off
+                } else {
+                    (stride as u64)
+                        .checked_mul(count64 - 1)
+                        .and_then(|x| x.checked_add(off))
+                        .and_then(|x| x.checked_add(elem as u64))
+                        .unwrap_or(u64::MAX)
+                };
+                if need > bytes.len() as u64 {
+                    return Err(ErrorKind::OutOfRange(format!(
+                        "{ctx}: accessor {idx} ({count64} elements of {elem} bytes, offset {off}, stride {stride}) needs {need} bytes but buffer view {} has only {}",
+                        view.value(),
+                        bytes.len()
+                    )));
+                }
+                let count = count64 as usize;
+                out.count = count;
+                out.values.reserve_exact(count * comps);
+                for i in 0..count {
+                    let base = off as usize + i * stride;
+                    for c in 0..cols {
+                        for r in 0..rows {
+                            let at = base + c * col_bytes + r * csize;
+                            out.values.push(component(bytes, at, ct, normalized));
+                        }
+                    }
+                }
+            }
+            None => {
+                if acc.sparse.is_none() {
+                    return Err(ErrorKind::Invalid(format!(
+                        "{ctx}: accessor {idx} has neither bufferView nor sparse"
+                    )));
+                }
+                if count64.saturating_mul(comps as u64) > MAX_VIRTUAL_COMPONENTS {
+                    return Err(ErrorKind::OutOfRange(format!(
+                        "{ctx}: accessor {idx} has no buffer view and an implausible count {count64}"
+                    )));
+                }
+                out.count = count64 as usize;
+                out.values = vec![0.0; out.count * comps];
+            }
+        }
+        if let Some(sparse) = &acc.sparse {
+            self.apply_sparse(
+                &mut out, sparse, ct, comps, csize, col_bytes, cols, rows, normalized,
+            )
+            .map_err(|e| prefix(ctx, idx, e))?;
+        }
+        Ok(out)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn apply_sparse(
+        &self,
+        out: &mut AccessorData,
+        sparse: &json::accessor::sparse::Sparse,
+        ct: ComponentType,
+        comps: usize,
+        csize: usize,
+        col_bytes: usize,
+        cols: usize,
+        rows: usize,
+        normalized: bool,
+    ) -> KResult<()> {
+        let n = sparse.count.0;
+        if n > out.count as u64 {
+            return Err(ErrorKind::Invalid(format!(
+                "sparse count {n} exceeds the accessor count {}",
+                out.count
+            )));
+        }
+        let n = n as usize;
+        let ict = match sparse.indices.component_type {
+            Checked::Valid(c) => c.0,
+            Checked::Invalid => {
+                return Err(ErrorKind::Invalid(
+                    "sparse indices have an invalid componentType".into(),
+                ))
+            }
+        };
+        let ibytes = self.view_bytes(sparse.indices.buffer_view.value())?;
+        let ioff = sparse.indices.byte_offset.0;
+        let isize = ict.size() as u64;
+        if ioff.saturating_add(isize.saturating_mul(n as u64)) > ibytes.len() as u64 {
+            return Err(ErrorKind::OutOfRange(format!(
+                "sparse indices ({n} x {isize} bytes at offset {ioff}) do not fit their buffer view of {} bytes",
+                ibytes.len()
+            )));
+        }
+        let vbytes = self.view_bytes(sparse.values.buffer_view.value())?;
+        let voff = sparse.values.byte_offset.0;
+        let elem = (cols * col_bytes) as u64;
+        if voff.saturating_add(elem.saturating_mul(n as u64)) > vbytes.len() as u64 {
+            return Err(ErrorKind::OutOfRange(format!(
+                "sparse values ({n} x {elem} bytes at offset {voff}) do not fit their buffer view of {} bytes",
+                vbytes.len()
+            )));
+        }
+        for k in 0..n {
+            let target =
+                component(ibytes, ioff as usize + k * isize as usize, ict, false) as u64 as usize;
+            if target >= out.count {
+                return Err(ErrorKind::OutOfRange(format!(
+                    "sparse index {target} (entry {k}) is not below the accessor count {}",
+                    out.count
+                )));
+            }
+            let base = voff as usize + k * elem as usize;
+            for c in 0..cols {
+                for r in 0..rows {
+                    let at = base + c * col_bytes + r * csize;
+                    out.values[target * comps + c * rows + r] =
+                        component(vbytes, at, ct, normalized);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+fn prefix(ctx: &str, idx: usize, e: ErrorKind) -> ErrorKind {
+    match e {
+        ErrorKind::OutOfRange(m) => ErrorKind::OutOfRange(format!("{ctx}: accessor {idx}: {m}")),
+        ErrorKind::MissingData(m) => ErrorKind::MissingData(format!("{ctx}: accessor {idx}: {m}")),
+        ErrorKind::Invalid(m) => ErrorKind::Invalid(format!("{ctx}: accessor {idx}: {m}")),
+        other => other,
+    }
+}
+
+/// One component at byte `at`; callers have checked the range.
+fn component(bytes: &[u8], at: usize, ct: ComponentType, normalized: bool) -> f64 {
+    let get = |n: usize| -> &[u8] { bytes.get(at..at + n).unwrap_or(&[0, 0, 0, 0][..n]) };
+    match ct {
+        ComponentType::I8 => {
+            let v = get(1)[0] as i8 as f64;
+            if normalized {
+                (v / 127.0).max(-1.0)
+            } else {
+                v
+            }
+        }
+        ComponentType::U8 => {
+            let v = get(1)[0] as f64;
+            if normalized {
+                v / 255.0
+            } else {
+                v
+            }
+        }
+        ComponentType::I16 => {
+            let b = get(2);
+            let v = i16::from_le_bytes([b[0], b[1]]) as f64;
+            if normalized {
+                (v / 32767.0).max(-1.0)
+            } else {
+                v
+            }
+        }
+        ComponentType::U16 => {
+            let b = get(2);
+            let v = u16::from_le_bytes([b[0], b[1]]) as f64;
+            if normalized {
+                v / 65535.0
+            } else {
+                v
+            }
+        }
+        ComponentType::U32 => {
+            let b = get(4);
+            u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64
+        }
+        ComponentType::F32 => {
+            let b = get(4);
+            f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64
+        }
+    }
+}
+
+/// Checks the few references that gltf-json's own validation would index without a bounds
+/// check (it panics on an out-of-range POSITION accessor), so validation can run safely.
+fn check_references(root: &json::Root) -> KResult<()> {
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            for (sem, acc) in &prim.attributes {
+                if acc.value() >= root.accessors.len() {
+                    let name = match sem {
+                        Checked::Valid(s) => s.to_string(),
+                        Checked::Invalid => "?".into(),
+                    };
+                    return Err(ErrorKind::OutOfRange(format!(
+                        "mesh {m}, primitive {p}: attribute {name} refers to accessor {}, but the file has {} accessors",
+                        acc.value(),
+                        root.accessors.len()
+                    )));
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// gltf-json's structural validation (index bounds, enum values, required fields), minus the
+/// "unsupported required extension" check: extensions we do not interpret are carried
+/// through untouched, and the ones that matter for geometry are refused separately.
+fn validate(root: &json::Root) -> KResult<()> {
+    use json::validation::{Error as VErr, Validate};
+    let mut errors: Vec<String> = Vec::new();
+    root.validate(root, json::Path::new, &mut |path, err| {
+        let p = path();
+        if err == VErr::Unsupported && p.as_str().starts_with("extensionsRequired") {
+            return;
+        }
+        if errors.len() < 8 {
+            errors.push(format!("{p}: {err}"));
+        }
+    });
+    if errors.is_empty() {
+        Ok(())
+    } else {
+        Err(ErrorKind::Invalid(errors.join("; ")))
+    }
+}
+
+/// Maps sanity: `count` accessors of a primitive must agree.
+pub(crate) fn check_count(data: &AccessorData, want: usize, ctx: &str, what: &str) -> KResult<()> {
+    if data.count != want {
+        return Err(ErrorKind::Invalid(format!(
+            "{ctx}: {what} has {} elements but POSITION has {want}",
+            data.count
+        )));
+    }
+    Ok(())
+}

@@ -1,0 +1,781 @@
+//! glTF meshes to [`SkinnedMesh`] parts: welding, wedges, attribute packing, skin weights.
+
+use crate::doc::{check_count, AccessorData, Doc};
+use crate::error::{ErrorKind, GltfError, KResult};
+use glam::DVec3;
+use gltf::json;
+use json::accessor::ComponentType;
+use json::mesh::{Mode, Semantic};
+use json::validation::Checked;
+use skinlod::{Attributes, Influences, SkinnedMesh};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+/// Weight sums further than this from one are reported when renormalised.
+const WEIGHT_SUM_WARN: f64 = 1e-3;
+/// Weight sums below this cannot be renormalised meaningfully.
+const WEIGHT_SUM_MIN: f64 = 1e-6;
+
+/// What one column group of [`SkinnedMesh::attributes`] holds.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum AttributeKind {
+    /// `NORMAL` (3 values; renormalised on export).
+    Normal,
+    /// `TANGENT` (4 values: xyz renormalised on export, w exported as its sign, ±1).
+    Tangent,
+    /// `TEXCOORD_n` (2 values).
+    TexCoord(u32),
+    /// `COLOR_n` (4 values; a VEC3 colour gets alpha 1 here and is written back as VEC3).
+    Color(u32),
+    /// An application-specific attribute `_NAME` (its component count, at most 16).
+    Custom(String),
+    /// `POSITION` delta of morph target `t` (3 values).
+    MorphPosition(usize),
+    /// `NORMAL` delta of morph target `t` (3 values).
+    MorphNormal(usize),
+    /// `TANGENT` (xyz) delta of morph target `t` (3 values).
+    MorphTangent(usize),
+}
+
+impl AttributeKind {
+    /// The glTF attribute name (`NORMAL`, `TEXCOORD_1`, ...; morph deltas by target).
+    pub fn gltf_name(&self) -> String {
+        match self {
+            AttributeKind::Normal => "NORMAL".into(),
+            AttributeKind::Tangent => "TANGENT".into(),
+            AttributeKind::TexCoord(n) => format!("TEXCOORD_{n}"),
+            AttributeKind::Color(n) => format!("COLOR_{n}"),
+            AttributeKind::Custom(s) => format!("_{s}"),
+            AttributeKind::MorphPosition(t) => format!("target {t} POSITION"),
+            AttributeKind::MorphNormal(t) => format!("target {t} NORMAL"),
+            AttributeKind::MorphTangent(t) => format!("target {t} TANGENT"),
+        }
+    }
+}
+
+/// A column group of the packed attributes: `width` values from `offset` in every row.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AttributeColumn {
+    /// What the values mean.
+    pub kind: AttributeKind,
+    /// First column in [`Attributes::values`] rows.
+    pub offset: usize,
+    /// Number of columns.
+    pub width: usize,
+}
+
+/// How a part's [`Attributes`] rows are laid out: the union of the attributes of all its
+/// primitives. A primitive lacking a column has zeros there (see [`PrimitiveInfo::present`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct AttributeLayout {
+    /// Column groups in row order.
+    pub columns: Vec<AttributeColumn>,
+    /// Total row width (equals `mesh.attributes.dim`).
+    pub dim: usize,
+}
+
+impl AttributeLayout {
+    /// The column group of `kind`, if any primitive has it.
+    pub fn find(&self, kind: &AttributeKind) -> Option<&AttributeColumn> {
+        self.columns.iter().find(|c| &c.kind == kind)
+    }
+}
+
+/// How the input stored a primitive's skin weights; export writes the same type.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WeightFormat {
+    /// 32-bit float.
+    Float,
+    /// Normalised unsigned byte: each vertex's weights sum to exactly 255 on export.
+    U8,
+    /// Normalised unsigned short: each vertex's weights sum to exactly 65535 on export.
+    U16,
+}
+
+impl WeightFormat {
+    /// The integer sum of one vertex's quantised weights, `None` for floats.
+    pub fn quantum(self) -> Option<u32> {
+        match self {
+            WeightFormat::Float => None,
+            WeightFormat::U8 => Some(255),
+            WeightFormat::U16 => Some(65535),
+        }
+    }
+}
+
+/// Per-primitive facts needed to write the primitive back.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PrimitiveInfo {
+    /// Index of the primitive in the glTF mesh (its triangles have this `triangle_group`
+    /// position in [`Part::primitives`]).
+    pub primitive: usize,
+    /// For each [`AttributeLayout::columns`] entry: whether this primitive had it.
+    pub present: Vec<bool>,
+    /// For each column: the input's component count (3 or 4 for colours).
+    pub components: Vec<usize>,
+    /// Weight storage of the input (`None` when the primitive has no skin attributes or the
+    /// part is rigid).
+    pub weight_format: Option<WeightFormat>,
+    /// Whether the input stored joints as unsigned shorts (else bytes).
+    pub joints_u16: bool,
+    /// The input's primitive mode (4 = TRIANGLES, 5 = strip, 6 = fan); export writes 4.
+    pub input_mode: u32,
+    /// Number of glTF vertices (accessor count) in the input.
+    pub input_vertices: usize,
+    /// Number of triangles in the input (after strip/fan conversion, before dropping
+    /// triangles that welding made degenerate).
+    pub input_triangles: usize,
+}
+
+/// Where a part's geometry lives in the scene.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum PartKind {
+    /// Deformed by skin `skin`, found on node `node` (the first node using the mesh with a
+    /// skin). Bone `k` of the mesh is `skins[skin].joints[k]`.
+    Skinned {
+        /// Index into the document's skins.
+        skin: usize,
+        /// The first node that instantiates the mesh with that skin.
+        node: usize,
+    },
+    /// No skin: the mesh moves rigidly with `node` (`None` if no node uses the mesh). It is
+    /// imported with one bone in the node's local space and should be simplified with
+    /// `Method::Static`.
+    Rigid {
+        /// The first node that instantiates the mesh.
+        node: Option<usize>,
+    },
+}
+
+/// One glTF mesh, all its triangle primitives combined into one [`SkinnedMesh`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct Part {
+    /// Index of the mesh in the document.
+    pub mesh_index: usize,
+    /// Mesh name (or the node's, or `mesh N`).
+    pub name: String,
+    /// Skinned or rigid.
+    pub kind: PartKind,
+    /// The welded mesh: `triangle_group` indexes [`Part::primitives`].
+    pub mesh: SkinnedMesh,
+    /// Meaning of the attribute columns.
+    pub layout: AttributeLayout,
+    /// One entry per primitive, in glTF order.
+    pub primitives: Vec<PrimitiveInfo>,
+}
+
+impl Part {
+    /// True for meshes without a skin (one bone, to simplify statically).
+    pub fn is_rigid(&self) -> bool {
+        matches!(self.kind, PartKind::Rigid { .. })
+    }
+
+    /// The skin index of a skinned part.
+    pub fn skin(&self) -> Option<usize> {
+        match self.kind {
+            PartKind::Skinned { skin, .. } => Some(skin),
+            PartKind::Rigid { .. } => None,
+        }
+    }
+
+    /// Total glTF vertices of the input primitives.
+    pub fn input_vertices(&self) -> usize {
+        self.primitives.iter().map(|p| p.input_vertices).sum()
+    }
+}
+
+/// A loaded glTF file: the document, its buffers and one [`Part`] per mesh.
+#[derive(Clone, Debug)]
+pub struct Asset {
+    /// The file it was loaded from.
+    pub path: PathBuf,
+    /// One part per glTF mesh, in mesh order (`parts[i].mesh_index == i`).
+    pub parts: Vec<Part>,
+    /// Things that were repaired or ignored while loading (renormalised weights, ...).
+    pub warnings: Vec<String>,
+    pub(crate) doc: Doc,
+}
+
+impl Asset {
+    /// The parsed glTF JSON document, for inspection.
+    pub fn document(&self) -> &json::Root {
+        &self.doc.root
+    }
+
+    /// The animation names, `animation N` for unnamed ones, in document order.
+    pub fn clip_names(&self) -> Vec<String> {
+        self.doc
+            .root
+            .animations
+            .iter()
+            .enumerate()
+            .map(|(i, a)| a.name.clone().unwrap_or_else(|| format!("animation {i}")))
+            .collect()
+    }
+
+    /// Total triangles over all parts.
+    pub fn triangle_count(&self) -> usize {
+        self.parts.iter().map(|p| p.mesh.triangle_count()).sum()
+    }
+}
+
+/// Loads a .glb or .gltf file (external buffers and images are resolved relative to it).
+///
+/// Every glTF mesh becomes one [`Part`]. Vertices with bit-identical position and identical
+/// skin are welded across the mesh's primitives; every distinct (primitive, attributes) pair
+/// is a wedge, so UV and normal seams and material borders become wedges of one vertex.
+/// TRIANGLE_STRIP and TRIANGLE_FAN are converted to triangles; POINTS and LINES primitives are
+/// rejected with [`ErrorKind::NonTriangle`], since they cannot be simplified as surfaces.
+/// Triangles that welding makes degenerate (two corners on one vertex) are dropped with a
+/// warning. Skin weights are renormalised (with a warning beyond 1e-3); weights that are
+/// NaN, negative or sum below 1e-6, and nonzero weights on joints outside the skin, are
+/// errors naming the mesh, primitive and vertex. Nonzero padding joints with zero weight are
+/// ignored. A mesh used by a skinned node takes the first such node's skin (the node's own
+/// transform is ignored, as the spec says), and each of its primitives must have
+/// JOINTS_0/WEIGHTS_0; every JOINTS_n/WEIGHTS_n set is read. A mesh that has no skinned node
+/// is a rigid part (see [`PartKind::Rigid`]); if its primitives carry JOINTS/WEIGHTS anyway,
+/// those are dropped with a warning.
+pub fn load(path: impl AsRef<Path>) -> Result<Asset, GltfError> {
+    let path = path.as_ref();
+    let mut warnings = Vec::new();
+    let doc = Doc::load(path, &mut warnings).map_err(|k| GltfError::new(path, k))?;
+    let parts = build_parts(&doc, &mut warnings).map_err(|k| GltfError::new(path, k))?;
+    if parts.iter().all(Part::is_rigid) {
+        warnings.push(
+            "no mesh has a skin (the file has no skins or no node uses them): every mesh is rigid and will be simplified statically".into(),
+        );
+    }
+    Ok(Asset {
+        path: path.to_path_buf(),
+        parts,
+        warnings,
+        doc,
+    })
+}
+
+fn build_parts(doc: &Doc, warnings: &mut Vec<String>) -> KResult<Vec<Part>> {
+    let root = &doc.root;
+    let mut parts = Vec::with_capacity(root.meshes.len());
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        let skinned_node = root
+            .nodes
+            .iter()
+            .enumerate()
+            .find(|(_, n)| n.mesh.map(|x| x.value()) == Some(m) && n.skin.is_some());
+        let kind = match skinned_node {
+            Some((node, n)) => PartKind::Skinned {
+                skin: n.skin.map(|s| s.value()).unwrap_or(0),
+                node,
+            },
+            None => PartKind::Rigid {
+                node: root
+                    .nodes
+                    .iter()
+                    .position(|n| n.mesh.map(|x| x.value()) == Some(m)),
+            },
+        };
+        let name = mesh
+            .name
+            .clone()
+            .or_else(|| {
+                let node = match kind {
+                    PartKind::Skinned { node, .. } => Some(node),
+                    PartKind::Rigid { node } => node,
+                };
+                node.and_then(|i| root.nodes.get(i))
+                    .and_then(|n| n.name.clone())
+            })
+            .unwrap_or_else(|| format!("mesh {m}"));
+        parts.push(build_part(doc, m, name, kind, warnings)?);
+    }
+    Ok(parts)
+}
+
+/// The attribute columns a primitive has, with the accessor of each.
+fn primitive_columns(prim: &json::mesh::Primitive) -> Vec<(AttributeKind, usize)> {
+    let mut out = Vec::new();
+    for (sem, acc) in &prim.attributes {
+        let kind = match sem {
+            Checked::Valid(Semantic::Normals) => AttributeKind::Normal,
+            Checked::Valid(Semantic::Tangents) => AttributeKind::Tangent,
+            Checked::Valid(Semantic::TexCoords(n)) => AttributeKind::TexCoord(*n),
+            Checked::Valid(Semantic::Colors(n)) => AttributeKind::Color(*n),
+            Checked::Valid(Semantic::Extras(s)) => AttributeKind::Custom(s.clone()),
+            _ => continue,
+        };
+        out.push((kind, acc.value()));
+    }
+    for (t, target) in prim.targets.iter().flatten().enumerate() {
+        if let Some(a) = target.positions {
+            out.push((AttributeKind::MorphPosition(t), a.value()));
+        }
+        if let Some(a) = target.normals {
+            out.push((AttributeKind::MorphNormal(t), a.value()));
+        }
+        if let Some(a) = target.tangents {
+            out.push((AttributeKind::MorphTangent(t), a.value()));
+        }
+    }
+    out
+}
+
+fn kind_width(kind: &AttributeKind, comps: usize) -> usize {
+    match kind {
+        AttributeKind::Normal => 3,
+        AttributeKind::Tangent => 4,
+        AttributeKind::TexCoord(_) => 2,
+        AttributeKind::Color(_) => 4,
+        AttributeKind::Custom(_) => comps,
+        _ => 3,
+    }
+}
+
+fn check_comps(kind: &AttributeKind, comps: usize, ctx: &str) -> KResult<()> {
+    let ok = match kind {
+        AttributeKind::Normal => comps == 3,
+        AttributeKind::Tangent => comps == 4,
+        AttributeKind::TexCoord(_) => comps == 2,
+        AttributeKind::Color(_) => comps == 3 || comps == 4,
+        AttributeKind::Custom(_) => (1..=16).contains(&comps),
+        _ => comps == 3,
+    };
+    if ok {
+        Ok(())
+    } else {
+        Err(ErrorKind::Invalid(format!(
+            "{ctx}: attribute {} has {comps} components per element",
+            kind.gltf_name()
+        )))
+    }
+}
+
+/// Bit patterns of a position and of its influences: equal keys are welded.
+type VertexKey = (Vec<u64>, Vec<(u32, u64)>);
+
+struct PrimData {
+    positions: AccessorData,
+    columns: Vec<(usize, AccessorData)>,
+    skin_sets: Vec<(AccessorData, AccessorData)>,
+    corners: Vec<u32>,
+    info: PrimitiveInfo,
+}
+
+fn build_part(
+    doc: &Doc,
+    m: usize,
+    name: String,
+    kind: PartKind,
+    warnings: &mut Vec<String>,
+) -> KResult<Part> {
+    let root = &doc.root;
+    let mesh = &root.meshes[m];
+    let mesh_ctx = format!("mesh {m} '{name}'");
+    let bone_count = match kind {
+        PartKind::Skinned { skin, .. } => match root.skins.get(skin) {
+            Some(s) => s.joints.len(),
+            None => {
+                return Err(ErrorKind::Invalid(format!(
+                    "{mesh_ctx}: its node refers to skin {skin}, which does not exist"
+                )))
+            }
+        },
+        PartKind::Rigid { .. } => 1,
+    };
+    if bone_count == 0 {
+        return Err(ErrorKind::Invalid(format!(
+            "{mesh_ctx}: its skin has an empty joints array"
+        )));
+    }
+
+    // The layout is the sorted union over primitives, so that it does not depend on
+    // primitive order beyond what the data says.
+    let mut kinds: Vec<(AttributeKind, usize)> = Vec::new();
+    for (p, prim) in mesh.primitives.iter().enumerate() {
+        let ctx = format!("{mesh_ctx}, primitive {p}");
+        for (k, acc) in primitive_columns(prim) {
+            let comps = match root.accessors.get(acc).map(|a| a.type_) {
+                Some(Checked::Valid(t)) => t.multiplicity(),
+                _ => {
+                    return Err(ErrorKind::OutOfRange(format!(
+                        "{ctx}: attribute {} refers to accessor {acc}, which does not exist or has an invalid type",
+                        k.gltf_name()
+                    )))
+                }
+            };
+            check_comps(&k, comps, &ctx)?;
+            let w = kind_width(&k, comps);
+            match kinds.iter_mut().find(|(kk, _)| *kk == k) {
+                Some(e) => e.1 = e.1.max(w),
+                None => kinds.push((k, w)),
+            }
+        }
+    }
+    kinds.sort();
+    let mut layout = AttributeLayout::default();
+    for (k, w) in kinds {
+        layout.columns.push(AttributeColumn {
+            kind: k,
+            offset: layout.dim,
+            width: w,
+        });
+        layout.dim += w;
+    }
+
+    let mut prims = Vec::with_capacity(mesh.primitives.len());
+    for (p, prim) in mesh.primitives.iter().enumerate() {
+        let ctx = format!("{mesh_ctx}, primitive {p}");
+        prims.push(read_primitive(
+            doc, prim, p, &ctx, &layout, &kind, warnings,
+        )?);
+    }
+
+    let mut positions: Vec<DVec3> = Vec::new();
+    let mut influences: Vec<Influences> = Vec::new();
+    let mut wedge_vertex: Vec<u32> = Vec::new();
+    let mut attr_values: Vec<f32> = Vec::new();
+    let mut triangles: Vec<[u32; 3]> = Vec::new();
+    let mut triangle_group: Vec<u32> = Vec::new();
+    let mut vertex_of: HashMap<VertexKey, u32> = HashMap::new();
+    let mut wedge_of: HashMap<(u32, u32, Vec<u32>), u32> = HashMap::new();
+    let mut degenerate = 0usize;
+    let mut infos = Vec::with_capacity(prims.len());
+    let mut row = vec![0f32; layout.dim];
+
+    for (g, pd) in prims.into_iter().enumerate() {
+        let ctx = format!("{mesh_ctx}, primitive {}", pd.info.primitive);
+        let n = pd.positions.count;
+        let mut local: Vec<u32> = vec![u32::MAX; n];
+        let mut renormalised = 0usize;
+        let mut worst: Option<(usize, f64)> = None;
+        let mut ignored_skin = false;
+        for tri in pd.corners.chunks_exact(3) {
+            let mut w = [0u32; 3];
+            for (c, &v) in tri.iter().enumerate() {
+                let v = v as usize;
+                if local[v] == u32::MAX {
+                    let p = pd.positions.get(v);
+                    let pos = DVec3::new(p[0], p[1], p[2]);
+                    if !pos.is_finite() {
+                        return Err(ErrorKind::BadPosition(format!(
+                            "{ctx}, vertex {v}: position ({}, {}, {}) is not finite",
+                            p[0], p[1], p[2]
+                        )));
+                    }
+                    let inf = match kind {
+                        PartKind::Skinned { .. } => {
+                            let (inf, sum) = vertex_influences(&pd.skin_sets, v, bone_count, &ctx)?;
+                            if (sum - 1.0).abs() > WEIGHT_SUM_WARN {
+                                renormalised += 1;
+                                if worst.is_none_or(|(_, s)| (s - 1.0).abs() < (sum - 1.0).abs()) {
+                                    worst = Some((v, sum));
+                                }
+                            }
+                            inf
+                        }
+                        PartKind::Rigid { .. } => {
+                            ignored_skin |= !pd.skin_sets.is_empty();
+                            Influences::rigid(0)
+                        }
+                    };
+                    let key = (
+                        vec![pos.x.to_bits(), pos.y.to_bits(), pos.z.to_bits()],
+                        inf.0
+                            .iter()
+                            .map(|&(b, w)| (b, w.to_bits()))
+                            .collect::<Vec<_>>(),
+                    );
+                    let vid = *vertex_of.entry(key).or_insert_with(|| {
+                        positions.push(pos);
+                        influences.push(inf);
+                        (positions.len() - 1) as u32
+                    });
+                    row.iter_mut().for_each(|x| *x = 0.0);
+                    for (col, data) in &pd.columns {
+                        let column = &layout.columns[*col];
+                        let vals = data.get(v);
+                        for (i, &x) in vals.iter().enumerate().take(column.width) {
+                            row[column.offset + i] = x as f32;
+                        }
+                        if matches!(column.kind, AttributeKind::Color(_)) && vals.len() == 3 {
+                            row[column.offset + 3] = 1.0;
+                        }
+                    }
+                    let wkey = (g as u32, vid, row.iter().map(|x| x.to_bits()).collect());
+                    let wid = *wedge_of.entry(wkey).or_insert_with(|| {
+                        wedge_vertex.push(vid);
+                        attr_values.extend_from_slice(&row);
+                        (wedge_vertex.len() - 1) as u32
+                    });
+                    local[v] = wid;
+                }
+                w[c] = local[v];
+            }
+            let [a, b, c] = w.map(|x| wedge_vertex[x as usize]);
+            if a == b || b == c || a == c {
+                degenerate += 1;
+                continue;
+            }
+            triangles.push(w);
+            triangle_group.push(g as u32);
+        }
+        if renormalised > 0 {
+            let (v, s) = worst.unwrap_or((0, 1.0));
+            warnings.push(format!(
+                "{ctx}: {renormalised} vertices had skin weights not summing to 1 (worst: vertex {v}, sum {s}); renormalised"
+            ));
+        }
+        if ignored_skin {
+            warnings.push(format!(
+                "{ctx}: has JOINTS/WEIGHTS but no node gives the mesh a skin; imported as rigid, the skin attributes are dropped on export"
+            ));
+        }
+        infos.push(pd.info);
+    }
+    if degenerate > 0 {
+        warnings.push(format!(
+            "{mesh_ctx}: dropped {degenerate} triangles that are degenerate after welding"
+        ));
+    }
+    let skinned = SkinnedMesh {
+        positions,
+        influences,
+        bone_count,
+        wedge_vertex,
+        attributes: Attributes {
+            dim: layout.dim,
+            values: attr_values,
+        },
+        triangles,
+        triangle_group,
+    };
+    skinned
+        .validate()
+        .map_err(|e| ErrorKind::Invalid(format!("{mesh_ctx}: {e}")))?;
+    Ok(Part {
+        mesh_index: m,
+        name,
+        kind,
+        mesh: skinned,
+        layout,
+        primitives: infos,
+    })
+}
+
+/// The normalised influences of glTF vertex `v` and the raw weight sum.
+fn vertex_influences(
+    sets: &[(AccessorData, AccessorData)],
+    v: usize,
+    bone_count: usize,
+    ctx: &str,
+) -> KResult<(Influences, f64)> {
+    let mut pairs: Vec<(u32, f64)> = Vec::with_capacity(4 * sets.len());
+    for (set, (joints, weights)) in sets.iter().enumerate() {
+        for (&j, &w) in joints.get(v).iter().zip(weights.get(v)) {
+            if !w.is_finite() || w < 0.0 {
+                return Err(ErrorKind::BadWeights(format!(
+                    "{ctx}, vertex {v}: WEIGHTS_{set} has weight {w} (weights must be finite and >= 0)"
+                )));
+            }
+            if w == 0.0 {
+                continue;
+            }
+            if j < 0.0 || j >= bone_count as f64 || j.fract() != 0.0 {
+                return Err(ErrorKind::JointOutOfRange(format!(
+                    "{ctx}, vertex {v}: JOINTS_{set} refers to joint {j} with weight {w}, but the skin has {bone_count} joints"
+                )));
+            }
+            pairs.push((j as u32, w));
+        }
+    }
+    let inf = Influences::from_pairs(pairs);
+    // `+ 0.0` turns the empty sum's -0 into 0 for the message.
+    let sum = inf.sum() + 0.0;
+    if sum.is_nan() || sum < WEIGHT_SUM_MIN {
+        return Err(ErrorKind::BadWeights(format!(
+            "{ctx}, vertex {v}: skin weights sum to {} (at least {WEIGHT_SUM_MIN:e} needed to renormalise)",
+            if sum == 0.0 { "0".to_string() } else { format!("{:e}", sum as f32) }
+        )));
+    }
+    let norm = inf.normalized().ok_or_else(|| {
+        ErrorKind::BadWeights(format!("{ctx}, vertex {v}: skin weights sum to {sum}"))
+    })?;
+    Ok((norm, sum))
+}
+
+fn read_primitive(
+    doc: &Doc,
+    prim: &json::mesh::Primitive,
+    p: usize,
+    ctx: &str,
+    layout: &AttributeLayout,
+    kind: &PartKind,
+    warnings: &mut Vec<String>,
+) -> KResult<PrimData> {
+    let mode = match prim.mode {
+        Checked::Valid(m) => m,
+        Checked::Invalid => {
+            return Err(ErrorKind::Invalid(format!("{ctx}: invalid primitive mode")))
+        }
+    };
+    if matches!(
+        mode,
+        Mode::Points | Mode::Lines | Mode::LineLoop | Mode::LineStrip
+    ) {
+        return Err(ErrorKind::NonTriangle(format!(
+            "{ctx}: mode {} ({mode:?}); only TRIANGLES, TRIANGLE_STRIP and TRIANGLE_FAN can be simplified",
+            mode.as_gl_enum()
+        )));
+    }
+    if prim
+        .extensions
+        .as_ref()
+        .is_some_and(|e| e.others.contains_key("KHR_draco_mesh_compression"))
+    {
+        warnings.push(format!(
+            "{ctx}: has a KHR_draco_mesh_compression fallback; the uncompressed data is used"
+        ));
+    }
+    let Some(pos_acc) = prim.attributes.get(&Checked::Valid(Semantic::Positions)) else {
+        return Err(ErrorKind::Invalid(format!("{ctx}: no POSITION attribute")));
+    };
+    let positions = doc.read_accessor(pos_acc.value(), true, &format!("{ctx}, POSITION"))?;
+    if positions.comps != 3 {
+        return Err(ErrorKind::Invalid(format!(
+            "{ctx}: POSITION has {} components, expected VEC3",
+            positions.comps
+        )));
+    }
+    let n = positions.count;
+    if n > u32::MAX as usize / 2 {
+        return Err(ErrorKind::Unsupported(format!("{ctx}: {n} vertices")));
+    }
+
+    let mut present = vec![false; layout.columns.len()];
+    let mut components = vec![0usize; layout.columns.len()];
+    let mut columns = Vec::new();
+    for (k, acc) in primitive_columns(prim) {
+        let Some(col) = layout.columns.iter().position(|c| c.kind == k) else {
+            continue;
+        };
+        let actx = format!("{ctx}, {}", k.gltf_name());
+        let data = doc.read_accessor(acc, true, &actx)?;
+        check_count(&data, n, ctx, &k.gltf_name())?;
+        present[col] = true;
+        components[col] = data.comps;
+        columns.push((col, data));
+    }
+
+    let mut skin_sets = Vec::new();
+    let mut weight_format = None;
+    let mut joints_u16 = false;
+    for set in 0u32.. {
+        let j = prim.attributes.get(&Checked::Valid(Semantic::Joints(set)));
+        let w = prim.attributes.get(&Checked::Valid(Semantic::Weights(set)));
+        let (j, w) = match (j, w) {
+            (None, None) => break,
+            (Some(j), Some(w)) => (j.value(), w.value()),
+            _ => {
+                return Err(ErrorKind::Invalid(format!(
+                    "{ctx}: JOINTS_{set} and WEIGHTS_{set} must come in pairs"
+                )))
+            }
+        };
+        let jd = doc.read_accessor(j, false, &format!("{ctx}, JOINTS_{set}"))?;
+        let wd = doc.read_accessor(w, true, &format!("{ctx}, WEIGHTS_{set}"))?;
+        check_count(&jd, n, ctx, &format!("JOINTS_{set}"))?;
+        check_count(&wd, n, ctx, &format!("WEIGHTS_{set}"))?;
+        if jd.comps != 4 || wd.comps != 4 {
+            return Err(ErrorKind::Invalid(format!(
+                "{ctx}: JOINTS_{set}/WEIGHTS_{set} must be VEC4"
+            )));
+        }
+        if set == 0 {
+            weight_format = Some(match wd.component_type {
+                Some(ComponentType::U8) => WeightFormat::U8,
+                Some(ComponentType::U16) => WeightFormat::U16,
+                _ => WeightFormat::Float,
+            });
+            joints_u16 = jd.component_type != Some(ComponentType::U8);
+        }
+        skin_sets.push((jd, wd));
+    }
+    match kind {
+        PartKind::Skinned { .. } if skin_sets.is_empty() => {
+            return Err(ErrorKind::Invalid(format!(
+                "{ctx}: the mesh is used with a skin but this primitive has no JOINTS_0/WEIGHTS_0"
+            )))
+        }
+        PartKind::Rigid { .. } => weight_format = None,
+        _ => {}
+    }
+
+    let indices: Vec<u32> = match prim.indices {
+        Some(acc) => {
+            let d = doc.read_accessor(acc.value(), false, &format!("{ctx}, indices"))?;
+            if d.comps != 1 {
+                return Err(ErrorKind::Invalid(format!("{ctx}: indices must be SCALAR")));
+            }
+            let mut out = Vec::with_capacity(d.count);
+            for (i, &x) in d.values.iter().enumerate() {
+                if x < 0.0 || x >= n as f64 {
+                    return Err(ErrorKind::OutOfRange(format!(
+                        "{ctx}: index {i} is {x}, but the primitive has only {n} vertices"
+                    )));
+                }
+                out.push(x as u32);
+            }
+            out
+        }
+        None => (0..n as u32).collect(),
+    };
+    let corners = match mode {
+        Mode::Triangles => {
+            if indices.len() % 3 != 0 {
+                warnings.push(format!(
+                    "{ctx}: {} indices is not a multiple of 3; the last {} are ignored",
+                    indices.len(),
+                    indices.len() % 3
+                ));
+            }
+            let mut c = indices;
+            c.truncate(c.len() / 3 * 3);
+            c
+        }
+        Mode::TriangleStrip => {
+            let mut c = Vec::with_capacity(indices.len().saturating_sub(2) * 3);
+            for i in 0..indices.len().saturating_sub(2) {
+                // glTF 3.7.2.1: odd triangles swap their first two corners to keep winding.
+                if i % 2 == 0 {
+                    c.extend([indices[i], indices[i + 1], indices[i + 2]]);
+                } else {
+                    c.extend([indices[i + 1], indices[i], indices[i + 2]]);
+                }
+            }
+            c
+        }
+        _ => {
+            let mut c = Vec::with_capacity(indices.len().saturating_sub(2) * 3);
+            for i in 1..indices.len().saturating_sub(1) {
+                c.extend([indices[i], indices[i + 1], indices[0]]);
+            }
+            c
+        }
+    };
+    let info = PrimitiveInfo {
+        primitive: p,
+        present,
+        components,
+        weight_format,
+        joints_u16,
+        input_mode: mode.as_gl_enum(),
+        input_vertices: n,
+        input_triangles: corners.len() / 3,
+    };
+    Ok(PrimData {
+        positions,
+        columns,
+        skin_sets,
+        corners,
+        info,
+    })
+}

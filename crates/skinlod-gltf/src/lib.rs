@@ -1,0 +1,53 @@
+//! # skinlod-gltf: glTF 2.0 in and out of [`skinlod`]
+//!
+//! * [`load`] reads a .glb or .gltf (external buffers and images resolved next to it) and
+//!   turns every glTF mesh into a [`Part`]: one welded [`skinlod::SkinnedMesh`] combining the
+//!   mesh's triangle primitives, with an [`AttributeLayout`] that says how normals, tangents,
+//!   UVs, colours and morph deltas are packed into the per-wedge attributes.
+//! * [`sample_poses`] samples the file's animations into a [`skinlod::PoseSet`]: fit poses
+//!   (the bind pose plus farthest-point-sampled frames) and held-out poses, or generated
+//!   poses when the file has no usable animation.
+//! * [`save`] writes a .glb with the geometry of chosen parts replaced (e.g. by
+//!   `skinlod::simplify` output) and everything else (materials, textures, skins,
+//!   animations, node hierarchy, extensions) kept.
+//!
+//! Every failure is a [`GltfError`] that names the file and the place in it; no input
+//! makes these functions panic: every index into the document or its buffers is checked.
+//!
+//! Not supported (refused with [`ErrorKind::Unsupported`]): `KHR_draco_mesh_compression`,
+//! `EXT_meshopt_compression` and `KHR_mesh_quantization` when required (decompress with
+//! gltfpack or gltf-transform first), and URIs with a scheme other than `data:`. Sparse
+//! accessors are supported.
+//!
+//! ```no_run
+//! let asset = skinlod_gltf::load("Fox.glb")?;
+//! let poses = skinlod_gltf::sample_poses(&asset, 0, &skinlod_gltf::PoseOptions::default())?;
+//! println!("{} fit poses, {} held out", poses.poses.fit.len(), poses.poses.heldout.len());
+//! let copy = asset.parts[0].mesh.clone();
+//! skinlod_gltf::save(&asset, &[(0, &copy)], "Fox-copy.glb")?;
+//! # Ok::<(), skinlod_gltf::GltfError>(())
+//! ```
+
+#![warn(missing_docs)]
+
+mod anim;
+mod container;
+mod doc;
+mod error;
+mod export;
+mod import;
+mod quantize;
+
+pub use anim::{
+    node_trs_at, sample_poses, skin_matrices_at, ClipSelector, PoseOptions, SampledPoses,
+};
+pub use error::{ErrorKind, GltfError};
+pub use export::{save, SaveReport, MAX_EXPORT_INFLUENCES};
+pub use import::{
+    load, Asset, AttributeColumn, AttributeKind, AttributeLayout, Part, PartKind, PrimitiveInfo,
+    WeightFormat,
+};
+pub use quantize::{float_weights, quantize_weights};
+
+/// The glTF JSON model used by [`Asset::document`] (re-exported `gltf-json`).
+pub use gltf::json;

@@ -1,0 +1,244 @@
+//! Test helpers: the shared model folder, scratch directories and a tiny glTF builder.
+#![allow(dead_code)]
+
+use base64::Engine;
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// `/work/shared/models`, found as `$SKINLOD_SHARED/models` or `../../../shared/models`
+/// relative to this crate; `None` (with a printed reason) when absent.
+pub fn models_dir() -> Option<PathBuf> {
+    let candidates: Vec<PathBuf> = std::env::var_os("SKINLOD_SHARED")
+        .map(PathBuf::from)
+        .into_iter()
+        .chain(std::iter::once(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
+        ))
+        .collect();
+    for c in &candidates {
+        let m = c.join("models");
+        if m.join("MANIFEST.md").is_file() {
+            return Some(m);
+        }
+    }
+    println!(
+        "SKIPPED: no shared model folder (looked in {:?}; set SKINLOD_SHARED to the folder that holds models/)",
+        candidates
+    );
+    None
+}
+
+static COUNTER: AtomicUsize = AtomicUsize::new(0);
+
+/// A fresh empty directory under the system temp dir, removed on drop.
+pub struct Scratch(pub PathBuf);
+
+impl Scratch {
+    pub fn new(tag: &str) -> Scratch {
+        let n = COUNTER.fetch_add(1, Ordering::SeqCst);
+        let dir = std::env::temp_dir().join(format!(
+            "skinlod-gltf-test-{}-{tag}-{n}",
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        Scratch(dir)
+    }
+
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+
+    /// Names of the files in the directory.
+    pub fn files(&self) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(&self.0)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Builds buffer views and accessors into one binary blob.
+#[derive(Default)]
+pub struct Bin {
+    pub data: Vec<u8>,
+    pub views: Vec<Value>,
+    pub accessors: Vec<Value>,
+}
+
+impl Bin {
+    /// Appends `bytes` as a new buffer view; returns the view index.
+    pub fn view(&mut self, bytes: &[u8]) -> usize {
+        while self.data.len() % 4 != 0 {
+            self.data.push(0);
+        }
+        self.views.push(json!({
+            "buffer": 0, "byteOffset": self.data.len(), "byteLength": bytes.len()
+        }));
+        self.data.extend_from_slice(bytes);
+        self.views.len() - 1
+    }
+
+    /// Appends an accessor over a new view; returns the accessor index.
+    pub fn accessor(
+        &mut self,
+        bytes: &[u8],
+        count: usize,
+        ct: u32,
+        ty: &str,
+        extra: Value,
+    ) -> usize {
+        let v = self.view(bytes);
+        let mut a = json!({"bufferView": v, "count": count, "componentType": ct, "type": ty});
+        if let (Value::Object(a), Value::Object(e)) = (&mut a, extra) {
+            a.extend(e);
+        }
+        self.accessors.push(a);
+        self.accessors.len() - 1
+    }
+
+    pub fn floats(&mut self, v: &[f32], comps: usize, ty: &str, extra: Value) -> usize {
+        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        self.accessor(&bytes, v.len() / comps, 5126, ty, extra)
+    }
+}
+
+/// Interpolation and keys of the test joint's animation.
+pub struct AnimSpec {
+    pub interpolation: &'static str,
+    pub path: &'static str,
+    pub times: Vec<f32>,
+    /// Per key: 3 (translation) or 4 (rotation) values, times 3 for CUBICSPLINE.
+    pub values: Vec<f32>,
+}
+
+/// A two-joint skinned quad (4 vertices, 2 triangles): joint 0 at the origin, joint 1 at
+/// (0, 1, 0), vertices 0/1 on joint 0, 2/3 on joint 1. Returns the JSON and the binary.
+pub fn skinned_quad(anim: Option<AnimSpec>) -> (Value, Vec<u8>) {
+    let mut bin = Bin::default();
+    let pos: Vec<f32> = vec![-0.5, 0.0, 0.0, 0.5, 0.0, 0.0, 0.5, 2.0, 0.0, -0.5, 2.0, 0.0];
+    let p = bin.floats(
+        &pos,
+        3,
+        "VEC3",
+        json!({"min": [-0.5, 0.0, 0.0], "max": [0.5, 2.0, 0.0]}),
+    );
+    let nrm: Vec<f32> = [0.0, 0.0, 1.0].repeat(4);
+    let n = bin.floats(&nrm, 3, "VEC3", json!({}));
+    let joints: Vec<u8> = vec![0, 0, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0];
+    let j = bin.accessor(&joints, 4, 5121, "VEC4", json!({}));
+    let w: Vec<f32> = [1.0, 0.0, 0.0, 0.0].repeat(4);
+    let w = bin.floats(&w, 4, "VEC4", json!({}));
+    let idx: Vec<u8> = [0u16, 1, 2, 0, 2, 3]
+        .iter()
+        .flat_map(|i| i.to_le_bytes())
+        .collect();
+    let i = bin.accessor(&idx, 6, 5123, "SCALAR", json!({}));
+    #[rustfmt::skip]
+    let ibm: Vec<f32> = vec![
+        1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+        1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, -1.0, 0.0, 1.0,
+    ];
+    let ibm = bin.floats(&ibm, 16, "MAT4", json!({}));
+    let mut doc = json!({
+        "asset": {"version": "2.0", "generator": "skinlod-gltf tests"},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 2]}],
+        "nodes": [
+            {"name": "root", "children": [1]},
+            {"name": "joint1", "translation": [0.0, 1.0, 0.0]},
+            {"name": "quad", "mesh": 0, "skin": 0}
+        ],
+        "skins": [{"joints": [0, 1], "inverseBindMatrices": ibm}],
+        "meshes": [{"name": "quad", "primitives": [{
+            "attributes": {"POSITION": p, "NORMAL": n, "JOINTS_0": j, "WEIGHTS_0": w},
+            "indices": i
+        }]}],
+    });
+    if let Some(a) = anim {
+        let comps = if a.path == "rotation" { 4 } else { 3 };
+        let kind = if comps == 4 { "VEC4" } else { "VEC3" };
+        let input = bin.floats(
+            &a.times,
+            1,
+            "SCALAR",
+            json!({"min": [a.times[0]], "max": [*a.times.last().unwrap()]}),
+        );
+        let output = bin.floats(&a.values, comps, kind, json!({}));
+        doc["animations"] = json!([{
+            "name": "bend",
+            "samplers": [{"input": input, "output": output, "interpolation": a.interpolation}],
+            "channels": [{"sampler": 0, "target": {"node": 1, "path": a.path}}]
+        }]);
+    }
+    doc["accessors"] = Value::from(bin.accessors.clone());
+    doc["bufferViews"] = Value::from(bin.views.clone());
+    doc["buffers"] = json!([{"byteLength": bin.data.len()}]);
+    (doc, bin.data)
+}
+
+/// Bytes of a .glb holding `doc` and `bin`.
+pub fn glb_bytes(doc: &Value, bin: &[u8]) -> Vec<u8> {
+    let mut json = serde_json::to_vec(doc).unwrap();
+    while json.len() % 4 != 0 {
+        json.push(b' ');
+    }
+    let mut bin = bin.to_vec();
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let total = 12 + 8 + json.len() + 8 + bin.len();
+    let mut out = Vec::new();
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&json);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&bin);
+    out
+}
+
+/// Writes a .glb.
+pub fn write_glb(path: &Path, doc: &Value, bin: &[u8]) {
+    std::fs::write(path, glb_bytes(doc, bin)).unwrap();
+}
+
+/// Writes a .gltf with the buffer embedded as a base64 data URI.
+pub fn write_gltf_embedded(path: &Path, doc: &Value, bin: &[u8]) {
+    let mut doc = doc.clone();
+    let b64 = base64::engine::general_purpose::STANDARD.encode(bin);
+    doc["buffers"][0]["uri"] = Value::from(format!("data:application/octet-stream;base64,{b64}"));
+    std::fs::write(path, serde_json::to_vec_pretty(&doc).unwrap()).unwrap();
+}
+
+/// The skinlod binary to run: `$SKINLOD_CLI` if set, else the workspace's built binary when
+/// the CLI has the glTF commands wired in (`mod gltf_cmd` in skinlod-cli's main.rs).
+pub fn cli_binary() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("SKINLOD_CLI") {
+        return Some(PathBuf::from(p));
+    }
+    let main_rs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../skinlod-cli/src/main.rs");
+    let wired = std::fs::read_to_string(main_rs)
+        .map(|s| s.contains("mod gltf_cmd"))
+        .unwrap_or(false);
+    if !wired {
+        return None;
+    }
+    // target/<profile>/deps/<test binary>, so the CLI is two levels up.
+    let exe = std::env::current_exe().ok()?;
+    let dir = exe.parent()?.parent()?;
+    let bin = dir.join(format!("skinlod{}", std::env::consts::EXE_SUFFIX));
+    bin.is_file().then_some(bin)
+}
