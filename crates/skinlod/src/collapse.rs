@@ -122,6 +122,11 @@ pub struct SimplifyOptions {
     pub max_error: Option<f64>,
     /// Weight of border and seam constraint planes relative to the face quadrics.
     pub border_weight: f64,
+    /// Recognise rigidly segmented skinning (every triangle on one bone, every pose rigid) and
+    /// simplify it with the bind pose alone: the result is then exactly the static one, which
+    /// is what the method reduces to mathematically, without the rounding noise of summing
+    /// poses. Tests turn it off to check that reduction.
+    pub reduce_rigid: bool,
     /// Weight of the point quadric that keeps triangles evenly sized in flat regions,
     /// relative to the face quadrics (0 disables it; see `fill_quadrics`).
     pub regularize_vertices: f64,
@@ -137,6 +142,7 @@ impl Default for SimplifyOptions {
             max_error: None,
             border_weight: 1.0,
             regularize_vertices: 1e-3,
+            reduce_rigid: true,
         }
     }
 }
@@ -211,7 +217,10 @@ impl Simplifier {
     ) -> Result<Self, Error> {
         mesh.validate()?;
         check_options(mesh, poses, options)?;
-        let fit: Vec<Pose> = if options.method == Method::Static || poses.is_empty() {
+        let fit: Vec<Pose> = if options.method == Method::Static
+            || poses.is_empty()
+            || (options.reduce_rigid && is_rigidly_segmented(mesh, poses))
+        {
             vec![Pose::bind(mesh.bone_count)]
         } else {
             poses.to_vec()
@@ -898,25 +907,32 @@ impl State {
                 } else if seen.contains(&key) {
                     return false;
                 }
+                // In the bind pose, refuse near-flips too (the normal turning by more than
+                // about 78 degrees), as rest-pose simplifiers do to keep triangles well shaped.
+                // In the example poses, refuse true flips and slivers only: near joints a
+                // triangle legitimately turns a lot, and a stricter test there leaves the
+                // pose-aware methods too few legal collapses near the end of a simplification.
+                let rest_old = tv.map(|x| self.positions[x as usize]);
+                let rest_new = nv.map(|x| {
+                    if x == b {
+                        plan.cand.position
+                    } else {
+                        self.positions[x as usize]
+                    }
+                });
+                if !keeps_orientation(rest_old, rest_new, 0.2) {
+                    return false;
+                }
                 for pj in 0..j {
-                    let old = |k: usize| self.posed[tv[k] as usize * j + pj];
-                    let new = |k: usize| {
-                        if nv[k] == b {
+                    let old = tv.map(|x| self.posed[x as usize * j + pj]);
+                    let new = nv.map(|x| {
+                        if x == b {
                             new_posed[pj]
                         } else {
-                            self.posed[nv[k] as usize * j + pj]
+                            self.posed[x as usize * j + pj]
                         }
-                    };
-                    let n0 = (old(1) - old(0)).cross(old(2) - old(0));
-                    let n1 = (new(1) - new(0)).cross(new(2) - new(0));
-                    let l0 = n0.length();
-                    let l1 = n1.length();
-                    if l0 == 0.0 {
-                        continue;
-                    }
-                    // Refuse flips and near-flips (normal turning by more than ~78 degrees),
-                    // and triangles collapsing to a sliver of no area.
-                    if n0.dot(n1) <= 0.2 * l0 * l1 || l1 <= 1e-12 * l0 {
+                    });
+                    if !keeps_orientation(old, new, 0.0) {
                         return false;
                     }
                 }
@@ -1033,6 +1049,56 @@ impl State {
         }
         out
     }
+}
+
+/// True when every triangle lies on a single bone with weight one and every pose moves the
+/// bones rigidly (up to one uniform scale per pose). Each posed quadric is then the bind-pose quadric moved rigidly, so every
+/// pose-aware error is a fixed multiple of the bind-pose error and all methods make the same
+/// collapses (the paper's method reduces to QEM). Using the bind pose alone gives exactly that
+/// result, without the rounding noise of summing poses, and faster.
+fn is_rigidly_segmented(mesh: &SkinnedMesh, poses: &[Pose]) -> bool {
+    let single = |v: u32| {
+        let inf = &mesh.influences[v as usize];
+        (inf.len() == 1).then(|| inf.0[0].0)
+    };
+    let mut used = vec![false; mesh.bone_count];
+    for t in 0..mesh.triangle_count() {
+        let [a, b, c] = mesh.triangle_vertices(t);
+        match (single(a), single(b), single(c)) {
+            (Some(x), Some(y), Some(z)) if x == y && y == z => used[x as usize] = true,
+            _ => return false,
+        }
+    }
+    // Rigid up to one uniform scale per pose: each pose's error is then the bind error times
+    // a constant, which does not change the order of collapses. The tolerance absorbs the
+    // rounding of animation data stored as f32.
+    poses.iter().all(|p| {
+        let mut scale2: Option<f64> = None;
+        p.skin.iter().zip(&used).filter(|(_, &u)| u).all(|(s, _)| {
+            let m = s.matrix3;
+            let g = m.transpose() * m;
+            let s2 = *scale2.get_or_insert(g.x_axis.x);
+            s2 > 0.0
+                && m.determinant() > 0.0
+                && (g - glam::DMat3::IDENTITY * s2)
+                    .to_cols_array()
+                    .iter()
+                    .all(|x| x.abs() < 1e-4 * s2)
+        })
+    })
+}
+
+/// Whether a triangle moved from `old` to `new` corners keeps its orientation: the normal
+/// turns by less than `acos(min_cos)` and the area does not vanish. A degenerate `old`
+/// triangle has no orientation to keep.
+fn keeps_orientation(old: [DVec3; 3], new: [DVec3; 3], min_cos: f64) -> bool {
+    let n0 = (old[1] - old[0]).cross(old[2] - old[0]);
+    let n1 = (new[1] - new[0]).cross(new[2] - new[0]);
+    let (l0, l1) = (n0.length(), n1.length());
+    if l0 == 0.0 {
+        return true;
+    }
+    n0.dot(n1) > min_cos * l0 * l1 && l1 > 1e-12 * l0
 }
 
 /// Bounding-box diagonal of a point set (0 for an empty set).

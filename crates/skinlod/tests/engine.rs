@@ -171,7 +171,14 @@ fn single_bone_mesh_reduces_to_static_qem() {
     let target = Target::Triangles(300);
     let s = simplify(&mesh, &poses, target, &opts(Method::Static)).unwrap();
     for method in [Method::Mohr, Method::Articulated] {
+        // With the shortcut, identical by construction; without it, by the mathematics.
         let a = simplify(&mesh, &poses, target, &opts(method)).unwrap();
+        assert_eq!(a, s);
+        let o = SimplifyOptions {
+            reduce_rigid: false,
+            ..opts(method)
+        };
+        let a = simplify(&mesh, &poses, target, &o).unwrap();
         assert_eq!(a.triangle_count(), s.triangle_count());
         // Same collapses in the same order: the same triangles, and positions equal up to the
         // rounding of summing rigidly transformed quadrics.
