@@ -8,13 +8,15 @@ use anyhow::{Context, Result};
 use serde::Serialize;
 use skinlod::metric::{MetricOptions, Reference};
 use skinlod::{models, Method, Simplifier, SimplifyOptions, Target};
+use skinlod_gltf::BuildOptions;
 use std::path::PathBuf;
 use std::time::Instant;
 
 /// Options of `skinlod demo`.
 #[derive(clap::Args, Debug)]
 pub struct DemoArgs {
-    /// Output folder for demo.json, demo.md (and the LODs as .glb when available).
+    /// Output folder for demo.json, demo.md and the originals and LODs as .glb (animated with
+    /// the fit and held-out poses as clips).
     #[arg(short, long, default_value = "out")]
     pub output: PathBuf,
     /// Built-in models to run, comma-separated.
@@ -39,6 +41,9 @@ pub struct DemoArgs {
     /// No progress bars.
     #[arg(long)]
     pub quiet: bool,
+    /// Do not write the originals and LODs as .glb files.
+    #[arg(long)]
+    pub no_glb: bool,
 }
 
 /// `{"rms": .., "max": ..}` as fractions of the posed original's bounding-box diagonal.
@@ -120,6 +125,12 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             );
         }
         let reference = Reference::new(&model.mesh, &model.poses, &metric);
+        let glb = BuildOptions::default();
+        if !args.no_glb {
+            let path = args.output.join(format!("{}.glb", model.name));
+            skinlod_gltf::write_model(&path, &model, &glb)
+                .with_context(|| format!("cannot write {}", path.display()))?;
+        }
         for (method, limit) in runs(args.max_influences) {
             let options = SimplifyOptions {
                 method,
@@ -138,6 +149,13 @@ pub fn run(args: &DemoArgs) -> Result<()> {
                 });
                 let seconds = start.elapsed().as_secs_f64();
                 let report = reference.evaluate(&lod);
+                if !args.no_glb {
+                    let name = format!("{}_{}_l{}_{}", model.name, method.name(), limit, target);
+                    let path = args.output.join(format!("{name}.glb"));
+                    let clips = skinlod_gltf::model_clips(&model);
+                    skinlod_gltf::write_skinned(&path, &name, &lod, &model.skeleton, &clips, &glb)
+                        .with_context(|| format!("cannot write {}", path.display()))?;
+                }
                 records.push(DemoRecord {
                     model: model.name.clone(),
                     method: method.name().into(),

@@ -2,6 +2,7 @@
 //! animate. See the README for a tour.
 
 mod bench;
+mod compare;
 mod demo;
 mod gltf_cmd;
 mod output;
@@ -27,6 +28,9 @@ enum Command {
     Simplify(gltf_cmd::SimplifyArgs),
     /// Write a LOD chain of a skinned glTF/GLB, one .glb per level.
     Lods(gltf_cmd::LodsArgs),
+    /// Compare a simplified glTF/GLB (made by any tool) with its original in motion: RMS and
+    /// maximum surface distance at the original's animation frames, per frame and in summary.
+    Compare(compare::CompareArgs),
     /// Time the engine on the built-in models, with meshoptimizer as the in-run baseline.
     Bench(bench::BenchArgs),
 }
@@ -37,6 +41,7 @@ fn main() {
         Some(Command::Demo(a)) => demo::run(&a),
         Some(Command::Simplify(a)) => gltf_cmd::run_simplify(&a),
         Some(Command::Lods(a)) => gltf_cmd::run_lods(&a),
+        Some(Command::Compare(a)) => compare::run(&a),
         Some(Command::Bench(a)) => bench::run(&a),
         None => demo::run(&demo::DemoArgs::default_args()),
     };

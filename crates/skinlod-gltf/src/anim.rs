@@ -67,6 +67,25 @@ impl Default for PoseOptions {
     }
 }
 
+/// Where one pose of [`SampledPoses`] came from, exactly (the labels round the time).
+///
+/// A [`PoseSource::Frame`] can be re-created in the scene of this file or of another file
+/// with the same clip, e.g. with [`ScenePoser::pose`](crate::ScenePoser::pose).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PoseSource {
+    /// The bind pose: every skin matrix the identity.
+    Bind,
+    /// Animation `clip` (an index into the document's animations) at `time` seconds.
+    Frame {
+        /// Index of the animation in the document.
+        clip: usize,
+        /// Time in seconds, in the clip's own time line (not shifted to start at zero).
+        time: f64,
+    },
+    /// The `n`-th pose generated from the skeleton (see [`sample_poses`]).
+    Generated(usize),
+}
+
 /// The result of [`sample_poses`]: poses for one part plus where each came from.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SampledPoses {
@@ -76,6 +95,10 @@ pub struct SampledPoses {
     pub fit_labels: Vec<String>,
     /// One label per held-out pose.
     pub heldout_labels: Vec<String>,
+    /// One source per fit pose, parallel to `fit_labels`.
+    pub fit_sources: Vec<PoseSource>,
+    /// One source per held-out pose, parallel to `heldout_labels`.
+    pub heldout_sources: Vec<PoseSource>,
     /// Human-readable remarks: generated poses, missing clips, normalisation.
     pub notes: Vec<String>,
     /// True when some poses were generated rather than taken from animations.
@@ -136,14 +159,14 @@ impl Local {
 }
 
 /// The node hierarchy: parents, an order with parents first, and rest transforms.
-struct Hierarchy {
-    parents: Vec<Option<usize>>,
+pub(crate) struct Hierarchy {
+    pub(crate) parents: Vec<Option<usize>>,
     order: Vec<usize>,
     rest: Vec<Local>,
 }
 
 impl Hierarchy {
-    fn new(root: &json::Root) -> KResult<Hierarchy> {
+    pub(crate) fn new(root: &json::Root) -> KResult<Hierarchy> {
         let n = root.nodes.len();
         let mut parents = vec![None; n];
         for (i, node) in root.nodes.iter().enumerate() {
@@ -204,6 +227,15 @@ impl Hierarchy {
         })
     }
 
+    /// World matrices of every node with `clip` applied at time `t` (`None` = rest pose).
+    pub(crate) fn world_at(&self, clip: Option<&Clip>, t: f64) -> Vec<DMat4> {
+        let mut locals = self.rest.clone();
+        if let Some(c) = clip {
+            apply_clip(c, t, &mut locals);
+        }
+        self.world(&locals)
+    }
+
     fn world(&self, locals: &[Local]) -> Vec<DMat4> {
         let mut world = vec![DMat4::IDENTITY; locals.len()];
         for &i in &self.order {
@@ -228,14 +260,45 @@ struct Channel {
 }
 
 #[derive(Clone, Debug)]
-struct Clip {
-    name: String,
+pub(crate) struct Clip {
+    pub(crate) name: String,
     channels: Vec<Channel>,
-    start: f64,
-    end: f64,
+    pub(crate) start: f64,
+    pub(crate) end: f64,
 }
 
-fn load_clip(doc: &Doc, a: usize) -> KResult<Clip> {
+impl Clip {
+    /// The `n` times [`sample_poses`] samples: uniform from start to end, both included.
+    pub(crate) fn sample_times(&self, n: usize) -> Vec<f64> {
+        let n = n.max(1);
+        (0..n)
+            .map(|i| {
+                if n == 1 {
+                    self.start
+                } else {
+                    self.start + (self.end - self.start) * i as f64 / (n - 1) as f64
+                }
+            })
+            .collect()
+    }
+
+    /// Every keyframe time of every node channel, sorted, exact duplicates removed.
+    pub(crate) fn keyframe_times(&self) -> Vec<f64> {
+        let mut t: Vec<f64> = self
+            .channels
+            .iter()
+            .flat_map(|c| c.times.iter().copied())
+            .collect();
+        t.sort_by(f64::total_cmp);
+        t.dedup();
+        if t.is_empty() {
+            t.push(self.start);
+        }
+        t
+    }
+}
+
+pub(crate) fn load_clip(doc: &Doc, a: usize) -> KResult<Clip> {
     let anim = &doc.root.animations[a];
     let name = anim
         .name
@@ -435,47 +498,52 @@ struct Bones {
     weighted: Vec<usize>,
 }
 
+/// The joint nodes of skin `skin` and their inverse bind matrices (identity by default),
+/// every index checked; `ctx` names who uses the skin in messages.
+pub(crate) fn skin_joints(doc: &Doc, skin: usize, ctx: &str) -> KResult<(Vec<usize>, Vec<DMat4>)> {
+    let s = doc
+        .root
+        .skins
+        .get(skin)
+        .ok_or_else(|| ErrorKind::Invalid(format!("{ctx}: skin {skin} does not exist")))?;
+    let nodes: Vec<usize> = s.joints.iter().map(|j| j.value()).collect();
+    for j in &nodes {
+        if *j >= doc.root.nodes.len() {
+            return Err(ErrorKind::Invalid(format!(
+                "{ctx}: skin {skin} lists joint node {j}, which does not exist"
+            )));
+        }
+    }
+    let ibm = match s.inverse_bind_matrices {
+        Some(a) => {
+            let d = doc.read_accessor(
+                a.value(),
+                true,
+                &format!("skin {skin}, inverseBindMatrices"),
+            )?;
+            if d.comps != 16 || d.count < nodes.len() {
+                return Err(ErrorKind::Invalid(format!(
+                    "skin {skin}: inverseBindMatrices must be {} MAT4, found {} elements of {} components",
+                    nodes.len(),
+                    d.count,
+                    d.comps
+                )));
+            }
+            (0..nodes.len())
+                .map(|k| DMat4::from_cols_slice(d.get(k)))
+                .collect()
+        }
+        None => vec![DMat4::IDENTITY; nodes.len()],
+    };
+    Ok((nodes, ibm))
+}
+
 fn part_bones(doc: &Doc, part: &Part, h: &Hierarchy) -> KResult<Bones> {
     let ctx = format!("mesh {} '{}'", part.mesh_index, part.name);
     let (nodes, ibm) = match part.kind {
         PartKind::Skinned { skin, .. } => {
-            let s =
-                doc.root.skins.get(skin).ok_or_else(|| {
-                    ErrorKind::Invalid(format!("{ctx}: skin {skin} does not exist"))
-                })?;
-            let nodes: Vec<Option<usize>> = s.joints.iter().map(|j| Some(j.value())).collect();
-            for j in nodes.iter().flatten() {
-                if *j >= doc.root.nodes.len() {
-                    return Err(ErrorKind::Invalid(format!(
-                        "{ctx}: skin {skin} lists joint node {j}, which does not exist"
-                    )));
-                }
-            }
-            let ibm = match s.inverse_bind_matrices {
-                Some(a) => {
-                    let d = doc.read_accessor(
-                        a.value(),
-                        true,
-                        &format!("skin {skin}, inverseBindMatrices"),
-                    )?;
-                    if d.comps != 16 || d.count < nodes.len() {
-                        return Err(ErrorKind::Invalid(format!(
-                            "skin {skin}: inverseBindMatrices must be {} MAT4, found {} elements of {} components",
-                            nodes.len(),
-                            d.count,
-                            d.comps
-                        )));
-                    }
-                    (0..nodes.len())
-                        .map(|k| {
-                            let v = d.get(k);
-                            DMat4::from_cols_slice(v)
-                        })
-                        .collect()
-                }
-                None => vec![DMat4::IDENTITY; nodes.len()],
-            };
-            (nodes, ibm)
+            let (nodes, ibm) = skin_joints(doc, skin, &ctx)?;
+            (nodes.into_iter().map(Some).collect(), ibm)
         }
         PartKind::Rigid { node } => (vec![node], vec![DMat4::IDENTITY]),
     };
@@ -683,7 +751,7 @@ impl Rng {
     }
 }
 
-fn resolve_clips(doc: &Doc, sel: &Option<Vec<ClipSelector>>) -> KResult<Vec<usize>> {
+pub(crate) fn resolve_clips(doc: &Doc, sel: &Option<Vec<ClipSelector>>) -> KResult<Vec<usize>> {
     let n = doc.root.animations.len();
     let Some(sel) = sel else {
         return Ok((0..n).collect());
@@ -792,41 +860,40 @@ fn sample_inner(asset: &Asset, part_idx: usize, options: &PoseOptions) -> KResul
     let mut notes = vec![gnote];
     let bind = Pose::bind(bone_count);
 
-    // Candidates: (label, skin matrices).
-    let mut cands: Vec<(String, Vec<DAffine3>)> = Vec::new();
+    // Candidates: ((label, source), skin matrices).
+    type Cand = ((String, PoseSource), Vec<DAffine3>);
+    let mut cands: Vec<Cand> = Vec::new();
     let mut non_finite = 0usize;
-    let mut push =
-        |label: String, skin: Vec<DAffine3>, cands: &mut Vec<(String, Vec<DAffine3>)>| {
-            if skin.iter().any(|m| !m.is_finite()) {
-                non_finite += 1;
-                return;
-            }
-            if same_pose(&skin, &bind.skin, &bones.weighted, diag) {
-                return;
-            }
-            if cands
-                .iter()
-                .any(|(_, s)| same_pose(s, &skin, &bones.weighted, diag))
-            {
-                return;
-            }
-            cands.push((label, skin));
-        };
+    let mut push = |label: (String, PoseSource), skin: Vec<DAffine3>, cands: &mut Vec<Cand>| {
+        if skin.iter().any(|m| !m.is_finite()) {
+            non_finite += 1;
+            return;
+        }
+        if same_pose(&skin, &bind.skin, &bones.weighted, diag) {
+            return;
+        }
+        if cands
+            .iter()
+            .any(|(_, s)| same_pose(s, &skin, &bones.weighted, diag))
+        {
+            return;
+        }
+        cands.push((label, skin));
+    };
     let moving = bones.nodes.iter().any(Option::is_some);
     if moving {
         for a in resolve_clips(doc, &options.clips)? {
             let clip = load_clip(doc, a)?;
-            let n = options.frames_per_clip.max(1);
-            for i in 0..n {
-                let t = if n == 1 {
-                    clip.start
-                } else {
-                    clip.start + (clip.end - clip.start) * i as f64 / (n - 1) as f64
-                };
+            for t in clip.sample_times(options.frames_per_clip) {
                 let mut locals = h.rest.clone();
                 apply_clip(&clip, t, &mut locals);
                 let skin = normalize(skin_matrices(&bones, &h.world(&locals)));
-                push(format!("'{}' t={t:.3}s", clip.name), skin, &mut cands);
+                let source = PoseSource::Frame { clip: a, time: t };
+                push(
+                    (format!("'{}' t={t:.3}s", clip.name), source),
+                    skin,
+                    &mut cands,
+                );
             }
         }
     }
@@ -863,7 +930,11 @@ fn sample_inner(asset: &Asset, part_idx: usize, options: &PoseOptions) -> KResul
                 locals[*n] = Local::Trs(trs);
             }
             let skin = normalize(skin_matrices(&bones, &h.world(&locals)));
-            push(format!("generated {i}"), skin, &mut cands);
+            push(
+                (format!("generated {i}"), PoseSource::Generated(i)),
+                skin,
+                &mut cands,
+            );
         }
         synthetic = true;
         notes.push(format!(
@@ -906,12 +977,15 @@ fn sample_inner(asset: &Asset, part_idx: usize, options: &PoseOptions) -> KResul
         heldout: Vec::new(),
     };
     let mut fit_labels = vec!["bind".to_string()];
+    let mut fit_sources = vec![PoseSource::Bind];
     let mut heldout_labels = Vec::new();
+    let mut heldout_sources = Vec::new();
     for &i in &fit_idx {
         poses.fit.push(Pose {
             skin: cands[i].1.clone(),
         });
-        fit_labels.push(cands[i].0.clone());
+        fit_labels.push(cands[i].0 .0.clone());
+        fit_sources.push(cands[i].0 .1);
     }
     let rest: Vec<usize> = (0..cands.len()).filter(|i| !in_fit.contains(i)).collect();
     let keep: Vec<usize> = match options.max_heldout {
@@ -923,10 +997,11 @@ fn sample_inner(asset: &Asset, part_idx: usize, options: &PoseOptions) -> KResul
     };
     let keep: HashSet<usize> = keep.into_iter().collect();
     let dropped = cands.len() - fit_idx.len() - keep.len();
-    for (i, (label, skin)) in cands.into_iter().enumerate() {
+    for (i, ((label, source), skin)) in cands.into_iter().enumerate() {
         if keep.contains(&i) {
             poses.heldout.push(Pose { skin });
             heldout_labels.push(label);
+            heldout_sources.push(source);
         }
     }
     if dropped > 0 {
@@ -941,6 +1016,8 @@ fn sample_inner(asset: &Asset, part_idx: usize, options: &PoseOptions) -> KResul
         poses,
         fit_labels,
         heldout_labels,
+        fit_sources,
+        heldout_sources,
         notes,
         synthetic,
         normalization: g,

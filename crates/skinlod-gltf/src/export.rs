@@ -199,8 +199,23 @@ fn build_primitive(
     let mut local = vec![u32::MAX; m.wedge_vertex.len()];
     let mut wedges: Vec<usize> = Vec::new();
     let mut tris: Vec<u32> = Vec::new();
+    // Flat-shaded primitives get one vertex per corner, carrying its face normal.
+    let mut face_normals: Vec<glam::Vec3> = Vec::new();
     for (t, tri) in m.triangles.iter().enumerate() {
         if m.triangle_group[t] as usize != g {
+            continue;
+        }
+        if info.flat_normals {
+            let p = |k: usize| m.positions[m.wedge_vertex[tri[k] as usize] as usize];
+            let n = (p(1) - p(0))
+                .cross(p(2) - p(0))
+                .normalize_or_zero()
+                .as_vec3();
+            for &w in tri {
+                tris.push(wedges.len() as u32);
+                wedges.push(w as usize);
+                face_normals.push(n);
+            }
             continue;
         }
         for &w in tri {
@@ -242,9 +257,12 @@ fn build_primitive(
         match &col.kind {
             AttributeKind::Normal => {
                 comps = 3;
-                for &w in &wedges {
+                for (i, &w) in wedges.iter().enumerate() {
                     let r = row(w);
-                    let v = glam::Vec3::new(r[0], r[1], r[2]);
+                    let v = match face_normals.get(i) {
+                        Some(&n) => n,
+                        None => glam::Vec3::new(r[0], r[1], r[2]),
+                    };
                     let u = v.normalize_or_zero();
                     if u == glam::Vec3::ZERO {
                         zero_normals += 1;
@@ -918,7 +936,7 @@ fn save_inner(
     Ok(report)
 }
 
-fn write_atomically(path: &Path, bytes: &[u8]) -> KResult<()> {
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> KResult<()> {
     let name = path
         .file_name()
         .ok_or_else(|| ErrorKind::Output("the output path has no file name".into()))?;

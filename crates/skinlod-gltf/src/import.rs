@@ -125,6 +125,11 @@ pub struct PrimitiveInfo {
     /// Number of triangles in the input (after strip/fan conversion, before dropping
     /// triangles that welding made degenerate).
     pub input_triangles: usize,
+    /// The primitive is flat shaded: every corner's normal is its triangle's face normal.
+    /// Its normals are then not imported as attributes (they would make every vertex a seam
+    /// junction and lock it); export writes face normals of the simplified triangles, so the
+    /// faceted look is kept exactly.
+    pub flat_normals: bool,
 }
 
 /// Where a part's geometry lives in the scene.
@@ -441,8 +446,13 @@ fn build_part(
     let mut infos = Vec::with_capacity(prims.len());
     let mut row = vec![0f32; layout.dim];
 
-    for (g, pd) in prims.into_iter().enumerate() {
+    for (g, mut pd) in prims.into_iter().enumerate() {
         let ctx = format!("{mesh_ctx}, primitive {}", pd.info.primitive);
+        let normal_col = layout
+            .columns
+            .iter()
+            .position(|c| c.kind == AttributeKind::Normal);
+        pd.info.flat_normals = normal_col.is_some_and(|c| is_flat_shaded(&pd, c));
         let n = pd.positions.count;
         let mut local: Vec<u32> = vec![u32::MAX; n];
         let mut renormalised = 0usize;
@@ -498,6 +508,9 @@ fn build_part(
                         }
                         if matches!(column.kind, AttributeKind::Color(_)) && vals.len() == 3 {
                             row[column.offset + 3] = 1.0;
+                        }
+                        if pd.info.flat_normals && column.kind == AttributeKind::Normal {
+                            row[column.offset..column.offset + column.width].fill(0.0);
                         }
                     }
                     let wkey = (g as u32, vid, row.iter().map(|x| x.to_bits()).collect());
@@ -562,6 +575,35 @@ fn build_part(
 }
 
 /// The normalised influences of glTF vertex `v` and the raw weight sum.
+/// Whether every corner normal of the primitive equals its triangle's face normal (within
+/// about 1.5 degrees), i.e. the primitive is flat shaded. Degenerate triangles are ignored;
+/// a primitive without a proper triangle is not flat.
+fn is_flat_shaded(pd: &PrimData, normal_col: usize) -> bool {
+    let Some((_, normals)) = pd.columns.iter().find(|(c, _)| *c == normal_col) else {
+        return false;
+    };
+    let mut any = false;
+    for tri in pd.corners.chunks_exact(3) {
+        let p = |k: usize| {
+            let q = pd.positions.get(tri[k] as usize);
+            DVec3::new(q[0], q[1], q[2])
+        };
+        let face = (p(1) - p(0)).cross(p(2) - p(0));
+        let Some(face) = face.try_normalize() else {
+            continue;
+        };
+        for &v in tri {
+            let q = normals.get(v as usize);
+            let n = DVec3::new(q[0], q[1], q[2]).normalize_or_zero();
+            if n.dot(face) < 0.9997 {
+                return false;
+            }
+        }
+        any = true;
+    }
+    any
+}
+
 fn vertex_influences(
     sets: &[(AccessorData, AccessorData)],
     v: usize,
@@ -770,6 +812,7 @@ fn read_primitive(
         input_mode: mode.as_gl_enum(),
         input_vertices: n,
         input_triangles: corners.len() / 3,
+        flat_normals: false,
     };
     Ok(PrimData {
         positions,

@@ -7,9 +7,15 @@
 //! * [`sample_poses`] samples the file's animations into a [`skinlod::PoseSet`]: fit poses
 //!   (the bind pose plus farthest-point-sampled frames) and held-out poses, or generated
 //!   poses when the file has no usable animation.
+//! * [`ScenePoser`] poses the whole scene (every mesh node, skinned or rigid) in world space
+//!   at any time of any clip, as one triangle soup: what a viewer draws, independent of how
+//!   the file splits it into nodes, meshes and primitives (used by `skinlod compare`).
 //! * [`save`] writes a .glb with the geometry of chosen parts replaced (e.g. by
 //!   `skinlod::simplify` output) and everything else (materials, textures, skins,
 //!   animations, node hierarchy, extensions) kept.
+//! * [`write_skinned`] (and [`write_model`] for the built-in [`skinlod::models`]) writes a
+//!   mesh that never came from a file as a new animated .glb: a joint node hierarchy, a
+//!   skin, the mesh with computed normals, and one animation per clip of poses.
 //!
 //! Every failure is a [`GltfError`] that names the file and the place in it; no input
 //! makes these functions panic: every index into the document or its buffers is checked.
@@ -31,16 +37,20 @@
 #![warn(missing_docs)]
 
 mod anim;
+mod build;
 mod container;
 mod doc;
 mod error;
 mod export;
 mod import;
 mod quantize;
+mod scene;
 
 pub use anim::{
-    node_trs_at, sample_poses, skin_matrices_at, ClipSelector, PoseOptions, SampledPoses,
+    node_trs_at, sample_poses, skin_matrices_at, ClipSelector, PoseOptions, PoseSource,
+    SampledPoses,
 };
+pub use build::{model_clips, write_model, write_skinned, BuildOptions, BuildReport, PoseClip};
 pub use error::{ErrorKind, GltfError};
 pub use export::{save, SaveReport, MAX_EXPORT_INFLUENCES};
 pub use import::{
@@ -48,6 +58,7 @@ pub use import::{
     WeightFormat,
 };
 pub use quantize::{float_weights, quantize_weights};
+pub use scene::{posed_scene, select_clips, MeshInstance, ScenePoser, SceneSoup};
 
 /// The glTF JSON model used by [`Asset::document`] (re-exported `gltf-json`).
 pub use gltf::json;

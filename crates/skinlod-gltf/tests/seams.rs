@@ -98,3 +98,56 @@ fn no_output_triangle_straddles_a_uv_seam() {
         }
     }
 }
+
+/// Flat-shaded primitives (RobotExpressive's rigid parts) would lock every vertex if their
+/// per-face normals were seams. They are recognised, simplified as one surface, and written
+/// back with the face normals of the new triangles, so the faceted look survives.
+#[test]
+fn flat_shaded_parts_simplify_and_stay_flat() {
+    let Some(dir) = common::models_dir() else {
+        return;
+    };
+    let asset = skinlod_gltf::load(dir.join("RobotExpressive.glb")).unwrap();
+    let flat: Vec<usize> = (0..asset.parts.len())
+        .filter(|&i| asset.parts[i].primitives.iter().all(|p| p.flat_normals))
+        .filter(|&i| asset.parts[i].mesh.triangle_count() >= 200)
+        .collect();
+    assert!(!flat.is_empty(), "RobotExpressive has flat-shaded parts");
+    let o = SimplifyOptions {
+        method: Method::Static,
+        ..SimplifyOptions::default()
+    };
+    let lods: Vec<(usize, SkinnedMesh)> = flat
+        .iter()
+        .map(|&i| {
+            let m = &asset.parts[i].mesh;
+            let lod = simplify(m, &[], Target::Ratio(0.25), &o).unwrap();
+            assert!(
+                lod.triangle_count() <= m.triangle_count() * 3 / 10,
+                "{}: {} -> {}",
+                asset.parts[i].name,
+                m.triangle_count(),
+                lod.triangle_count()
+            );
+            (i, lod)
+        })
+        .collect();
+    let scratch = common::Scratch::new("flat");
+    let out = scratch.0.join("robot.glb");
+    let refs: Vec<(usize, &SkinnedMesh)> = lods.iter().map(|(i, m)| (*i, m)).collect();
+    skinlod_gltf::save(&asset, &refs, &out).unwrap();
+    let back = skinlod_gltf::load(&out).unwrap();
+    for (i, lod) in &lods {
+        let part = back
+            .parts
+            .iter()
+            .find(|p| p.mesh_index == asset.parts[*i].mesh_index)
+            .unwrap();
+        assert_eq!(part.mesh.triangle_count(), lod.triangle_count());
+        assert!(
+            part.primitives.iter().all(|p| p.flat_normals),
+            "{}: written normals are not the face normals",
+            part.name
+        );
+    }
+}

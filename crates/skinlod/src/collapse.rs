@@ -122,6 +122,11 @@ pub struct SimplifyOptions {
     pub max_error: Option<f64>,
     /// Weight of border and seam constraint planes relative to the face quadrics.
     pub border_weight: f64,
+    /// Add the bind pose to the example poses when they do not contain it. The mesh was
+    /// authored there and it sits in the middle of most motion, so fitting it too keeps
+    /// positions from over-fitting the few extreme poses given (method.md: "the bind pose
+    /// itself is a valid pose").
+    pub include_bind_pose: bool,
     /// Recognise rigidly segmented skinning (every triangle on one bone, every pose rigid) and
     /// simplify it with the bind pose alone: the result is then exactly the static one, which
     /// is what the method reduces to mathematically, without the rounding noise of summing
@@ -143,6 +148,7 @@ impl Default for SimplifyOptions {
             border_weight: 1.0,
             regularize_vertices: 1e-3,
             reduce_rigid: true,
+            include_bind_pose: true,
         }
     }
 }
@@ -223,7 +229,12 @@ impl Simplifier {
         {
             vec![Pose::bind(mesh.bone_count)]
         } else {
-            poses.to_vec()
+            let mut fit = poses.to_vec();
+            let bind = Pose::bind(mesh.bone_count);
+            if options.include_bind_pose && !fit.iter().any(is_bind) {
+                fit.push(bind);
+            }
+            fit
         };
         let state = State::new(mesh, fit, options);
         Ok(Simplifier {
@@ -1049,6 +1060,17 @@ impl State {
         }
         out
     }
+}
+
+/// Whether every skin matrix of `pose` is the identity (to rounding).
+fn is_bind(pose: &Pose) -> bool {
+    pose.skin.iter().all(|s| {
+        (s.matrix3 - glam::DMat3::IDENTITY)
+            .to_cols_array()
+            .iter()
+            .all(|x| x.abs() < 1e-9)
+            && s.translation.length() < 1e-9
+    })
 }
 
 /// True when every triangle lies on a single bone with weight one and every pose moves the

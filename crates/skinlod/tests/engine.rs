@@ -224,6 +224,7 @@ fn queue_cost_is_the_modelled_plane_distance() {
     let options = SimplifyOptions {
         regularize_vertices: 0.0,
         max_influences: 0,
+        include_bind_pose: false,
         ..SimplifyOptions::default()
     };
     assert_eq!(

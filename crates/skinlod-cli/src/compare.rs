@@ -1,0 +1,582 @@
+//! `skinlod compare ORIG SIMP`: how far a simplified glTF is from its original, in motion.
+//!
+//! The two files may come from any tool and have any structure (meshes merged or split,
+//! primitives regrouped, other vertex counts and weights), so they are compared as whole
+//! scenes in world space: at every frame both files are posed with their **own** skins and
+//! animations ([`skinlod_gltf::ScenePoser`]) and the two-sided surface distance
+//! ([`skinlod::metric::two_sided`]) between the two triangle soups is divided by the bounding-box
+//! diagonal of the posed original.
+//!
+//! Frames are taken from the original's clips exactly as `skinlod simplify` takes them: the
+//! same sample times and the same fit / held-out split ([`skinlod_gltf::sample_poses`] of the
+//! largest skinned mesh, with the same `--frames`, `--fit-poses`, `--clips` and
+//! `--all-frames`), plus the rest pose. The simplified file is posed with its clip of the same
+//! name (else the same index) at the same time.
+//!
+//! How the numbers relate to `simplify`'s report: for a file with one skinned mesh the held-out
+//! numbers are the same measurement on the same frames (up to the .glb round trip), since
+//! relative distances do not change under the similarity by which simplify's bind-space poses
+//! differ from the world-space ones. For several meshes they differ on purpose: simplify
+//! scores each mesh against its own diagonal, this command the whole scene against the
+//! scene's. Simplify's fit set starts with the bind pose; here the rest pose is its own frame
+//! (set `rest`), counted in the overall summary only. Morph targets are not applied. A
+//! non-finite distance (an empty SIMP gives infinity, broken transforms NaN) is `null` in JSON.
+
+use crate::progress;
+use anyhow::{bail, Context, Result};
+use rayon::prelude::*;
+use serde::Serialize;
+use skinlod::metric::{two_sided, DistanceStats, MetricOptions, Summary, Surface};
+use skinlod_gltf::{Asset, ClipSelector, PoseOptions, PoseSource, ScenePoser};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// Frames sampled per clip when `--frames all` is given (for the fit frames), as `simplify`.
+const DEFAULT_FRAMES: usize = 30;
+
+/// `--frames`: a number of frames per clip, or every keyframe.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Frames {
+    /// Frames sampled uniformly per clip, both ends included (as `simplify --frames`).
+    PerClip(usize),
+    /// Every keyframe of every selected clip.
+    All,
+}
+
+fn parse_frames(s: &str) -> Result<Frames, String> {
+    if s.eq_ignore_ascii_case("all") {
+        return Ok(Frames::All);
+    }
+    match s.parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(Frames::PerClip(n)),
+        _ => Err(format!(
+            "'{s}' is neither a number of frames per clip (at least 1) nor 'all'"
+        )),
+    }
+}
+
+/// Options of `skinlod compare`.
+#[derive(clap::Args, Debug)]
+pub struct CompareArgs {
+    /// The original .glb or .gltf: its animation frames are the ones compared.
+    #[arg(value_name = "ORIG")]
+    pub original: PathBuf,
+    /// The simplified version, made by any tool; posed with its own skins and clips.
+    #[arg(value_name = "SIMP")]
+    pub simplified: PathBuf,
+    /// Frames sampled per clip, split into fit and held-out frames exactly as
+    /// `simplify --frames N` does; or `all`: simplify's fit frames (at 30 per clip) plus every
+    /// keyframe of every clip as held-out frames.
+    #[arg(long, default_value = "30", value_parser = parse_frames)]
+    pub frames: Frames,
+    /// Fit poses, the bind pose included, as `simplify --fit-poses` (to reproduce its split).
+    #[arg(long = "fit-poses", default_value_t = 8)]
+    pub fit_poses: usize,
+    /// Clips to use, by name or index, comma-separated (default: all of ORIG's).
+    #[arg(long, value_delimiter = ',')]
+    pub clips: Option<Vec<String>>,
+    /// Treat every sampled frame as a fit frame, as `simplify --all-frames` (none held out).
+    #[arg(long)]
+    pub all_frames: bool,
+    /// Area-weighted samples per surface and frame (the vertices are sampled too).
+    #[arg(long, default_value_t = MetricOptions::default().samples)]
+    pub samples: usize,
+    /// Print the result as JSON on stdout instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// No progress bar, warnings or notes.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Which part of the evaluation a frame belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+enum Set {
+    /// The rest pose (every node at its own transform, no clip).
+    Rest,
+    /// A frame `simplify` fitted to.
+    Fit,
+    /// A frame `simplify` never saw.
+    Heldout,
+}
+
+impl Set {
+    fn name(self) -> &'static str {
+        match self {
+            Set::Rest => "rest",
+            Set::Fit => "fit",
+            Set::Heldout => "heldout",
+        }
+    }
+}
+
+/// One frame to compare: ORIG's clip `clip` (`None` = rest pose) at `time`.
+#[derive(Clone, Debug)]
+struct FrameSpec {
+    set: Set,
+    clip: Option<usize>,
+    time: f64,
+}
+
+/// Summary of a set of frames, fractions of the posed original's bounding-box diagonal.
+#[derive(Serialize, Clone, Debug)]
+struct SetSummary {
+    frames: usize,
+    /// Mean over frames of the per-frame RMS distance.
+    mean_rms: f64,
+    /// Largest per-frame RMS distance.
+    worst_rms: f64,
+    /// Largest distance of any sample in any frame.
+    worst_max: f64,
+}
+
+impl SetSummary {
+    fn of(stats: Vec<DistanceStats>) -> Option<SetSummary> {
+        let frames = stats.len();
+        (frames > 0).then(|| {
+            let s = Summary::from_poses(stats);
+            SetSummary {
+                frames,
+                mean_rms: s.rms,
+                worst_rms: s.worst_rms,
+                worst_max: s.max,
+            }
+        })
+    }
+}
+
+#[derive(Serialize, Clone, Debug)]
+struct FrameRecord {
+    /// `rest`, or `'Clip' t=1.250s`.
+    label: String,
+    set: Set,
+    /// ORIG's clip name (`None` for the rest frame).
+    clip: Option<String>,
+    /// Seconds in the clip's time line (`None` for the rest frame).
+    time: Option<f64>,
+    rms: f64,
+    max: f64,
+    /// Bounding-box diagonal of the posed original, in ORIG's world units.
+    diagonal: f64,
+}
+
+#[derive(Serialize, Clone, Debug)]
+struct ClipMatch {
+    original_index: usize,
+    original: String,
+    simplified_index: usize,
+    simplified: String,
+    /// `name` or `index`.
+    matched_by: &'static str,
+}
+
+#[derive(Serialize, Debug)]
+struct CompareRecord {
+    original: String,
+    simplified: String,
+    /// Number of frames compared (rest frame included).
+    frames: usize,
+    /// Over every frame: mean of the per-frame RMS, worst RMS, worst maximum.
+    mean_rms: f64,
+    worst_rms: f64,
+    worst_max: f64,
+    fit: Option<SetSummary>,
+    heldout: Option<SetSummary>,
+    /// `[original, simplified]`, triangles drawn by the scene.
+    triangles: [usize; 2],
+    /// `[original, simplified]`, largest count of nonzero skin weights on a vertex.
+    max_influences: [usize; 2],
+    /// `split` (simplify's fit / held-out frames), `all` (fit frames + every keyframe) or
+    /// `rest` (ORIG has no animation).
+    frame_selection: &'static str,
+    frames_per_clip: Option<usize>,
+    samples: usize,
+    clips: Vec<ClipMatch>,
+    notes: Vec<String>,
+    seconds: f64,
+    per_frame: Vec<FrameRecord>,
+}
+
+fn load(path: &Path, what: &str, quiet: bool) -> Result<Asset> {
+    if !path.exists() {
+        bail!("{what} {}: no such file", path.display());
+    }
+    let asset = skinlod_gltf::load(path).with_context(|| format!("cannot load {what}"))?;
+    if !quiet {
+        for w in &asset.warnings {
+            eprintln!("warning: {w}");
+        }
+    }
+    Ok(asset)
+}
+
+/// The skinned part with the most triangles (the first of equals): its fit / held-out split
+/// is the one used for the whole scene.
+fn main_skinned_part(asset: &Asset) -> Option<usize> {
+    let mut best: Option<usize> = None;
+    for (i, p) in asset.parts.iter().enumerate() {
+        if !p.is_rigid()
+            && best.is_none_or(|b| p.mesh.triangle_count() > asset.parts[b].mesh.triangle_count())
+        {
+            best = Some(i);
+        }
+    }
+    best
+}
+
+fn same_frame(a: &FrameSpec, clip: usize, time: f64) -> bool {
+    a.clip == Some(clip) && (a.time - time).abs() <= 1e-9 * time.abs().max(1.0)
+}
+
+/// The frames to compare, rest frame first, and which selection made them.
+fn select_frames(
+    orig: &Asset,
+    poser: &ScenePoser,
+    args: &CompareArgs,
+    notes: &mut Vec<String>,
+) -> Result<(Vec<FrameSpec>, &'static str)> {
+    let mut frames = vec![FrameSpec {
+        set: Set::Rest,
+        clip: None,
+        time: 0.0,
+    }];
+    let selectors: Option<Vec<ClipSelector>> = args
+        .clips
+        .as_ref()
+        .map(|c| c.iter().map(|s| ClipSelector::Name(s.clone())).collect());
+    let clips = skinlod_gltf::select_clips(orig, selectors.as_deref())?;
+    if clips.is_empty() {
+        notes.push(if poser.clip_count() == 0 {
+            "ORIG has no animations: compared in the rest pose only".to_string()
+        } else {
+            "no clip selected: compared in the rest pose only".to_string()
+        });
+        return Ok((frames, "rest"));
+    }
+    let per_clip = match args.frames {
+        Frames::PerClip(n) => n,
+        Frames::All => DEFAULT_FRAMES,
+    };
+    let split = matches!(args.frames, Frames::PerClip(_));
+    match main_skinned_part(orig) {
+        Some(p) => {
+            let options = PoseOptions {
+                frames_per_clip: per_clip,
+                clips: selectors,
+                fit_count: args.fit_poses,
+                all_frames_fit: args.all_frames,
+                ..PoseOptions::default()
+            };
+            let sampled = skinlod_gltf::sample_poses(orig, p, &options)?;
+            let part = &orig.parts[p];
+            if orig.parts.iter().filter(|q| !q.is_rigid()).count() > 1 {
+                notes.push(format!(
+                    "frames follow the fit / held-out split of mesh {} '{}', the largest skinned mesh (simplify splits every mesh's frames separately)",
+                    part.mesh_index, part.name
+                ));
+            }
+            let mut generated = 0usize;
+            let mut push = |s: &PoseSource, set: Set, frames: &mut Vec<FrameSpec>| match *s {
+                PoseSource::Frame { clip, time } => frames.push(FrameSpec {
+                    set,
+                    clip: Some(clip),
+                    time,
+                }),
+                PoseSource::Generated(_) => generated += 1,
+                // The bind pose of simplify's fit set is the rest frame here.
+                PoseSource::Bind => {}
+            };
+            for s in &sampled.fit_sources {
+                push(s, Set::Fit, &mut frames);
+            }
+            // Farthest-point order is no help to a reader: list fit frames in clip order.
+            let rank = |f: &FrameSpec| f.clip.and_then(|c| clips.iter().position(|&x| x == c));
+            frames[1..].sort_by(|a, b| rank(a).cmp(&rank(b)).then(a.time.total_cmp(&b.time)));
+            if split {
+                for s in &sampled.heldout_sources {
+                    push(s, Set::Heldout, &mut frames);
+                }
+            }
+            if generated > 0 {
+                notes.push(format!(
+                    "simplify would add {generated} poses generated from the skeleton (the clips give too few distinct poses); they are not animation frames and are not compared"
+                ));
+            }
+            // The first note is about simplify's bind-space normalisation, which does not
+            // apply here.
+            for n in sampled.notes.iter().skip(1) {
+                if !n.contains("generated") {
+                    notes.push(format!("frame selection: {n}"));
+                }
+            }
+        }
+        None => {
+            notes.push(
+                "ORIG has no skinned mesh, so simplify fits no poses: every sampled frame is held out"
+                    .into(),
+            );
+            if split {
+                for &c in &clips {
+                    for time in poser.sample_times(c, per_clip)? {
+                        frames.push(FrameSpec {
+                            set: Set::Heldout,
+                            clip: Some(c),
+                            time,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    if !split {
+        for &c in &clips {
+            for time in poser.keyframe_times(c)? {
+                if !frames.iter().any(|f| same_frame(f, c, time)) {
+                    frames.push(FrameSpec {
+                        set: Set::Heldout,
+                        clip: Some(c),
+                        time,
+                    });
+                }
+            }
+        }
+    }
+    Ok((frames, if split { "split" } else { "all" }))
+}
+
+/// SIMP's clip for ORIG's clip `c`: the one with the same name, else the one at the same
+/// index (with a note), else an error.
+fn match_clip(
+    orig: &Asset,
+    c: usize,
+    simp: &Asset,
+    simp_path: &Path,
+    notes: &mut Vec<String>,
+) -> Result<ClipMatch> {
+    let orig_names = orig.clip_names();
+    let simp_names = simp.clip_names();
+    let own_name = orig.document().animations[c].name.as_deref();
+    let by_name = own_name.and_then(|n| {
+        simp.document()
+            .animations
+            .iter()
+            .position(|a| a.name.as_deref() == Some(n))
+    });
+    let (index, by) = match by_name {
+        Some(i) => (i, "name"),
+        None if c < simp_names.len() => {
+            if let Some(n) = own_name {
+                notes.push(format!(
+                    "ORIG's clip {c} '{n}' is matched by index with SIMP's clip {c} '{}' (no clip of SIMP has its name)",
+                    simp_names[c]
+                ));
+            }
+            (c, "index")
+        }
+        None => bail!(
+            "{} has no clip matching ORIG's clip {c} '{}' (by name or by index); it has {}",
+            simp_path.display(),
+            orig_names[c],
+            if simp_names.is_empty() {
+                "no animations".to_string()
+            } else {
+                format!("[{}]", simp_names.join(", "))
+            }
+        ),
+    };
+    Ok(ClipMatch {
+        original_index: c,
+        original: orig_names[c].clone(),
+        simplified_index: index,
+        simplified: simp_names[index].clone(),
+        matched_by: by,
+    })
+}
+
+fn fmt_set(name: &str, s: &Option<SetSummary>) -> String {
+    match s {
+        Some(s) => format!(
+            "{name:<9}{:>5} frames: mean rms {:.3e}, worst rms {:.3e}, worst max {:.3e}",
+            s.frames, s.mean_rms, s.worst_rms, s.worst_max
+        ),
+        None => format!("{name:<9}    0 frames"),
+    }
+}
+
+/// Runs `skinlod compare`.
+pub fn run(args: &CompareArgs) -> Result<()> {
+    let start = Instant::now();
+    let orig = load(&args.original, "ORIG", args.quiet)?;
+    let simp = load(&args.simplified, "SIMP", args.quiet)?;
+    let orig_poser = ScenePoser::new(&orig)?;
+    let simp_poser = ScenePoser::new(&simp)?;
+    if orig_poser.triangle_count() == 0 {
+        bail!(
+            "{}: the scene draws no triangles, nothing to compare",
+            args.original.display()
+        );
+    }
+    let mut notes = Vec::new();
+    let (frames, selection) = select_frames(&orig, &orig_poser, args, &mut notes)?;
+
+    // ORIG clip index -> SIMP clip index.
+    let mut clip_map: Vec<Option<usize>> = vec![None; orig_poser.clip_count()];
+    let mut clips = Vec::new();
+    for f in &frames {
+        if let Some(c) = f.clip {
+            if clip_map[c].is_none() {
+                let m = match_clip(&orig, c, &simp, &args.simplified, &mut notes)?;
+                clip_map[c] = Some(m.simplified_index);
+                clips.push(m);
+            }
+        }
+    }
+    if simp_poser.triangle_count() == 0 {
+        notes.push("SIMP draws no triangles: every distance is infinite".into());
+    }
+    if !args.quiet {
+        for n in &notes {
+            eprintln!("note: {n}");
+        }
+    }
+
+    let metric = MetricOptions {
+        samples: args.samples,
+        ..MetricOptions::default()
+    };
+    let bar = progress::bar(args.quiet, "comparing frames");
+    let done = AtomicUsize::new(0);
+    let results: Vec<Result<(DistanceStats, f64)>> = frames
+        .par_iter()
+        .map(|f| {
+            let o = orig_poser.pose(f.clip, f.time)?;
+            let s = simp_poser.pose(f.clip.and_then(|c| clip_map[c]), f.time)?;
+            let so = Surface::new(&o.positions, &o.triangles, &metric);
+            let ss = Surface::new(&s.positions, &s.triangles, &metric);
+            let d = so.diagonal();
+            let stats = two_sided(&so, &ss, d);
+            let k = done.fetch_add(1, Ordering::Relaxed) + 1;
+            bar.set_position((k * progress::SCALE as usize / frames.len()) as u64);
+            Ok((stats, d))
+        })
+        .collect();
+    bar.finish_and_clear();
+
+    let names = orig.clip_names();
+    let mut per_frame = Vec::with_capacity(frames.len());
+    for (f, r) in frames.iter().zip(results) {
+        let (stats, diagonal) = r?;
+        let (label, clip, time) = match f.clip {
+            Some(c) => (
+                format!("'{}' t={:.3}s", names[c], f.time),
+                Some(names[c].clone()),
+                Some(f.time),
+            ),
+            None => ("rest".to_string(), None, None),
+        };
+        per_frame.push(FrameRecord {
+            label,
+            set: f.set,
+            clip,
+            time,
+            rms: stats.rms,
+            max: stats.max,
+            diagonal,
+        });
+    }
+    let stats_of = |want: Option<Set>| -> Vec<DistanceStats> {
+        per_frame
+            .iter()
+            .filter(|r| want.is_none_or(|w| r.set == w))
+            .map(|r| DistanceStats {
+                rms: r.rms,
+                max: r.max,
+            })
+            .collect()
+    };
+    let overall = SetSummary::of(stats_of(None)).context("no frames")?;
+    let record = CompareRecord {
+        original: args.original.display().to_string(),
+        simplified: args.simplified.display().to_string(),
+        frames: per_frame.len(),
+        mean_rms: overall.mean_rms,
+        worst_rms: overall.worst_rms,
+        worst_max: overall.worst_max,
+        fit: SetSummary::of(stats_of(Some(Set::Fit))),
+        heldout: SetSummary::of(stats_of(Some(Set::Heldout))),
+        triangles: [orig_poser.triangle_count(), simp_poser.triangle_count()],
+        max_influences: [orig_poser.max_influences(), simp_poser.max_influences()],
+        frame_selection: selection,
+        frames_per_clip: match (selection, args.frames) {
+            ("rest", _) => None,
+            (_, Frames::PerClip(n)) => Some(n),
+            (_, Frames::All) => Some(DEFAULT_FRAMES),
+        },
+        samples: args.samples,
+        clips,
+        notes,
+        seconds: start.elapsed().as_secs_f64(),
+        per_frame,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&record)?);
+        return Ok(());
+    }
+    print_human(&record, &overall);
+    Ok(())
+}
+
+fn print_human(record: &CompareRecord, overall: &SetSummary) {
+    println!(
+        "ORIG {}: {} triangles, {} influences max",
+        record.original, record.triangles[0], record.max_influences[0]
+    );
+    println!(
+        "SIMP {}: {} triangles, {} influences max",
+        record.simplified, record.triangles[1], record.max_influences[1]
+    );
+    let count = |s: &Option<SetSummary>| s.as_ref().map_or(0, |s| s.frames);
+    let how = match record.frame_selection {
+        "split" => format!(
+            "simplify's split at {} frames per clip",
+            record.frames_per_clip.unwrap_or(0)
+        ),
+        "all" => "simplify's fit frames + every keyframe".to_string(),
+        _ => "no animation".to_string(),
+    };
+    println!(
+        "frames: rest + {} fit + {} held-out ({how}); {} samples per surface; distances are fractions of the posed original's bounding-box diagonal",
+        count(&record.fit),
+        count(&record.heldout),
+        record.samples
+    );
+    println!(
+        "{:>4}  {:<7}  {:<36} {:>10} {:>10}",
+        "#", "set", "frame", "rms", "max"
+    );
+    for (i, f) in record.per_frame.iter().enumerate() {
+        let mut label = f.label.clone();
+        if label.chars().count() > 36 {
+            label = label.chars().take(35).collect::<String>() + "~";
+        }
+        println!(
+            "{i:>4}  {:<7}  {label:<36} {:>10.3e} {:>10.3e}",
+            f.set.name(),
+            f.rms,
+            f.max
+        );
+    }
+    println!("{}", fmt_set("fit", &record.fit));
+    println!("{}", fmt_set("held-out", &record.heldout));
+    println!("{}", fmt_set("all", &Some(overall.clone())));
+    println!(
+        "triangles {} -> {}, max influences {} -> {}, {:.1} s",
+        record.triangles[0],
+        record.triangles[1],
+        record.max_influences[0],
+        record.max_influences[1],
+        record.seconds
+    );
+}

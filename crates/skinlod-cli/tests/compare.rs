@@ -1,0 +1,849 @@
+//! `skinlod compare` on files with a known answer, run through the built binary.
+//!
+//! The files are written here: UV spheres (optionally skinned to two joints and animated),
+//! their copies moved along the normals, coarser spheres, and the same geometry split into
+//! other primitive and mesh structures.
+
+use glam::{DQuat, DVec3};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+// ---------------------------------------------------------------------------------------------
+// Scratch folders and running the binary.
+
+static COUNTER: AtomicUsize = AtomicUsize::new(0);
+
+/// A fresh empty directory under the system temp dir, removed on drop.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new(tag: &str) -> Scratch {
+        let n = COUNTER.fetch_add(1, Ordering::SeqCst);
+        let dir = std::env::temp_dir().join(format!(
+            "skinlod-compare-test-{}-{tag}-{n}",
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        Scratch(dir)
+    }
+
+    fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+struct Run {
+    ok: bool,
+    stdout: String,
+    stderr: String,
+}
+
+fn skinlod(args: &[&str]) -> Run {
+    let out = Command::new(env!("CARGO_BIN_EXE_skinlod"))
+        .args(args)
+        .output()
+        .expect("run skinlod");
+    Run {
+        ok: out.status.success(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
+}
+
+fn p(path: &Path) -> &str {
+    path.to_str().unwrap()
+}
+
+/// `skinlod compare --json -q ORIG SIMP extra...`, parsed.
+fn compare(orig: &Path, simp: &Path, extra: &[&str]) -> Value {
+    let mut args = vec!["compare", p(orig), p(simp), "--json", "-q"];
+    args.extend_from_slice(extra);
+    let r = skinlod(&args);
+    assert!(r.ok, "compare failed: {}", r.stderr);
+    serde_json::from_str(&r.stdout).unwrap_or_else(|e| panic!("{e}: {}", r.stdout))
+}
+
+fn f(v: &Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Geometry.
+
+#[derive(Clone)]
+struct Geom {
+    positions: Vec<DVec3>,
+    triangles: Vec<[u32; 3]>,
+}
+
+/// A UV sphere of radius `r` about the origin: poles on ±Y, `rings` latitude bands,
+/// `segments` longitudes (a multiple of 4, so that the rest bounding box is the cube of side
+/// 2r).
+fn uv_sphere(r: f64, segments: usize, rings: usize) -> Geom {
+    use std::f64::consts::PI;
+    let mut positions = vec![DVec3::new(0.0, r, 0.0)];
+    for i in 1..rings {
+        let th = PI * i as f64 / rings as f64;
+        for j in 0..segments {
+            let ph = 2.0 * PI * j as f64 / segments as f64;
+            positions.push(DVec3::new(
+                r * th.sin() * ph.cos(),
+                r * th.cos(),
+                r * th.sin() * ph.sin(),
+            ));
+        }
+    }
+    positions.push(DVec3::new(0.0, -r, 0.0));
+    let south = (positions.len() - 1) as u32;
+    let ring = |i: usize, j: usize| (1 + (i - 1) * segments + j % segments) as u32;
+    let mut triangles = Vec::new();
+    for j in 0..segments {
+        triangles.push([0, ring(1, j + 1), ring(1, j)]);
+    }
+    for i in 1..rings - 1 {
+        for j in 0..segments {
+            let (a, b, c, d) = (
+                ring(i, j),
+                ring(i, j + 1),
+                ring(i + 1, j + 1),
+                ring(i + 1, j),
+            );
+            triangles.push([a, b, c]);
+            triangles.push([a, c, d]);
+        }
+    }
+    for j in 0..segments {
+        triangles.push([south, ring(rings - 1, j), ring(rings - 1, j + 1)]);
+    }
+    Geom {
+        positions,
+        triangles,
+    }
+}
+
+/// Smallest distance from the centre to a face plane, over the radius: every point of the
+/// polyhedron lies between `r * h` and `r` from the centre.
+fn min_face_height(g: &Geom, r: f64) -> f64 {
+    g.triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|v| g.positions[v as usize]);
+            let n = (b - a).cross(c - a).normalize();
+            n.dot(a).abs() / r
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// One glTF primitive: its own vertices (only those its triangles use) and triangles.
+#[derive(Clone)]
+struct Prim {
+    positions: Vec<DVec3>,
+    triangles: Vec<[u32; 3]>,
+}
+
+/// The primitive made of triangles `range` of `g`, re-indexed.
+fn prim(g: &Geom, range: std::ops::Range<usize>) -> Prim {
+    let mut map = vec![u32::MAX; g.positions.len()];
+    let mut positions = Vec::new();
+    let mut triangles = Vec::new();
+    for t in &g.triangles[range] {
+        triangles.push(t.map(|v| {
+            if map[v as usize] == u32::MAX {
+                map[v as usize] = positions.len() as u32;
+                positions.push(g.positions[v as usize]);
+            }
+            map[v as usize]
+        }));
+    }
+    Prim {
+        positions,
+        triangles,
+    }
+}
+
+fn whole(g: &Geom) -> Prim {
+    prim(g, 0..g.triangles.len())
+}
+
+// ---------------------------------------------------------------------------------------------
+// A tiny glTF writer.
+
+#[derive(Default)]
+struct Bin {
+    data: Vec<u8>,
+    views: Vec<Value>,
+    accessors: Vec<Value>,
+}
+
+impl Bin {
+    fn accessor(&mut self, bytes: &[u8], count: usize, ct: u32, ty: &str, extra: Value) -> usize {
+        while self.data.len() % 4 != 0 {
+            self.data.push(0);
+        }
+        self.views.push(json!({
+            "buffer": 0, "byteOffset": self.data.len(), "byteLength": bytes.len()
+        }));
+        self.data.extend_from_slice(bytes);
+        let mut a = json!({
+            "bufferView": self.views.len() - 1, "count": count, "componentType": ct, "type": ty
+        });
+        if let (Value::Object(a), Value::Object(e)) = (&mut a, extra) {
+            a.extend(e);
+        }
+        self.accessors.push(a);
+        self.accessors.len() - 1
+    }
+
+    fn floats(&mut self, v: &[f32], comps: usize, ty: &str, extra: Value) -> usize {
+        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        self.accessor(&bytes, v.len() / comps, 5126, ty, extra)
+    }
+}
+
+/// Where joint 1 sits above joint 0 (and where skin weights blend from one to the other).
+const JOINT1_Y: f64 = 0.5;
+
+/// Which animations a skinned file gets.
+#[derive(Clone, Copy, PartialEq)]
+enum Clips {
+    /// None.
+    None,
+    /// `spin` (the whole skeleton turns and moves: every frame is a rigid motion), then
+    /// `bend` (joint 1 turns about Z relative to joint 0).
+    SpinBend,
+    /// The same clips in the other order.
+    BendSpin,
+    /// `spin` only.
+    Spin,
+}
+
+/// A scene layout.
+struct Layout {
+    /// Meshes, each a list of primitives; one node per mesh.
+    meshes: Vec<Vec<Prim>>,
+    /// Skinned to two joints (weights blending with height) or rigid under a parent node.
+    skinned: bool,
+    clips: Clips,
+    /// The rigid meshes' parent node transform (JSON TRS fields).
+    parent: Value,
+}
+
+fn quat(axis: DVec3, deg: f64) -> [f32; 4] {
+    let q = DQuat::from_axis_angle(axis.normalize(), deg.to_radians());
+    [q.x as f32, q.y as f32, q.z as f32, q.w as f32]
+}
+
+/// Skin weight of joint 1 at a vertex: 0 at the bottom of a unit sphere, 1 at the top.
+fn weight1(p: DVec3) -> f32 {
+    ((p.y + 1.0) / 2.0).clamp(0.0, 1.0) as f32
+}
+
+fn write_glb(path: &Path, layout: &Layout) {
+    let mut bin = Bin::default();
+    let mut meshes = Vec::new();
+    for m in &layout.meshes {
+        let mut prims = Vec::new();
+        for pr in m {
+            let flat: Vec<f32> = pr
+                .positions
+                .iter()
+                .flat_map(|v| [v.x as f32, v.y as f32, v.z as f32])
+                .collect();
+            let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+            for c in flat.chunks(3) {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(c[k]);
+                    hi[k] = hi[k].max(c[k]);
+                }
+            }
+            let pos = bin.floats(&flat, 3, "VEC3", json!({"min": lo, "max": hi}));
+            let normals: Vec<f32> = pr
+                .positions
+                .iter()
+                .flat_map(|v| {
+                    let n = v.normalize();
+                    [n.x as f32, n.y as f32, n.z as f32]
+                })
+                .collect();
+            let nrm = bin.floats(&normals, 3, "VEC3", json!({}));
+            let idx: Vec<u8> = pr
+                .triangles
+                .iter()
+                .flatten()
+                .flat_map(|i| i.to_le_bytes())
+                .collect();
+            let ind = bin.accessor(&idx, pr.triangles.len() * 3, 5125, "SCALAR", json!({}));
+            let mut attributes = json!({"POSITION": pos, "NORMAL": nrm});
+            if layout.skinned {
+                let joints: Vec<u8> = pr.positions.iter().flat_map(|_| [0u8, 1, 0, 0]).collect();
+                let j = bin.accessor(&joints, pr.positions.len(), 5121, "VEC4", json!({}));
+                let weights: Vec<f32> = pr
+                    .positions
+                    .iter()
+                    .flat_map(|&v| {
+                        let w1 = weight1(v);
+                        [1.0 - w1, w1, 0.0, 0.0]
+                    })
+                    .collect();
+                let w = bin.floats(&weights, 4, "VEC4", json!({}));
+                attributes["JOINTS_0"] = json!(j);
+                attributes["WEIGHTS_0"] = json!(w);
+            }
+            prims.push(json!({"attributes": attributes, "indices": ind}));
+        }
+        meshes.push(json!({"name": format!("mesh{}", meshes.len()), "primitives": prims}));
+    }
+    let mut doc = json!({
+        "asset": {"version": "2.0", "generator": "skinlod-cli compare tests"},
+        "scene": 0,
+        "meshes": meshes,
+    });
+    let n = layout.meshes.len();
+    if layout.skinned {
+        let mut nodes = vec![
+            json!({"name": "j0", "children": [1]}),
+            json!({"name": "j1", "translation": [0.0, JOINT1_Y, 0.0]}),
+        ];
+        for m in 0..n {
+            nodes.push(json!({"name": format!("body{m}"), "mesh": m, "skin": 0}));
+        }
+        #[rustfmt::skip]
+        let ibm: Vec<f32> = vec![
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+            1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+            0.0, -JOINT1_Y as f32, 0.0, 1.0,
+        ];
+        let ibm = bin.floats(&ibm, 16, "MAT4", json!({}));
+        let mut roots = vec![0];
+        roots.extend(2..2 + n);
+        doc["nodes"] = json!(nodes);
+        doc["scenes"] = json!([{"nodes": roots}]);
+        doc["skins"] = json!([{"joints": [0, 1], "inverseBindMatrices": ibm}]);
+        let mut anims = Vec::new();
+        let key = |bin: &mut Bin, times: [f32; 2], node: usize, path: &str, v: Vec<f32>| {
+            let input = bin.floats(
+                &times,
+                1,
+                "SCALAR",
+                json!({"min": [times[0]], "max": [times[1]]}),
+            );
+            let (comps, ty) = if path == "rotation" {
+                (4, "VEC4")
+            } else {
+                (3, "VEC3")
+            };
+            let output = bin.floats(&v, comps, ty, json!({}));
+            (input, output, node, path.to_string())
+        };
+        let spin = {
+            let r = key(
+                &mut bin,
+                [0.0, 1.0],
+                0,
+                "rotation",
+                [quat(DVec3::X, 0.0), quat(DVec3::new(1.0, 1.0, 0.0), 90.0)].concat(),
+            );
+            let t = key(
+                &mut bin,
+                [0.0, 1.0],
+                0,
+                "translation",
+                vec![0.0, 0.0, 0.0, 1.0, 2.0, 3.0],
+            );
+            ("spin", vec![r, t])
+        };
+        let bend = {
+            let r = key(
+                &mut bin,
+                [0.0, 0.5],
+                1,
+                "rotation",
+                [quat(DVec3::Z, 0.0), quat(DVec3::Z, 45.0)].concat(),
+            );
+            ("bend", vec![r])
+        };
+        let order = match layout.clips {
+            Clips::None => vec![],
+            Clips::SpinBend => vec![spin, bend],
+            Clips::BendSpin => vec![bend, spin],
+            Clips::Spin => vec![spin],
+        };
+        for (name, channels) in order {
+            let samplers: Vec<Value> = channels
+                .iter()
+                .map(|(i, o, _, _)| json!({"input": i, "output": o, "interpolation": "LINEAR"}))
+                .collect();
+            let chans: Vec<Value> = channels
+                .iter()
+                .enumerate()
+                .map(|(s, (_, _, node, path))| {
+                    json!({"sampler": s, "target": {"node": node, "path": path}})
+                })
+                .collect();
+            anims.push(json!({"name": name, "samplers": samplers, "channels": chans}));
+        }
+        if !anims.is_empty() {
+            doc["animations"] = json!(anims);
+        }
+    } else {
+        let mut parent = layout.parent.clone();
+        parent["name"] = json!("parent");
+        parent["children"] = json!((1..=n).collect::<Vec<_>>());
+        let mut nodes = vec![parent];
+        for m in 0..n {
+            nodes.push(json!({"name": format!("piece{m}"), "mesh": m}));
+        }
+        doc["nodes"] = json!(nodes);
+        doc["scenes"] = json!([{"nodes": [0]}]);
+    }
+    doc["accessors"] = Value::from(bin.accessors.clone());
+    doc["bufferViews"] = Value::from(bin.views.clone());
+    doc["buffers"] = json!([{"byteLength": bin.data.len()}]);
+
+    let mut js = serde_json::to_vec(&doc).unwrap();
+    while js.len() % 4 != 0 {
+        js.push(b' ');
+    }
+    let mut data = bin.data;
+    while data.len() % 4 != 0 {
+        data.push(0);
+    }
+    let total = 12 + 8 + js.len() + 8 + data.len();
+    let mut out = Vec::new();
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(js.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&js);
+    out.extend_from_slice(&(data.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&data);
+    std::fs::write(path, out).unwrap();
+}
+
+fn skinned(meshes: Vec<Vec<Prim>>, clips: Clips) -> Layout {
+    Layout {
+        meshes,
+        skinned: true,
+        clips,
+        parent: json!({}),
+    }
+}
+
+/// Every frame's rms and max, with its set.
+fn frames(v: &Value) -> Vec<(String, f64, f64, f64)> {
+    v["per_frame"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            (
+                r["set"].as_str().unwrap().to_string(),
+                f(&r["rms"]),
+                f(&r["max"]),
+                f(&r["diagonal"]),
+            )
+        })
+        .collect()
+}
+
+// ---------------------------------------------------------------------------------------------
+// Tests.
+
+#[test]
+fn identical_files_score_exactly_zero() {
+    let dir = Scratch::new("identical");
+    let g = uv_sphere(1.0, 24, 12);
+    let a = dir.path("a.glb");
+    let b = dir.path("b.glb");
+    write_glb(&a, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
+    std::fs::copy(&a, &b).unwrap();
+    let v = compare(&a, &b, &[]);
+    for key in ["mean_rms", "worst_rms", "worst_max"] {
+        assert_eq!(f(&v[key]), 0.0, "{key}");
+    }
+    assert_eq!(
+        v["triangles"],
+        json!([g.triangles.len(), g.triangles.len()])
+    );
+    assert_eq!(v["max_influences"], json!([2, 2]));
+    assert_eq!(v["frame_selection"], "split");
+    let fr = frames(&v);
+    assert_eq!(v["frames"].as_u64().unwrap() as usize, fr.len());
+    assert_eq!(fr[0].0, "rest");
+    assert_eq!(v["per_frame"][0]["label"], "rest");
+    let fit = fr.iter().filter(|r| r.0 == "fit").count();
+    let held = fr.iter().filter(|r| r.0 == "heldout").count();
+    assert_eq!(
+        fit, 7,
+        "simplify's default --fit-poses 8 minus the bind pose"
+    );
+    assert!(held > 0);
+    assert_eq!(fit + held + 1, fr.len());
+    assert_eq!(v["fit"]["frames"].as_u64().unwrap() as usize, fit);
+    assert_eq!(v["heldout"]["frames"].as_u64().unwrap() as usize, held);
+    assert!(fr.iter().all(|r| r.1 == 0.0 && r.2 == 0.0 && r.3 > 0.0));
+    // Both clips appear, matched by name.
+    let clips = v["clips"].as_array().unwrap();
+    assert_eq!(clips.len(), 2);
+    assert!(clips.iter().all(|c| c["matched_by"] == "name"));
+    // The same file given twice works as well.
+    assert_eq!(f(&compare(&a, &a, &["--frames", "5"])["worst_max"]), 0.0);
+
+    // Human output: a table and the summary lines.
+    let r = skinlod(&["compare", p(&a), p(&b), "-q"]);
+    assert!(r.ok, "{}", r.stderr);
+    for want in ["rest", "'spin' t=", "held-out", "fit", "triangles"] {
+        assert!(r.stdout.contains(want), "no '{want}' in:\n{}", r.stdout);
+    }
+
+    // --frames all: simplify's fit frames plus every keyframe (2 per clip here).
+    let all = compare(&a, &b, &["--frames", "all"]);
+    assert_eq!(all["frame_selection"], "all");
+    let fa = frames(&all);
+    assert_eq!(fa.iter().filter(|r| r.0 == "fit").count(), 7);
+    let held: Vec<&Value> = all["per_frame"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r["set"] == "heldout")
+        .collect();
+    assert!(held.len() <= 4 && !held.is_empty(), "{held:?}");
+    assert!(held.iter().all(|r| {
+        let t = f(&r["time"]);
+        t == 0.0 || t == 0.5 || t == 1.0
+    }));
+    assert_eq!(f(&all["worst_max"]), 0.0);
+}
+
+#[test]
+fn offset_along_normals_gives_the_offset() {
+    let dir = Scratch::new("offset");
+    let (r, d) = (1.0, 0.01);
+    let g = uv_sphere(r, 48, 24);
+    let mut moved = g.clone();
+    for v in &mut moved.positions {
+        *v += v.normalize() * d;
+    }
+    let h = min_face_height(&g, r);
+    assert!(h > 0.99, "{h}");
+    let a = dir.path("sphere.glb");
+    let b = dir.path("moved.glb");
+    write_glb(&a, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
+    write_glb(&b, &skinned(vec![vec![whole(&moved)]], Clips::SpinBend));
+    // `spin` moves the sphere rigidly, so every frame is the same concentric pair: every
+    // distance lies in [d h, d] (see min_face_height), up to f32 storage.
+    let v = compare(&a, &b, &["--clips", "spin"]);
+    let eps = 2e-6;
+    let fr = frames(&v);
+    assert!(fr.len() > 8, "{} frames", fr.len());
+    // The rest bounding box is the cube of side 2r.
+    assert!(
+        (fr[0].3 - 2.0 * 3f64.sqrt() * r).abs() < 1e-5,
+        "{}",
+        fr[0].3
+    );
+    for (set, rms, max, diag) in &fr {
+        let (rms, max) = (rms * diag, max * diag);
+        assert!(rms >= d * h - eps && rms <= d + eps, "{set}: rms {rms}");
+        assert!(max >= d * h - eps && max <= d + eps, "{set}: max {max}");
+        assert!(*diag >= 2.0 * r * h - eps && *diag <= 2.0 * 3f64.sqrt() * (r + eps));
+    }
+    for key in ["mean_rms", "worst_rms", "worst_max"] {
+        let x = f(&v[key]);
+        let diag = fr[0].3;
+        assert!((x * diag - d).abs() < 0.02 * d, "{key} {x}");
+    }
+    // Swapping the files gives the same distances (two-sided), up to the diagonal, which is
+    // now the moved sphere's.
+    let w = compare(&b, &a, &["--clips", "spin"]);
+    let (x, y) = (
+        f(&v["worst_max"]) * fr[0].3,
+        f(&w["worst_max"]) * frames(&w)[0].3,
+    );
+    assert!((x - y).abs() < eps, "{x} vs {y}");
+}
+
+#[test]
+fn coarse_sphere_is_within_the_sagitta_bound() {
+    let dir = Scratch::new("sagitta");
+    let r = 1.0;
+    let fine = uv_sphere(r, 64, 32);
+    let coarse = uv_sphere(r, 12, 6);
+    let (hf, hc) = (min_face_height(&fine, r), min_face_height(&coarse, r));
+    assert!(hc < hf);
+    let a = dir.path("fine.glb");
+    let b = dir.path("coarse.glb");
+    // Unskinned, under a parent node that scales by 2 (and turns and moves): world radius 2.
+    let s = 2.0;
+    let parent = json!({
+        "translation": [3.0, -1.0, 2.0],
+        "rotation": quat(DVec3::new(0.3, 1.0, 0.2), 40.0),
+        "scale": [s, s, s]
+    });
+    for (path, g) in [(&a, &fine), (&b, &coarse)] {
+        let layout = Layout {
+            meshes: vec![vec![whole(g)]],
+            skinned: false,
+            clips: Clips::None,
+            parent: parent.clone(),
+        };
+        write_glb(path, &layout);
+    }
+    let v = compare(&a, &b, &[]);
+    assert_eq!(v["frames"], 1);
+    assert_eq!(v["frame_selection"], "rest");
+    assert!(v["fit"].is_null() && v["heldout"].is_null());
+    assert!(v["notes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|n| n.as_str().unwrap().contains("no animations")));
+    assert_eq!(
+        v["triangles"],
+        json!([fine.triangles.len(), coarse.triangles.len()])
+    );
+    assert_eq!(v["max_influences"], json!([0, 0]));
+    let diag = f(&v["per_frame"][0]["diagonal"]);
+    // A sphere of radius 2r: its bounding box, whatever the rotation, lies between the
+    // cube of side 2 * 2r * hf and the rotated cube's box.
+    assert!(diag > 2.0 * s * r * hf * 3f64.sqrt() - 1e-4 && diag < 2.0 * s * r * 3.0);
+    // Both polyhedra lie between radius s r hc and s r: no point is further from the other
+    // surface than s r (1 - hc).
+    let bound = s * r * (1.0 - hc);
+    let (rms, max) = (f(&v["mean_rms"]) * diag, f(&v["worst_max"]) * diag);
+    assert!(rms > 0.0 && rms <= max, "rms {rms} max {max}");
+    assert!(max <= bound + 1e-5, "max {max} > bound {bound}");
+    // The coarse faces do sink in by about the sagitta difference.
+    assert!(
+        max >= 0.5 * s * r * (hf - hc),
+        "max {max} vs {}",
+        s * r * (hf - hc)
+    );
+}
+
+#[test]
+fn structure_changes_give_zero() {
+    let dir = Scratch::new("structure");
+    let g = uv_sphere(1.0, 24, 12);
+    let n = g.triangles.len();
+    let orig = dir.path("orig.glb");
+    write_glb(&orig, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
+    // One mesh with two primitives.
+    let two_prims = dir.path("two-prims.glb");
+    write_glb(
+        &two_prims,
+        &skinned(
+            vec![vec![prim(&g, 0..n / 3), prim(&g, n / 3..n)]],
+            Clips::SpinBend,
+        ),
+    );
+    // Two meshes on two skinned nodes, and the clips stored in the other order.
+    let two_meshes = dir.path("two-meshes.glb");
+    write_glb(
+        &two_meshes,
+        &skinned(
+            vec![vec![prim(&g, 0..n / 2)], vec![prim(&g, n / 2..n)]],
+            Clips::BendSpin,
+        ),
+    );
+    for simp in [&two_prims, &two_meshes] {
+        let v = compare(&orig, simp, &[]);
+        for (set, rms, max, _) in frames(&v) {
+            assert_eq!((rms, max), (0.0, 0.0), "{}: {set}", simp.display());
+        }
+        assert_eq!(v["triangles"], json!([n, n]));
+        assert!(v["clips"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|c| c["matched_by"] == "name" && c["original"] == c["simplified"]));
+    }
+    // And the other way round, merged back.
+    let v = compare(&two_meshes, &orig, &[]);
+    assert_eq!(f(&v["worst_max"]), 0.0);
+}
+
+#[test]
+fn a_simplified_file_without_the_clip_is_an_error() {
+    let dir = Scratch::new("noclip");
+    let g = uv_sphere(1.0, 12, 6);
+    let orig = dir.path("orig.glb");
+    let spin = dir.path("spin-only.glb");
+    let none = dir.path("static.glb");
+    write_glb(&orig, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
+    write_glb(&spin, &skinned(vec![vec![whole(&g)]], Clips::Spin));
+    write_glb(&none, &skinned(vec![vec![whole(&g)]], Clips::None));
+    // SIMP has no clip 1 ('bend' is neither a name nor an index there).
+    let r = skinlod(&["compare", p(&orig), p(&spin), "-q"]);
+    assert!(!r.ok);
+    assert!(
+        r.stderr.contains("no clip matching") && r.stderr.contains("'bend'"),
+        "{}",
+        r.stderr
+    );
+    // Only the clip they share works.
+    let v = compare(&orig, &spin, &["--clips", "spin"]);
+    assert_eq!(f(&v["worst_max"]), 0.0);
+    // SIMP without animations at all.
+    let r = skinlod(&["compare", p(&orig), p(&none), "-q"]);
+    assert!(!r.ok);
+    assert!(r.stderr.contains("no animations"), "{}", r.stderr);
+    // An unknown --clips name lists ORIG's clips.
+    let r = skinlod(&["compare", p(&orig), p(&orig), "--clips", "walk"]);
+    assert!(!r.ok);
+    assert!(
+        r.stderr.contains("walk") && r.stderr.contains("spin"),
+        "{}",
+        r.stderr
+    );
+    // ORIG without animations: the rest pose only, whatever SIMP has.
+    let v = compare(&none, &orig, &[]);
+    assert_eq!(v["frames"], 1);
+    assert_eq!(f(&v["worst_max"]), 0.0);
+}
+
+#[test]
+fn bad_inputs_fail_clearly() {
+    let dir = Scratch::new("bad");
+    let g = uv_sphere(1.0, 12, 6);
+    let good = dir.path("good.glb");
+    write_glb(&good, &skinned(vec![vec![whole(&g)]], Clips::Spin));
+    let missing = dir.path("missing.glb");
+    let text = dir.path("notes.glb");
+    std::fs::write(&text, "these are not the droids").unwrap();
+
+    let r = skinlod(&["compare", p(&missing), p(&good)]);
+    assert!(!r.ok);
+    assert!(
+        r.stderr.contains("missing.glb") && r.stderr.contains("no such file"),
+        "{}",
+        r.stderr
+    );
+    let r = skinlod(&["compare", p(&good), p(&missing)]);
+    assert!(!r.ok && r.stderr.contains("SIMP"), "{}", r.stderr);
+    let r = skinlod(&["compare", p(&good), p(&text)]);
+    assert!(!r.ok);
+    assert!(
+        r.stderr.contains("notes.glb") && r.stderr.contains("not a glTF"),
+        "{}",
+        r.stderr
+    );
+    let r = skinlod(&["compare", p(&good), p(&good), "--frames", "many"]);
+    assert!(!r.ok && r.stderr.contains("'many'"), "{}", r.stderr);
+    let r = skinlod(&["compare", p(&good)]);
+    assert!(!r.ok);
+}
+
+#[test]
+fn an_empty_scene_is_infinitely_far_or_an_error() {
+    let dir = Scratch::new("empty");
+    let g = uv_sphere(1.0, 12, 6);
+    let sphere = dir.path("sphere.glb");
+    let empty = dir.path("empty.glb");
+    let rigid = |meshes| Layout {
+        meshes,
+        skinned: false,
+        clips: Clips::None,
+        parent: json!({}),
+    };
+    write_glb(&sphere, &rigid(vec![vec![whole(&g)]]));
+    write_glb(&empty, &rigid(vec![]));
+    // Everything was lost: infinite distances, which JSON writes as null.
+    let v = compare(&sphere, &empty, &[]);
+    assert_eq!(v["triangles"], json!([g.triangles.len(), 0]));
+    assert!(v["worst_max"].is_null() && v["mean_rms"].is_null(), "{v}");
+    // Nothing to compare against.
+    let r = skinlod(&["compare", p(&empty), p(&sphere)]);
+    assert!(!r.ok && r.stderr.contains("no triangles"), "{}", r.stderr);
+}
+
+/// `/work/shared/models`, or `$SKINLOD_SHARED/models`; `None` with a message when absent.
+fn models_dir() -> Option<PathBuf> {
+    let candidates: Vec<PathBuf> = std::env::var_os("SKINLOD_SHARED")
+        .map(PathBuf::from)
+        .into_iter()
+        .chain(std::iter::once(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
+        ))
+        .collect();
+    for c in &candidates {
+        let m = c.join("models");
+        if m.join("MANIFEST.md").is_file() {
+            return Some(m);
+        }
+    }
+    println!("SKIPPED: no shared model folder (looked in {candidates:?})");
+    None
+}
+
+#[test]
+fn shared_models_agree_with_the_simplify_report() {
+    let Some(models) = models_dir() else {
+        return;
+    };
+    let dir = Scratch::new("shared");
+    for name in ["Fox.glb", "CesiumMan.glb"] {
+        let input = models.join(name);
+        if !input.is_file() {
+            println!("SKIPPED: {} is absent", input.display());
+            continue;
+        }
+        let out = dir.path(&format!("lod-{name}"));
+        let r = skinlod(&[
+            "simplify",
+            p(&input),
+            "--ratio",
+            "0.25",
+            "-o",
+            p(&out),
+            "--json",
+            "-q",
+        ]);
+        assert!(r.ok, "simplify {name}: {}", r.stderr);
+        let s: Value = serde_json::from_str(&r.stdout).unwrap();
+        let v = compare(&input, &out, &[]);
+        for key in ["mean_rms", "worst_rms", "worst_max"] {
+            let x = f(&v[key]);
+            assert!(x.is_finite() && x > 0.0 && x < 0.5, "{name} {key} {x}");
+        }
+        assert_eq!(v["triangles"][0], s["triangles_in"], "{name}");
+        assert_eq!(v["triangles"][1], s["triangles_out"], "{name}");
+        assert_eq!(v["max_influences"][1], s["max_influences"], "{name}");
+        // The same frames: simplify's fit poses are the bind pose plus our fit frames.
+        assert_eq!(
+            v["fit"]["frames"].as_u64().unwrap() + 1,
+            s["fit_poses"].as_u64().unwrap(),
+            "{name}"
+        );
+        assert_eq!(v["heldout"]["frames"], s["heldout_poses"], "{name}");
+        // The same metric on the same frames: only the world-space scene, the .glb round
+        // trip (f32 positions, quantised weights) and the rest-vs-bind frame differ.
+        let (ours, theirs) = (f(&v["heldout"]["mean_rms"]), f(&s["heldout"]["rms"]));
+        assert!(
+            (ours - theirs).abs() <= 0.05 * theirs,
+            "{name}: compare held-out rms {ours} vs simplify {theirs}"
+        );
+        let (ours, theirs) = (f(&v["heldout"]["worst_max"]), f(&s["heldout"]["max"]));
+        assert!(
+            (ours - theirs).abs() <= 0.1 * theirs,
+            "{name}: compare held-out max {ours} vs simplify {theirs}"
+        );
+        println!(
+            "{name}: compare held-out rms {:.4e} (simplify {:.4e}), {:.2} s",
+            f(&v["heldout"]["mean_rms"]),
+            f(&s["heldout"]["rms"]),
+            f(&v["seconds"])
+        );
+    }
+}
