@@ -64,6 +64,14 @@ fn parse_influences(s: &str) -> Result<usize, String> {
     Ok(n)
 }
 
+fn parse_max_error(s: &str) -> Result<f64, String> {
+    let e: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if !(e >= 0.0 && e.is_finite()) {
+        return Err(format!("max error {s} must be a finite fraction >= 0"));
+    }
+    Ok(e)
+}
+
 fn parse_ratio(s: &str) -> Result<f64, String> {
     let r: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
     if !(r > 0.0 && r <= 1.0) {
@@ -93,6 +101,11 @@ pub struct SimplifyArgs {
     /// Error model for skinned meshes: static, mohr or articulated.
     #[arg(long, default_value = "articulated", value_parser = parse_method)]
     pub method: Method,
+    /// Error bound: never make a collapse whose error (RMS distance to the surface it
+    /// replaces, averaged over the example poses) exceeds this fraction of the mesh's
+    /// bounding-box diagonal, e.g. 0.001. Alone, it simplifies as far as the bound allows.
+    #[arg(long, value_parser = parse_max_error)]
+    pub max_error: Option<f64>,
     #[command(flatten)]
     pub poses: PoseArgs,
     /// Print the result as JSON on stdout instead of a table.
@@ -121,6 +134,11 @@ pub struct LodsArgs {
     /// Error model for skinned meshes: static, mohr or articulated.
     #[arg(long, default_value = "articulated", value_parser = parse_method)]
     pub method: Method,
+    /// Error bound: never make a collapse whose error (RMS distance to the surface it
+    /// replaces, averaged over the example poses) exceeds this fraction of the mesh's
+    /// bounding-box diagonal, e.g. 0.001. Alone, it simplifies as far as the bound allows.
+    #[arg(long, value_parser = parse_max_error)]
+    pub max_error: Option<f64>,
     #[command(flatten)]
     pub poses: PoseArgs,
     /// Print the result as JSON on stdout instead of a table.
@@ -219,6 +237,7 @@ fn prepare(
     pose_args: &PoseArgs,
     method: Method,
     max_influences: usize,
+    max_error: Option<f64>,
     warnings: &mut Vec<String>,
 ) -> Result<Vec<Prepared>> {
     let pose_options = pose_args.options();
@@ -242,6 +261,7 @@ fn prepare(
                 method
             },
             max_influences: limit,
+            max_error,
             ..Default::default()
         };
         out.push(Prepared { poses, options });
@@ -366,6 +386,7 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
     let ratio = match (args.ratio, args.triangles) {
         (Some(r), _) => r,
         (None, Some(n)) => (n as f64 / total as f64).min(1.0),
+        (None, None) if args.max_error.is_some() => 0.0,
         (None, None) => 0.5,
     };
     let n_warn = warnings.len();
@@ -374,6 +395,7 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
         &args.poses,
         args.method,
         args.max_influences,
+        args.max_error,
         &mut warnings,
     )?;
     print_notes(args.quiet, &warnings, n_warn);
@@ -478,6 +500,7 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
         &args.poses,
         args.method,
         args.max_influences,
+        args.max_error,
         &mut warnings,
     )?;
     print_notes(args.quiet, &warnings, n_warn);
