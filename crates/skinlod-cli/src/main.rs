@@ -33,6 +33,15 @@ enum Command {
     Compare(compare::CompareArgs),
     /// Time the engine on the built-in models, with meshoptimizer as the in-run baseline.
     Bench(bench::BenchArgs),
+    /// Peer baseline for `bench/run.sh`: meshoptimizer's `meshopt_simplify` on every mesh of a
+    /// glTF/GLB (rest pose, wedge-level indices so seams are detected, no error limit),
+    /// weights and attributes carried unchanged; `seconds` times the simplification only.
+    #[command(name = "peer-meshopt", hide = true)]
+    PeerMeshopt(peers::MeshoptArgs),
+    /// Timing for `bench/run.sh`: the engine's methods and meshoptimizer on every mesh of a
+    /// glTF/GLB in one process, simplification only, as a ratio to meshoptimizer.
+    #[command(name = "peer-time", hide = true)]
+    PeerTime(peers::TimeArgs),
 }
 
 fn main() {
@@ -43,6 +52,8 @@ fn main() {
         Some(Command::Lods(a)) => gltf_cmd::run_lods(&a),
         Some(Command::Compare(a)) => compare::run(&a),
         Some(Command::Bench(a)) => bench::run(&a),
+        Some(Command::PeerMeshopt(a)) => peers::run_meshopt(&a),
+        Some(Command::PeerTime(a)) => peers::run_time(&a),
         None => demo::run(&demo::DemoArgs::default_args()),
     };
     if let Err(e) = result {

@@ -1,0 +1,504 @@
+#!/usr/bin/env python3
+"""docs/results.md from docs/results.json (standard library only; also imported by plot.py).
+
+    python3 bench/report.py [docs/results.json] [OUT.md]     re-render without re-running
+"""
+import json
+import math
+import os
+import sys
+
+LABEL = {"articulated": "skinlod articulated", "mohr": "skinlod mohr", "static": "skinlod static",
+         "meshoptimizer": "meshoptimizer", "meshoptimizer-regularize": "meshoptimizer +Regularize",
+         "gltfpack": "gltfpack", "blender": "Blender Decimate"}
+PEER_METHODS = ["meshoptimizer", "meshoptimizer-regularize", "gltfpack", "blender"]
+# Time summaries leave out models this small: meshoptimizer takes microseconds there.
+TIME_MIN_TRIANGLES = 1000
+
+
+# ------------------------------------------------------------------------------ accessors
+def error_of(rec):
+    """(mean RMS, worst max, frame set) of a method's LOD, fractions of the diagonal: the
+    held-out frames when there are any, else every frame compared (rest pose only)."""
+    c = (rec or {}).get("compare")
+    if not c or c.get("status") != "ok":
+        return None
+    if c.get("heldout"):
+        return c["heldout"]["mean_rms"], c["heldout"]["worst_max"], "heldout"
+    return c["all"]["mean_rms"], c["all"]["worst_max"], c.get("frame_selection", "rest")
+
+
+def triangles_of(rec):
+    c = (rec or {}).get("compare")
+    if c and c.get("status") == "ok":
+        return c["triangles"][1]
+    return ((rec or {}).get("make") or {}).get("triangles_out")
+
+
+def time_of(row, method):
+    """(seconds, ratio to meshoptimizer, what was timed)."""
+    timing = row.get("timing") or {}
+    trows = timing.get("rows") or {}
+    base = (trows.get("meshoptimizer") or {}).get("seconds")
+    if base is None:
+        base = (((row["methods"].get("meshoptimizer") or {}).get("make")) or {}).get("seconds")
+    rec = row["methods"].get(method) or {}
+    make = rec.get("make") or {}
+    if method in trows:
+        s = trows[method]["seconds"]
+        what = "simplification only, in-process"
+    elif method == "gltfpack":
+        s = make.get("seconds")
+        what = "one gltfpack CLI run (node start-up, I/O)"
+    elif method == "blender":
+        s = make.get("decimate_seconds")
+        what = "Decimate modifier add + apply (no import/export)"
+    else:
+        s, what = None, ""
+    if s is None:
+        return None, None, what
+    return s, (s / base if base else None), what
+
+
+def original_triangles(model):
+    for row in model["rows"]:
+        for rec in row["methods"].values():
+            c = rec.get("compare")
+            if c and c.get("status") == "ok":
+                return c["triangles"][0]
+    return (model.get("stats") or {}).get("triangles")
+
+
+def frame_info(model):
+    """The compare record of any method (frames and notes are the same for all)."""
+    for row in model["rows"]:
+        for k in ["articulated", "static", "mohr"] + PEER_METHODS:
+            c = (row["methods"].get(k) or {}).get("compare")
+            if c and c.get("status") == "ok":
+                return c
+    return None
+
+
+def animated(model):
+    c = frame_info(model)
+    return bool(c and c.get("heldout") and c["heldout"]["frames"] > 1)
+
+
+def gmean(xs):
+    xs = [x for x in xs if x and x > 0 and math.isfinite(x)]
+    return math.exp(sum(map(math.log, xs)) / len(xs)) if xs else None
+
+
+# ------------------------------------------------------------------------------ formatting
+def pct(x, digits=3):
+    if x is None:
+        return "n/a"
+    if not math.isfinite(x):
+        return "inf"
+    v = 100 * x
+    if v == 0:
+        return "0"
+    if v >= 10:
+        return f"{v:.1f}"
+    return f"{v:.{digits}g}" if v < 0.001 else f"{v:.4f}" if v < 0.1 else f"{v:.3f}"
+
+
+def secs(x):
+    if x is None:
+        return "n/a"
+    return f"{x:.4f}" if x < 0.1 else f"{x:.3f}" if x < 10 else f"{x:.1f}"
+
+
+def times(x):
+    if x is None:
+        return "n/a"
+    return f"{x:.2f}x" if x < 10 else f"{x:.0f}x"
+
+
+def fmt_int(n):
+    return "n/a" if n is None else f"{n:,}"
+
+
+# ------------------------------------------------------------------------------ cells
+def cell_notes(model, row, method, target):
+    rec = row["methods"].get(method) or {}
+    make = rec.get("make") or {}
+    notes = []
+    tris = triangles_of(rec)
+    if method in ("articulated", "mohr", "static"):
+        if make.get("synthetic_poses"):
+            notes.append("fit to generated poses (clips too short)")
+        if tris and target and tris > 1.05 * target:
+            notes.append(f"stopped at {tris / target:.2f}x target")
+    elif method.startswith("meshoptimizer"):
+        if tris and target and tris > 1.05 * target:
+            notes.append(f"stopped at {tris / target:.2f}x target (seams/borders locked)")
+    elif method == "gltfpack":
+        if make.get("chosen_se"):
+            notes.append(f"-se {make['chosen_se']}")
+        if make.get("reached") == "no":
+            notes.append("target not reached")
+    elif method == "blender":
+        if make.get("skipped_shape_key_meshes"):
+            notes.append(f"{len(make['skipped_shape_key_meshes'])} mesh(es) with shape keys not decimated")
+        if tris and target and tris > 1.05 * target:
+            notes.append(f"stopped at {tris / target:.2f}x target")
+    c = rec.get("compare") or {}
+    if c.get("status") == "ok" and c.get("max_influences", [0, 0])[1] > max(4, c["max_influences"][0]):
+        notes.append(f"{c['max_influences'][1]} influences")
+    return "; ".join(notes)
+
+
+def model_table(model, row, methods):
+    lines = []
+    tin = original_triangles(model)
+    target = round(tin * row["ratio"]) if tin else None
+    errs = {k: error_of(row["methods"].get(k)) for k in methods}
+    valid = [e[0] for e in errs.values() if e and e[0] is not None]
+    best = min(valid) if valid else None
+    st = errs.get("static")
+    kind = next((e[2] for e in errs.values() if e), "heldout")
+    head_rms = "held-out mean RMS %" if kind == "heldout" else "rest-pose RMS % (no clips)"
+    head_max = "worst-pose max %" if kind == "heldout" else "rest-pose max %"
+    lines.append(f"**ratio {row['ratio']:g}** (target {fmt_int(target)} of {fmt_int(tin)} triangles)\n")
+    lines.append(f"| method | triangles | {head_rms} | vs static | {head_max} | rest RMS % | infl. | "
+                 "time s | x meshopt | notes |")
+    lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    for k in methods:
+        rec = row["methods"].get(k) or {}
+        status = rec.get("status")
+        if status != "ok":
+            why = rec.get("reason", status or "not run")
+            lines.append(f"| {LABEL[k]} | - | - | - | - | - | - | - | - | **{status}**: {why} |")
+            continue
+        c = rec.get("compare") or {}
+        if c.get("status") != "ok":
+            lines.append(f"| {LABEL[k]} | {fmt_int(triangles_of(rec))} | - | - | - | - | - | - | - | "
+                         f"**compare failed**: {c.get('reason', '?')} |")
+            continue
+        e = errs[k]
+        rms = pct(e[0])
+        if e[0] is None and c["triangles"][1] == 0:
+            rms = "inf (empty LOD)"
+        if best is not None and e[0] == best:
+            rms = f"**{rms}**"
+        vs = (f"{e[0] / st[0]:.2f}" if st and st[0] and e[0] is not None else "n/a")
+        s, ratio, _ = time_of(row, k)
+        rest = pct((c.get("rest") or {}).get("rms"))
+        lines.append(f"| {LABEL[k]} | {fmt_int(c['triangles'][1])} | {rms} | {vs} | {pct(e[1])} | {rest} | "
+                     f"{c['max_influences'][1]} | {secs(s)} | {times(ratio)} | {cell_notes(model, row, k, target)} |")
+    return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------------------ summary
+def comparisons(record, a, b, tolerance=0.10):
+    """Per (model, ratio) on animated models: RMS(a) / RMS(b), and whether the triangle
+    counts are within tolerance (an equal-budget comparison)."""
+    out = []
+    for m in record["models"]:
+        if not animated(m):
+            continue
+        for row in m["rows"]:
+            ea, eb = error_of(row["methods"].get(a)), error_of(row["methods"].get(b))
+            ta, tb = triangles_of(row["methods"].get(a)), triangles_of(row["methods"].get(b))
+            if not (ea and eb and ea[0] and eb[0] and ta and tb):
+                continue
+            out.append({"model": m["name"], "ratio": row["ratio"], "r": ea[0] / eb[0],
+                        "same_budget": abs(ta / tb - 1) <= tolerance, "ta": ta, "tb": tb})
+    return out
+
+
+def summary(record):
+    lines = []
+    methods = record["methods"]
+    anim = [m["name"] for m in record["models"] if animated(m)]
+    still = [m["name"] for m in record["models"] if not animated(m)]
+    left_out = ""
+    if still:
+        one = len(still) == 1
+        left_out = (f"{', '.join(still)} {'has' if one else 'have'} no usable clip (rest pose or "
+                    f"a single frame) and {'is' if one else 'are'} left out here (see their tables). ")
+    lines.append(f"Computed over the {len(anim)} models with animation ({', '.join(anim)}). "
+                 + left_out
+                 + "Ratios are of held-out mean RMS: below 1 means articulated is more accurate. "
+                 "\"Same budget\" keeps only the cells where the two LODs have triangle counts within 10%.\n")
+    lines.append("| articulated vs | cells | geo. mean RMS ratio | articulated better | "
+                 "same budget: cells | geo. mean | better | best same-budget cell | worst same-budget cell |")
+    lines.append("|---|---:|---:|---:|---:|---:|---:|---|---|")
+    for b in [k for k in methods if k != "articulated"]:
+        cs = comparisons(record, "articulated", b)
+        if not cs:
+            lines.append(f"| {LABEL[b]} | 0 | n/a | | | | | | |")
+            continue
+        sb = [c for c in cs if c["same_budget"]]
+        pool = sb or cs
+        lo = min(pool, key=lambda c: c["r"])
+        hi = max(pool, key=lambda c: c["r"])
+        g_all = gmean([c["r"] for c in cs])
+        g_sb = f"{gmean([c['r'] for c in sb]):.2f}" if sb else "n/a"
+        lines.append(
+            f"| {LABEL[b]} | {len(cs)} | {g_all:.2f} | "
+            f"{sum(c['r'] < 1 for c in cs)}/{len(cs)} | {len(sb)} | {g_sb} | "
+            f"{sum(c['r'] < 1 for c in sb)}/{len(sb)} | "
+            f"{lo['model']} {lo['ratio']:g}: {lo['r']:.2f} | {hi['model']} {hi['ratio']:g}: {hi['r']:.2f} |")
+    lines.append("")
+    # per model: articulated / best other
+    lines.append("Per model and ratio: articulated's error, and articulated's error divided by that "
+                 "of skinlod static, of the best peer (meshoptimizer, +Regularize, gltfpack, Blender) "
+                 "whose LOD has a triangle count within 10% of articulated's (same budget), and of the "
+                 "best peer at any triangle count (with its triangles / articulated's). Below 1: "
+                 "articulated is more accurate.\n")
+    lines.append("| model | ratio | articulated tris | RMS % | / static | / best peer, same budget | "
+                 "/ best peer, any budget |")
+    lines.append("|---|---:|---:|---:|---:|---|---|")
+    for m in record["models"]:
+        tag = "" if animated(m) else " (no clip)"
+        for row in m["rows"]:
+            ra = row["methods"].get("articulated")
+            ea, ta = error_of(ra), triangles_of(ra)
+            if not (ea and ea[0] and ta):
+                lines.append(f"| {m['name']}{tag} | {row['ratio']:g} | n/a | | | | |")
+                continue
+            es = error_of(row["methods"].get("static"))
+            vs = f"{ea[0] / es[0]:.2f}" if es and es[0] else "n/a"
+            peers = []
+            for k in PEER_METHODS:
+                e, t = error_of(row["methods"].get(k)), triangles_of(row["methods"].get(k))
+                if e and e[0] and t:
+                    peers.append((e[0], k, t))
+
+            def fmt(pool, show_budget):
+                if not pool:
+                    return "n/a"
+                e, k, t = min(pool)
+                r = ea[0] / e
+                txt = f"{r:.2f} ({LABEL[k]}" + (f", {t / ta:.2f}x tris)" if show_budget else ")")
+                return f"**{txt}**" if r < 1 else txt
+            same = [p for p in peers if abs(p[2] / ta - 1) <= 0.10]
+            lines.append(f"| {m['name']}{tag} | {row['ratio']:g} | {ta:,} | {pct(ea[0])} | {vs} | "
+                         f"{fmt(same, False)} | {fmt(peers, True)} |")
+    lines.append("\nBold: articulated is more accurate than every such peer.\n")
+    # time
+    big = [m for m in record["models"] if (original_triangles(m) or 0) >= TIME_MIN_TRIANGLES]
+    lines.append("Time as a multiple of meshoptimizer on the same mesh (geometric mean over the "
+                 f"{len(big)} models with at least {TIME_MIN_TRIANGLES:,} triangles and every ratio; "
+                 "engine and meshoptimizer timed in one process, simplification only):\n")
+    lines.append("| method | geo. mean x meshopt | range |")
+    lines.append("|---|---:|---|")
+    for k in methods:
+        rs = [time_of(row, k)[1] for m in big for row in m["rows"]]
+        rs = [r for r in rs if r]
+        if rs:
+            lines.append(f"| {LABEL[k]} | {times(gmean(rs))} | {times(min(rs))} - {times(max(rs))} |")
+    return "\n".join(lines) + "\n"
+
+
+# ------------------------------------------------------------------------------ document
+def render(record, out_dir):
+    v, mach, sec = record["versions"], record["machine"], record["seconds"]
+    methods = record["methods"]
+    L = []
+    L.append("# skinlod against the peers\n")
+    L.append("*Generated by `bench/run.sh`; do not edit by hand: re-run it (or "
+             "`python3 bench/report.py` to re-render from `results.json`).*\n")
+    L.append("## How this was produced\n")
+    L.append(f"- Command: `{record['command'].strip()}`, started {record['generated']}, "
+             f"total **{sec['total'] / 60:.1f} min** (setup {sec['setup']:.0f} s, timed phase "
+             f"{sec['timed_phase']:.0f} s, LODs + compare {sec['lods_and_compare']:.0f} s at "
+             f"{record['options']['jobs']} jobs).")
+    L.append(f"- Machine: `nproc` = {mach['nproc']}, {mach['cpu']}, {mach['memory']}, {mach['os']}.")
+    L.append(f"- skinlod: {v.get('skinlod')} at git {v.get('git')}, {v.get('rustc')}.")
+    L.append(f"- meshoptimizer {v.get('meshoptimizer')} (Rust crate meshopt {v.get('meshopt_crate')}), "
+             f"through `skinlod peer-meshopt`.")
+    L.append(f"- gltfpack: {v.get('gltfpack') or 'not available'}, node {v.get('node')}; "
+             f"Blender: {v.get('blender') or 'not available'}; python {v.get('python')}; "
+             f"plots: {(record.get('plots') or {}).get('matplotlib') or 'not drawn'}.")
+    L.append(f"- Ratios {', '.join(f'{r:g}' for r in record['options']['ratios'])}; built-in models at "
+             f"resolution {record['options']['resolution']:g}; shared models from "
+             f"`{record['options']['models_dir']}`. Raw numbers: [`results.json`](results.json).")
+    L.append("")
+    L.append("Per model and ratio every method makes one LOD file:\n")
+    L.append("| method | how |")
+    L.append("|---|---|")
+    L.append("| skinlod articulated / mohr / static | `skinlod simplify IN -o OUT --ratio R --method M` "
+             "(30 frames per clip, 8 fit poses, at most 4 influences) |")
+    L.append("| meshoptimizer | `skinlod peer-meshopt IN -o OUT --ratio R`: `meshopt_simplify` on each "
+             "mesh's wedge-level index buffer with the rest positions (meshoptimizer's own position "
+             "remap finds the attribute seams), target = ratio x triangles, no error limit, no "
+             "options; old weights and attributes kept (index-only) |")
+    L.append("| meshoptimizer +Regularize | the same with `meshopt_SimplifyRegularize`, the option "
+             "gltfpack adds for skinned (and morphed) meshes: more even triangles, which deform "
+             "better |")
+    L.append("| gltfpack | `bench/peers/gltfpack.sh IN OUT R`: `-si R -noq -kn -km -ke -kv -af 0 -ac`, "
+             "with the `-se` error limit searched (see caveats) |")
+    L.append("| Blender Decimate | `bench/peers/blender_decimate.py IN OUT R`: import, Decimate "
+             "(collapse) before the Armature modifier, apply, export GLB |")
+    L.append("")
+    L.append("Every LOD is then measured with `skinlod compare ORIG LOD --json`: both files posed with "
+             "their own skins and clips at the frames `skinlod simplify` holds out (30 frames per "
+             "clip, 8 fit poses, at most 32 held-out frames), two-sided sampled surface distance "
+             "divided by the posed original's bounding-box diagonal. **held-out mean RMS** is the "
+             "mean over held-out frames of the per-frame RMS distance; **worst-pose max** the "
+             "largest distance in any held-out frame; **rest RMS** the RMS distance in the rest "
+             "pose (no clip), where a rest-pose simplifier is at home. Models without a clip are "
+             "compared in the "
+             "rest pose only (said in their tables). *triangles* are as drawn (`compare`), *infl.* "
+             "the largest number of influences on a vertex in the LOD.\n")
+    L.append("**Time** columns: skinlod's three methods and meshoptimizer are timed in one process "
+             "by `skinlod peer-time` (simplification only: no loading, pose sampling, measuring or "
+             "saving; meshoptimizer fastest of 5 runs, single-threaded; skinlod on "
+             "all cores), so their ratio is a like-for-like cost. gltfpack's time is one CLI run "
+             "(including ~0.1 s of node start-up and file I/O; the `-se` search runs are not "
+             "counted), Blender's is the Decimate modifier alone (import and export not counted: "
+             "export alone takes up to seconds on long clips); both are divided by the same "
+             "meshoptimizer time for reference. The timed runs ran one at a time, with nothing "
+             "else running.\n")
+    # unavailable peers
+    un = record.get("peers_unavailable") or {}
+    fails = []
+    for m in record["models"]:
+        for row in m["rows"]:
+            for k, rec in row["methods"].items():
+                if rec.get("status") == "failed":
+                    fails.append(f"{LABEL[k]} on {m['name']} at {row['ratio']:g}: {rec.get('reason')}")
+                elif (rec.get("compare") or {}).get("status") == "failed":
+                    fails.append(f"compare of {LABEL[k]} on {m['name']} at {row['ratio']:g}: "
+                                 f"{rec['compare'].get('reason')}")
+    L.append("## Peers that could not run\n")
+    if not un and not fails and not record.get("skipped"):
+        L.append("None: every method ran on every model and ratio.\n")
+    for k, why in un.items():
+        L.append(f"- **{LABEL[k]}**: {why}")
+    for f in fails:
+        L.append(f"- {f}")
+    for s in record.get("skipped") or []:
+        L.append(f"- skipped: {s}")
+    plots = record.get("plots") or {}
+    if not plots.get("ok"):
+        L.append(f"- plots not drawn: {plots.get('reason')}")
+    L.append("")
+    # summary
+    L.append("## Summary\n")
+    L.append(summary(record))
+    # plots
+    if plots.get("ok"):
+        L.append("## Plots\n")
+        L.append("![headline](img/headline.png)\n")
+        L.append("Held-out error against triangle count, one curve per method (log-log), all models:\n")
+        L.append("![error vs triangles, all models](img/error_all.png)\n")
+        L.append("![time relative to meshoptimizer](img/time.png)\n")
+        L.append("One plot per model: " + ", ".join(
+            f"[{m['name']}](img/error_{m['name']}.png)" for m in record["models"]) + ".\n")
+    # per model
+    L.append("## Per model\n")
+    for m in record["models"]:
+        st = m.get("stats") or {}
+        c = frame_info(m)
+        src = (f"built-in, resolution {m['resolution']:g}" if m["source"] == "built-in"
+               else f"`{m['file']}`")
+        L.append(f"### {m['name']}\n")
+        desc = [src, f"{fmt_int(original_triangles(m))} triangles"]
+        if st:
+            desc.append(f"{st.get('primitives')} primitive(s) in {st.get('meshes')} mesh(es), "
+                        f"{st.get('animations')} clip(s)")
+        if c:
+            if c.get("heldout"):
+                desc.append(f"{c['heldout']['frames']} held-out frame(s)"
+                            + (f" and {c['fit']['frames']} fit frame(s)" if c.get("fit") else "")
+                            + f" from {len(c['clips'])} clip(s)")
+            else:
+                desc.append("**no animation: errors are in the rest pose only**")
+        L.append("; ".join(desc) + ".")
+        if c and c.get("notes"):
+            for n in c["notes"]:
+                L.append(f"- compare: {n}")
+        if c and c.get("heldout") and c["heldout"]["frames"] <= 1:
+            L.append("- a single held-out frame: this clip is effectively a still pose, so the "
+                     "error is close to a rest-pose error")
+        L.append("")
+        for row in m["rows"]:
+            L.append(model_table(m, row, methods))
+    # caveats
+    L.append(CAVEATS)
+    L.append(floors(record))
+    return "\n".join(L) + "\n"
+
+
+def floors(record):
+    rows = []
+    for m in record["models"]:
+        tin = original_triangles(m)
+        for row in m["rows"]:
+            target = round(tin * row["ratio"]) if tin else None
+            for k in record["methods"]:
+                t = triangles_of(row["methods"].get(k))
+                if t and target and t > 1.05 * target:
+                    rows.append(f"| {m['name']} | {row['ratio']:g} | {LABEL[k]} | {fmt_int(target)} | "
+                                f"{fmt_int(t)} | {t / target:.2f} |")
+    if not rows:
+        return "Every method reached every target within 5%.\n"
+    return ("### Where a method stopped above the target (> 5%)\n\n"
+            "Compare such a LOD with the others at the triangle count it reached (the curves in the "
+            "plots), not at the nominal ratio.\n\n"
+            "| model | ratio | method | target | reached | x target |\n|---|---:|---|---:|---:|---:|\n"
+            + "\n".join(rows) + "\n")
+
+
+CAVEATS = """## Caveats
+
+**gltfpack stops at its error limit, not at the ratio.** With its default `-se 0.01` it leaves
+many files far above the target; with `-se 1` it prunes whole disconnected components (whole
+meshes, morph-target heads). `gltfpack.sh` therefore tries `-se` 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1
+and keeps the first value that reaches 1.05 x target without losing a primitive or a mesh node
+and keeping at least half of the (skinned) target; if none does it keeps the smallest acceptable
+result ("target not reached" in the tables; the chosen `-se` is in the notes). gltfpack also
+quantizes skin weights to 1/255 (UNORM8) and rotation keys to SNORM16 even with `-noq`, welds
+identical vertices, merges primitives that share material, skin and attributes, and turns
+constant tracks into single keys (Ely's 2-frame clip gets duration 0). Its time is a whole CLI run.
+
+**Blender changes the bind pose.** The exported joints' rest TRS is the armature rest, which is
+the *bind* pose: where the file's node rest pose differs from its bind pose, the rest pose moves
+(BrainStem: a global 90 degree turn, 85% of the diagonal; RobotExpressive: per-joint changes), and
+joints that a clip does not key deform differently during that clip (RobotExpressive's fingers:
+60-110% of the hands' diagonal). Everywhere else the clips match to 0.0005%. That is part of what
+`compare` measures for Blender's LODs: on RobotExpressive its error is not only simplification
+error. Blender also cannot decimate meshes with shape keys (RobotExpressive's 3 heads stay at
+full resolution), drops degenerate triangles on import, merges skins, can leave more than 4
+influences after the collapse (the exporter keeps the top 4 and renormalizes), and counts its
+ratio per object in Blender faces (almost exact). Its time here is the modifier alone.
+
+**meshoptimizer (index-only)** keeps a subset of the original vertices with their original
+weights, on the rest pose. It runs here in-process (the Rust crate's bundled meshoptimizer, an
+older release than gltfpack's), once as the plain simplifier (no option: the in-run speed
+baseline) and once with `Regularize`, which gltfpack turns on for every skinned or morphed mesh:
+it keeps triangles evenly sized, and evenly sized triangles deform much better (compare the two
+rows: the rest-pose error is similar, the held-out error is not). Vertices on attribute seams
+and borders are locked, so on meshes cut into many pieces (RobotExpressive's small rigid parts,
+KayKit's 8 body parts) it stops above the target (see the table below).
+
+**skinlod's own floors.** skinlod never merges triangle groups (glTF primitives / materials) and
+moves seam and border vertices only along their seam or border, and refuses collapses that flip
+a triangle in any fit pose or break the mesh's manifoldness. Where seams lock vertices (many small
+parts, or UV islands everywhere) it can stop above the target too; it also keeps every
+influence it optimises within the limit of 4, while meshoptimizer and gltfpack carry the
+original influences unchanged.
+
+**The frames.** The built-in models are written as .glb with two clips (`fit`, `heldout`, the
+models' own pose sets), and `simplify` samples 30 frames per clip from both, so the held-out
+frames here are interpolated between the models' poses and are not the demo's held-out poses
+(the README's table uses those). For files whose clips give too few distinct poses (Ely, and
+KayKit without clips) `simplify` fits poses generated from the skeleton, which `compare` does not
+measure: their numbers are rest-pose (or single-frame) numbers, where pose-aware fitting has
+little to gain. Morph targets are not applied by `compare`.
+"""
+
+
+if __name__ == "__main__":
+    src = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(os.path.dirname(
+        os.path.abspath(__file__))), "docs", "results.json")
+    dst = sys.argv[2] if len(sys.argv) > 2 else os.path.join(os.path.dirname(src), "results.md")
+    with open(src) as f:
+        rec = json.load(f)
+    with open(dst, "w") as f:
+        f.write(render(rec, os.path.dirname(dst)))
+    print(dst)
