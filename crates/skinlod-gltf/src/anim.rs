@@ -7,6 +7,7 @@ use glam::{DAffine3, DMat3, DMat4, DQuat, DVec3};
 use gltf::json;
 use json::animation::{Interpolation, Property};
 use json::validation::Checked;
+use skinlod::rng::SplitMix64;
 use skinlod::{Pose, PoseSet};
 use std::collections::HashSet;
 
@@ -727,28 +728,12 @@ fn normalization(part: &Part, bones: &Bones, rest: &[DAffine3], diag: f64) -> (D
     }
 }
 
-/// splitmix64: small, deterministic and good enough to spread rotation axes.
-struct Rng(u64);
-
-impl Rng {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn unit_vector(&mut self) -> DVec3 {
-        let z = 2.0 * self.uniform() - 1.0;
-        let a = std::f64::consts::TAU * self.uniform();
-        let r = (1.0 - z * z).max(0.0).sqrt();
-        DVec3::new(r * a.cos(), r * a.sin(), z)
-    }
+/// A uniformly random unit vector (for generated poses' rotation axes).
+fn unit_vector(rng: &mut SplitMix64) -> DVec3 {
+    let z = 2.0 * rng.unit() - 1.0;
+    let a = std::f64::consts::TAU * rng.unit();
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    DVec3::new(r * a.cos(), r * a.sin(), z)
 }
 
 pub(crate) fn resolve_clips(doc: &Doc, sel: &Option<Vec<ClipSelector>>) -> KResult<Vec<usize>> {
@@ -917,15 +902,15 @@ fn sample_inner(asset: &Asset, part_idx: usize, options: &PoseOptions) -> KResul
             .fold(0x005E_ED0F_5C1D_u64, |acc, &n| {
                 acc.rotate_left(7) ^ n as u64
             });
-        let mut rng = Rng(seed);
+        let mut rng = SplitMix64(seed);
         let max = options.synthetic_angle_deg.to_radians();
         let count = options.frames_per_clip.max(1);
         for i in 0..count {
             let mut locals = h.rest.clone();
             for n in bones.nodes.iter().flatten() {
                 let mut trs = locals[*n].trs();
-                let axis = rng.unit_vector();
-                let angle = (2.0 * rng.uniform() - 1.0) * max;
+                let axis = unit_vector(&mut rng);
+                let angle = (2.0 * rng.unit() - 1.0) * max;
                 trs.r = (trs.r * DQuat::from_axis_angle(axis, angle)).normalize();
                 locals[*n] = Local::Trs(trs);
             }

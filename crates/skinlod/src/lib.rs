@@ -37,6 +37,7 @@ pub mod metric;
 pub mod models;
 pub mod pose;
 pub mod quadric;
+pub mod rng;
 pub mod solve;
 pub mod topology;
 pub mod weights;

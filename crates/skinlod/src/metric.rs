@@ -49,6 +49,7 @@
 
 use crate::mesh::SkinnedMesh;
 use crate::pose::{Pose, PoseSet};
+use crate::rng::SplitMix64;
 use glam::DVec3;
 use parry3d_f64::math::Vector as PVec;
 use parry3d_f64::query::PointQuery;
@@ -313,25 +314,6 @@ fn to_parry(p: DVec3) -> PVec {
     PVec::new(p.x, p.y, p.z)
 }
 
-/// SplitMix64 (Steele, Lea & Flood 2014): a tiny, fast, well-mixed 64-bit generator. Written by
-/// hand so that the samples do not depend on an external crate's version.
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `[0, 1)` with 53 random bits.
-    fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
-    }
-}
-
 /// `count` area-weighted samples on the triangles, stratified along the cumulative area: sample
 /// `i` falls in the `i`-th of `count` equal slices of total area, so every part of the surface
 /// gets its share (lower variance than independent draws). Inside its triangle a sample is
@@ -369,14 +351,14 @@ fn area_samples(
     let mut j = 0;
     let last = cumulative.len() - 1;
     for i in 0..count {
-        let u = ((i as f64 + rng.next_f64()) / count as f64 * total).min(total);
+        let u = ((i as f64 + rng.unit()) / count as f64 * total).min(total);
         // `u` increases with `i`, so the triangle pointer only moves forward.
         while j < last && cumulative[j].1 <= u {
             j += 1;
         }
         let [a, b, c] = corners(&triangles[cumulative[j].0]);
-        let s = rng.next_f64().sqrt();
-        let r = rng.next_f64();
+        let s = rng.unit().sqrt();
+        let r = rng.unit();
         out.push(a * (1.0 - s) + b * (s * (1.0 - r)) + c * (s * r));
     }
     out
