@@ -72,7 +72,8 @@ fn parse_max_error(s: &str) -> Result<f64, String> {
     Ok(e)
 }
 
-fn parse_ratio(s: &str) -> Result<f64, String> {
+/// Parses a ratio in `(0, 1]` for clap (shared by every command that takes `--ratio`).
+pub(crate) fn parse_ratio(s: &str) -> Result<f64, String> {
     let r: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
     if !(r > 0.0 && r <= 1.0) {
         return Err(format!("ratio {s} is not in (0, 1]"));

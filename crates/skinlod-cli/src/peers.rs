@@ -1,6 +1,7 @@
 //! The simplifiers users would otherwise reach for, run in-process on the same mesh so that
 //! both accuracy and time can be compared in one run.
 
+use crate::gltf_cmd::parse_ratio;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use skinlod::SkinnedMesh;
@@ -91,14 +92,6 @@ fn meshopt_options(regularize: bool) -> meshopt::SimplifyOptions {
     } else {
         meshopt::SimplifyOptions::None
     }
-}
-
-fn parse_ratio(s: &str) -> Result<f64, String> {
-    let r: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
-    if !(r > 0.0 && r <= 1.0) {
-        return Err(format!("ratio {s} is not in (0, 1]"));
-    }
-    Ok(r)
 }
 
 /// Options of `skinlod peer-meshopt`.

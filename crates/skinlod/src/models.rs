@@ -230,24 +230,24 @@ pub fn creature(resolution: f64, heldout: usize) -> Model {
         }
     }
     grid_triangles(&mut tris, 0, nl + 1, na, true);
-    cap(
+    cap_oriented(
         &mut positions,
         &mut influences,
         &mut tris,
         0,
         na,
         DVec3::new(-0.25, 0.0, 0.0),
-        false,
+        true,
     );
     let last_ring = nl * na;
-    cap(
+    cap_oriented(
         &mut positions,
         &mut influences,
         &mut tris,
         last_ring,
         na,
         DVec3::new(length + 0.25, 0.0, 0.0),
-        true,
+        false,
     );
 
     // Legs: hip inside the trunk, knee up and out, foot down on the ground.
@@ -379,19 +379,8 @@ fn grid_triangles_oriented(tris: &mut Vec<[u32; 3]>, base: u32, rows: u32, cols:
     }
 }
 
-/// Closes a ring of `n` vertices starting at `ring` with a fan to a new pole vertex.
-fn cap(
-    positions: &mut Vec<DVec3>,
-    influences: &mut Vec<Influences>,
-    tris: &mut Vec<[u32; 3]>,
-    ring: u32,
-    n: u32,
-    pole: DVec3,
-    flip: bool,
-) {
-    cap_oriented(positions, influences, tris, ring, n, pole, !flip)
-}
-
+/// Closes a ring of `n` vertices starting at `ring` with a fan to a new pole vertex, wound
+/// `[pole, c, c + 1]` when `forward` (else reversed).
 fn cap_oriented(
     positions: &mut Vec<DVec3>,
     influences: &mut Vec<Influences>,
