@@ -11,7 +11,9 @@ use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use skinlod::metric::{ErrorReport, MetricOptions, Reference, Summary};
 use skinlod::{Method, SimplifyOptions, SkinnedMesh, Target};
-use skinlod_gltf::{Asset, ClipSelector, Part, PoseOptions, SampledPoses};
+use skinlod_gltf::{
+    Asset, ClipSelector, LoadOptions, NormalPolicy, Part, PoseOptions, SampledPoses,
+};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -81,6 +83,70 @@ pub(crate) fn parse_ratio(s: &str) -> Result<f64, String> {
     Ok(r)
 }
 
+/// What to do with `NORMAL`s (see `skinlod_gltf::NormalPolicy`).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NormalsArg {
+    /// Rebuild where the crease-angle rule reproduces the input's hard edges, else keep.
+    Auto,
+    /// Carry the input's normals; hard edges stay seams.
+    Keep,
+    /// Rebuild every primitive's normals (except where tangents exist).
+    Rebuild,
+}
+
+/// Options shared by `simplify` and `lods`.
+#[derive(clap::Args, Debug)]
+pub struct CommonArgs {
+    /// Maximum influences per vertex in the output (1 to 8; 0 = as many as glTF allows, 8).
+    #[arg(long, default_value_t = 4, value_parser = parse_influences)]
+    pub max_influences: usize,
+    /// Error model for skinned meshes: static, mohr or articulated.
+    #[arg(long, default_value = "articulated", value_parser = parse_method)]
+    pub method: Method,
+    /// Error bound: never make a collapse whose error (RMS distance to the surface it
+    /// replaces, averaged over the example poses) exceeds this fraction of the mesh's
+    /// bounding-box diagonal, e.g. 0.001. Alone, it simplifies as far as the bound allows.
+    #[arg(long, value_parser = parse_max_error)]
+    pub max_error: Option<f64>,
+    /// Normals: `auto` rebuilds them on export from the simplified geometry when the
+    /// input's are what a crease angle gives (flat or hard-edged models; their hard edges
+    /// would otherwise lock vertices), `keep` carries them, `rebuild` always rebuilds.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub normals: NormalsArg,
+    /// Crease angle in degrees for rebuilt normals (default: inferred per primitive).
+    #[arg(long, value_name = "DEG", value_parser = parse_crease)]
+    pub crease_angle: Option<f64>,
+    #[command(flatten)]
+    pub poses: PoseArgs,
+    /// Print the result as JSON on stdout instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// No progress bar, warnings or notes.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+impl CommonArgs {
+    fn load_options(&self) -> LoadOptions {
+        LoadOptions {
+            normals: match self.normals {
+                NormalsArg::Auto => NormalPolicy::Auto,
+                NormalsArg::Keep => NormalPolicy::Keep,
+                NormalsArg::Rebuild => NormalPolicy::Rebuild,
+            },
+            crease_angle: self.crease_angle,
+        }
+    }
+}
+
+fn parse_crease(s: &str) -> Result<f64, String> {
+    let a: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if !(0.0..=180.0).contains(&a) {
+        return Err(format!("crease angle {s} is not in [0, 180] degrees"));
+    }
+    Ok(a)
+}
+
 /// Options of `skinlod simplify`.
 #[derive(clap::Args, Debug)]
 pub struct SimplifyArgs {
@@ -96,25 +162,8 @@ pub struct SimplifyArgs {
     /// Triangles to keep in the whole file, spread over the meshes in proportion to their size.
     #[arg(long)]
     pub triangles: Option<usize>,
-    /// Maximum influences per vertex in the output (1 to 8; 0 = as many as glTF allows, 8).
-    #[arg(long, default_value_t = 4, value_parser = parse_influences)]
-    pub max_influences: usize,
-    /// Error model for skinned meshes: static, mohr or articulated.
-    #[arg(long, default_value = "articulated", value_parser = parse_method)]
-    pub method: Method,
-    /// Error bound: never make a collapse whose error (RMS distance to the surface it
-    /// replaces, averaged over the example poses) exceeds this fraction of the mesh's
-    /// bounding-box diagonal, e.g. 0.001. Alone, it simplifies as far as the bound allows.
-    #[arg(long, value_parser = parse_max_error)]
-    pub max_error: Option<f64>,
     #[command(flatten)]
-    pub poses: PoseArgs,
-    /// Print the result as JSON on stdout instead of a table.
-    #[arg(long)]
-    pub json: bool,
-    /// No progress bar, warnings or notes.
-    #[arg(long, short)]
-    pub quiet: bool,
+    pub common: CommonArgs,
 }
 
 /// Options of `skinlod lods`.
@@ -129,25 +178,8 @@ pub struct LodsArgs {
     /// Fractions of triangles to keep, one LOD each, computed in one pass per mesh.
     #[arg(long, value_delimiter = ',', value_parser = parse_ratio, default_value = "0.5,0.25,0.1")]
     pub ratios: Vec<f64>,
-    /// Maximum influences per vertex in the output (1 to 8; 0 = as many as glTF allows, 8).
-    #[arg(long, default_value_t = 4, value_parser = parse_influences)]
-    pub max_influences: usize,
-    /// Error model for skinned meshes: static, mohr or articulated.
-    #[arg(long, default_value = "articulated", value_parser = parse_method)]
-    pub method: Method,
-    /// Error bound: never make a collapse whose error (RMS distance to the surface it
-    /// replaces, averaged over the example poses) exceeds this fraction of the mesh's
-    /// bounding-box diagonal, e.g. 0.001. Alone, it simplifies as far as the bound allows.
-    #[arg(long, value_parser = parse_max_error)]
-    pub max_error: Option<f64>,
     #[command(flatten)]
-    pub poses: PoseArgs,
-    /// Print the result as JSON on stdout instead of a table.
-    #[arg(long)]
-    pub json: bool,
-    /// No progress bar, warnings or notes.
-    #[arg(long, short)]
-    pub quiet: bool,
+    pub common: CommonArgs,
 }
 
 /// `{"rms": .., "max": ..}`, fractions of the posed original's bounding-box diagonal.
@@ -173,6 +205,9 @@ struct PartRecord {
     kind: &'static str,
     method: &'static str,
     primitives: usize,
+    /// Per primitive: the crease angle (degrees) of normals rebuilt on export, or null when
+    /// the input's normals are carried.
+    rebuilt_normals: Vec<Option<f64>>,
     triangles_in: usize,
     triangles_out: usize,
     max_influences: usize,
@@ -278,6 +313,7 @@ fn part_record(part: &Part, prep: &Prepared, out: &SkinnedMesh, err: &ErrorRepor
         kind: if part.is_rigid() { "rigid" } else { "skinned" },
         method: prep.options.method.name(),
         primitives: part.primitives.len(),
+        rebuilt_normals: part.primitives.iter().map(|p| p.rebuilt_normals).collect(),
         triangles_in: part.mesh.triangle_count(),
         triangles_out: out.triangle_count(),
         max_influences: out.max_influences(),
@@ -355,8 +391,9 @@ fn print_table(parts: &[PartRecord]) {
     }
 }
 
-fn load(path: &Path, quiet: bool, warnings: &mut Vec<String>) -> Result<Asset> {
-    let asset = skinlod_gltf::load(path)?;
+fn load(path: &Path, common: &CommonArgs, warnings: &mut Vec<String>) -> Result<Asset> {
+    let quiet = common.quiet;
+    let asset = skinlod_gltf::load_with(path, &common.load_options())?;
     warnings.extend(asset.warnings.iter().cloned());
     if !quiet {
         for w in &asset.warnings {
@@ -378,7 +415,7 @@ fn print_notes(quiet: bool, warnings: &[String], from: usize) {
 pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
     let start = Instant::now();
     let mut warnings = Vec::new();
-    let asset = load(&args.input, args.quiet, &mut warnings)?;
+    let asset = load(&args.input, &args.common, &mut warnings)?;
     asset.check_output(&args.output)?;
     let total = asset.triangle_count();
     if total == 0 {
@@ -387,21 +424,21 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
     let ratio = match (args.ratio, args.triangles) {
         (Some(r), _) => r,
         (None, Some(n)) => (n as f64 / total as f64).min(1.0),
-        (None, None) if args.max_error.is_some() => 0.0,
+        (None, None) if args.common.max_error.is_some() => 0.0,
         (None, None) => 0.5,
     };
     let n_warn = warnings.len();
     let prepared = prepare(
         &asset,
-        &args.poses,
-        args.method,
-        args.max_influences,
-        args.max_error,
+        &args.common.poses,
+        args.common.method,
+        args.common.max_influences,
+        args.common.max_error,
         &mut warnings,
     )?;
-    print_notes(args.quiet, &warnings, n_warn);
+    print_notes(args.common.quiet, &warnings, n_warn);
 
-    let bar = progress::bar(args.quiet, "simplifying");
+    let bar = progress::bar(args.common.quiet, "simplifying");
     let mut done = 0usize;
     let mut outputs = Vec::with_capacity(asset.parts.len());
     for (part, prep) in asset.parts.iter().zip(&prepared) {
@@ -439,7 +476,7 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
     let report = skinlod_gltf::save(&asset, &replacements, &args.output)?;
     warnings.extend(report.warnings.iter().cloned());
     print_notes(
-        args.quiet,
+        args.common.quiet,
         &warnings,
         warnings.len() - report.warnings.len(),
     );
@@ -454,7 +491,7 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
             .map(SkinnedMesh::max_influences)
             .max()
             .unwrap_or(0),
-        method: args.method.name(),
+        method: args.common.method.name(),
         fit_poses: parts.iter().map(|p| p.fit_poses).max().unwrap_or(0),
         heldout_poses: parts.iter().map(|p| p.heldout_poses).max().unwrap_or(0),
         fit: combine(&parts, |p| p.fit),
@@ -463,7 +500,7 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
         parts,
         warnings,
     };
-    if args.json {
+    if args.common.json {
         println!("{}", serde_json::to_string_pretty(&record)?);
     } else {
         print_table(&record.parts);
@@ -490,7 +527,7 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
         bail!("--ratios needs at least one ratio");
     }
     let mut warnings = Vec::new();
-    let asset = load(&args.input, args.quiet, &mut warnings)?;
+    let asset = load(&args.input, &args.common, &mut warnings)?;
     let total = asset.triangle_count();
     if total == 0 {
         bail!("{}: no triangles to simplify", args.input.display());
@@ -498,13 +535,13 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
     let n_warn = warnings.len();
     let prepared = prepare(
         &asset,
-        &args.poses,
-        args.method,
-        args.max_influences,
-        args.max_error,
+        &args.common.poses,
+        args.common.method,
+        args.common.max_influences,
+        args.common.max_error,
         &mut warnings,
     )?;
-    print_notes(args.quiet, &warnings, n_warn);
+    print_notes(args.common.quiet, &warnings, n_warn);
     let stem = args
         .input
         .file_stem()
@@ -518,7 +555,7 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
     }
     let targets: Vec<Target> = args.ratios.iter().map(|&r| Target::Ratio(r)).collect();
 
-    let bar = progress::bar(args.quiet, "simplifying");
+    let bar = progress::bar(args.common.quiet, "simplifying");
     let mut done = 0usize;
     // levels[part][lod]
     let mut levels: Vec<Vec<SkinnedMesh>> = Vec::with_capacity(asset.parts.len());
@@ -583,7 +620,7 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
         let report = skinlod_gltf::save(&asset, &replacements, path)?;
         let from = warnings.len();
         warnings.extend(report.warnings.iter().cloned());
-        print_notes(args.quiet, &warnings, from);
+        print_notes(args.common.quiet, &warnings, from);
     }
 
     let fit_poses = lods
@@ -598,15 +635,15 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
         input: args.input.display().to_string(),
         output_dir: args.output.display().to_string(),
         triangles_in: total,
-        method: args.method.name(),
-        max_influences: args.max_influences,
+        method: args.common.method.name(),
+        max_influences: args.common.max_influences,
         fit_poses,
         heldout_poses,
         seconds: start.elapsed().as_secs_f64(),
         lods,
         warnings,
     };
-    if args.json {
+    if args.common.json {
         println!("{}", serde_json::to_string_pretty(&record)?);
     } else {
         for lod in &record.lods {

@@ -4,6 +4,7 @@ use crate::container::{guess_mime, write_glb};
 use crate::doc::{fmt_json_error, ImageSource};
 use crate::error::{ErrorKind, GltfError, KResult};
 use crate::import::{Asset, AttributeKind, Part, PartKind, PrimitiveInfo, WeightFormat};
+use crate::normals::Crease;
 use crate::quantize::{float_weights, quantize_weights};
 use gltf::json;
 use json::accessor::{ComponentType, GenericComponentType, Type};
@@ -13,7 +14,7 @@ use json::validation::{Checked, USize64};
 use json::Index;
 use serde_json::Value;
 use skinlod::SkinnedMesh;
-use std::collections::{BTreeMap, HashSet};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::{Path, PathBuf};
 
 /// Most influences per vertex a .glb can carry here (JOINTS_0/1 and WEIGHTS_0/1).
@@ -196,35 +197,42 @@ fn build_primitive(
     pending: &mut Vec<Pending>,
     warn: &mut Vec<String>,
 ) -> Option<Built> {
-    let mut local = vec![u32::MAX; m.wedge_vertex.len()];
+    let group: Vec<usize> = (0..m.triangle_count())
+        .filter(|&t| m.triangle_group[t] as usize == g)
+        .collect();
     let mut wedges: Vec<usize> = Vec::new();
     let mut tris: Vec<u32> = Vec::new();
-    // Flat-shaded primitives get one vertex per corner, carrying its face normal.
-    let mut face_normals: Vec<glam::Vec3> = Vec::new();
-    for (t, tri) in m.triangles.iter().enumerate() {
-        if m.triangle_group[t] as usize != g {
-            continue;
-        }
-        if info.flat_normals {
-            let p = |k: usize| m.positions[m.wedge_vertex[tri[k] as usize] as usize];
-            let n = (p(1) - p(0))
-                .cross(p(2) - p(0))
-                .normalize_or_zero()
-                .as_vec3();
-            for &w in tri {
-                tris.push(wedges.len() as u32);
-                wedges.push(w as usize);
-                face_normals.push(n);
+    // Rebuilt normals (one per corner) split a wedge wherever the crease rule puts a hard
+    // edge; `rebuilt[i]` is the normal of output vertex `i`.
+    let mut rebuilt: Vec<glam::Vec3> = Vec::new();
+    if let Some(angle) = info.rebuilt_normals {
+        let corners: Vec<[u32; 3]> = group.iter().map(|&t| m.triangle_vertices(t)).collect();
+        let normals = Crease::new(&m.positions, &corners).normals(angle);
+        let mut local: HashMap<(u32, [u32; 3]), u32> = HashMap::new();
+        for (i, &t) in group.iter().enumerate() {
+            for (k, &w) in m.triangles[t].iter().enumerate() {
+                let n = normals[3 * i + k].as_vec3();
+                let key = (w, n.to_array().map(f32::to_bits));
+                let next = wedges.len() as u32;
+                let id = *local.entry(key).or_insert(next);
+                if id == next {
+                    wedges.push(w as usize);
+                    rebuilt.push(n);
+                }
+                tris.push(id);
             }
-            continue;
         }
-        for &w in tri {
-            let w = w as usize;
-            if local[w] == u32::MAX {
-                local[w] = wedges.len() as u32;
-                wedges.push(w);
+    } else {
+        let mut local = vec![u32::MAX; m.wedge_vertex.len()];
+        for &t in &group {
+            for &w in &m.triangles[t] {
+                let w = w as usize;
+                if local[w] == u32::MAX {
+                    local[w] = wedges.len() as u32;
+                    wedges.push(w);
+                }
+                tris.push(local[w]);
             }
-            tris.push(local[w]);
         }
     }
     if tris.is_empty() {
@@ -259,7 +267,7 @@ fn build_primitive(
                 comps = 3;
                 for (i, &w) in wedges.iter().enumerate() {
                     let r = row(w);
-                    let v = match face_normals.get(i) {
+                    let v = match rebuilt.get(i) {
                         Some(&n) => n,
                         None => glam::Vec3::new(r[0], r[1], r[2]),
                     };

@@ -2,6 +2,7 @@
 
 use crate::doc::{check_count, AccessorData, Doc};
 use crate::error::{ErrorKind, GltfError, KResult};
+use crate::normals::{Crease, MAX_CHANGED_SHARE};
 use glam::DVec3;
 use gltf::json;
 use json::accessor::ComponentType;
@@ -125,11 +126,39 @@ pub struct PrimitiveInfo {
     /// Number of triangles in the input (after strip/fan conversion, before dropping
     /// triangles that welding made degenerate).
     pub input_triangles: usize,
-    /// The primitive is flat shaded: every corner's normal is its triangle's face normal.
-    /// Its normals are then not imported as attributes (they would make every vertex a seam
-    /// junction and lock it); export writes face normals of the simplified triangles, so the
-    /// faceted look is kept exactly.
-    pub flat_normals: bool,
+    /// The crease angle in degrees when the primitive's normals are rebuilt rather than
+    /// carried (see [`NormalPolicy`]): 0 for a flat-shaded primitive. Such normals are not
+    /// imported as attributes (their splits would make most vertices seam junctions and
+    /// lock them); export computes the normals of the simplified triangles, splitting
+    /// faces that meet at more than this angle.
+    pub rebuilt_normals: Option<f64>,
+}
+
+/// What to do with a primitive's `NORMAL`s.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum NormalPolicy {
+    /// Rebuild them when the crease-angle rule reproduces the input (a flat-shaded
+    /// primitive, or hard edges that split vertices: at most 5% of corners off by more
+    /// than 10 degrees at the best angle) and the input has splits that differ in the
+    /// normal alone; otherwise carry them as attributes, hard edges as seams.
+    #[default]
+    Auto,
+    /// Always carry the input's normals (authored normals stay exact where vertices
+    /// survive; hard edges are seams the simplifier keeps).
+    Keep,
+    /// Rebuild every primitive's normals with the crease-angle rule (primitives with
+    /// `TANGENT`s keep theirs, since tangents would no longer match).
+    Rebuild,
+}
+
+/// Options of [`load_with`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LoadOptions {
+    /// What to do with normals.
+    pub normals: NormalPolicy,
+    /// The crease angle (degrees) for rebuilt normals; `None` infers it per primitive
+    /// from the input's normals.
+    pub crease_angle: Option<f64>,
 }
 
 /// Where a part's geometry lives in the scene.
@@ -241,10 +270,15 @@ impl Asset {
 /// is a rigid part (see [`PartKind::Rigid`]); if its primitives carry JOINTS/WEIGHTS anyway,
 /// those are dropped with a warning.
 pub fn load(path: impl AsRef<Path>) -> Result<Asset, GltfError> {
+    load_with(path, &LoadOptions::default())
+}
+
+/// [`load`] with options (how normals are treated).
+pub fn load_with(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Asset, GltfError> {
     let path = path.as_ref();
     let mut warnings = Vec::new();
     let doc = Doc::load(path, &mut warnings).map_err(|k| GltfError::new(path, k))?;
-    let parts = build_parts(&doc, &mut warnings).map_err(|k| GltfError::new(path, k))?;
+    let parts = build_parts(&doc, options, &mut warnings).map_err(|k| GltfError::new(path, k))?;
     if parts.iter().all(Part::is_rigid) {
         warnings.push(
             "no mesh has a skin (the file has no skins or no node uses them): every mesh is rigid and will be simplified statically".into(),
@@ -258,7 +292,7 @@ pub fn load(path: impl AsRef<Path>) -> Result<Asset, GltfError> {
     })
 }
 
-fn build_parts(doc: &Doc, warnings: &mut Vec<String>) -> KResult<Vec<Part>> {
+fn build_parts(doc: &Doc, options: &LoadOptions, warnings: &mut Vec<String>) -> KResult<Vec<Part>> {
     let root = &doc.root;
     let mut parts = Vec::with_capacity(root.meshes.len());
     for (m, mesh) in root.meshes.iter().enumerate() {
@@ -291,7 +325,7 @@ fn build_parts(doc: &Doc, warnings: &mut Vec<String>) -> KResult<Vec<Part>> {
                     .and_then(|n| n.name.clone())
             })
             .unwrap_or_else(|| format!("mesh {m}"));
-        parts.push(build_part(doc, m, name, kind, warnings)?);
+        parts.push(build_part(doc, m, name, kind, options, warnings)?);
     }
     Ok(parts)
 }
@@ -370,6 +404,7 @@ fn build_part(
     m: usize,
     name: String,
     kind: PartKind,
+    options: &LoadOptions,
     warnings: &mut Vec<String>,
 ) -> KResult<Part> {
     let root = &doc.root;
@@ -452,7 +487,7 @@ fn build_part(
             .columns
             .iter()
             .position(|c| c.kind == AttributeKind::Normal);
-        pd.info.flat_normals = normal_col.is_some_and(|c| is_flat_shaded(&pd, c));
+        pd.info.rebuilt_normals = normal_col.and_then(|c| normal_rule(&pd, c, &layout, options));
         let n = pd.positions.count;
         let mut local: Vec<u32> = vec![u32::MAX; n];
         let mut renormalised = 0usize;
@@ -509,7 +544,8 @@ fn build_part(
                         if matches!(column.kind, AttributeKind::Color(_)) && vals.len() == 3 {
                             row[column.offset + 3] = 1.0;
                         }
-                        if pd.info.flat_normals && column.kind == AttributeKind::Normal {
+                        if pd.info.rebuilt_normals.is_some() && column.kind == AttributeKind::Normal
+                        {
                             row[column.offset..column.offset + column.width].fill(0.0);
                         }
                     }
@@ -572,6 +608,89 @@ fn build_part(
         layout,
         primitives: infos,
     })
+}
+
+/// The crease angle at which the primitive's normals are rebuilt on export, or `None` to
+/// carry them (see [`NormalPolicy`]).
+fn normal_rule(
+    pd: &PrimData,
+    normal_col: usize,
+    layout: &AttributeLayout,
+    options: &LoadOptions,
+) -> Option<f64> {
+    let (_, normals) = pd.columns.iter().find(|(c, _)| *c == normal_col)?;
+    let has_tangents = pd
+        .columns
+        .iter()
+        .any(|(c, _)| layout.columns[*c].kind == AttributeKind::Tangent);
+    if options.normals == NormalPolicy::Keep || has_tangents {
+        return None;
+    }
+    if options.crease_angle.is_none() && is_flat_shaded(pd, normal_col) {
+        return Some(0.0);
+    }
+    // Corners that share a position share a vertex here, whatever else differs, since the
+    // rule smooths across UV seams and skin changes alike.
+    let mut welded: HashMap<[u64; 3], u32> = HashMap::new();
+    let mut positions: Vec<DVec3> = Vec::new();
+    let mut vertex_of = vec![u32::MAX; pd.positions.count];
+    for &v in &pd.corners {
+        let v = v as usize;
+        if vertex_of[v] == u32::MAX {
+            let p = pd.positions.get(v);
+            vertex_of[v] = *welded
+                .entry([p[0].to_bits(), p[1].to_bits(), p[2].to_bits()])
+                .or_insert_with(|| {
+                    positions.push(DVec3::new(p[0], p[1], p[2]));
+                    (positions.len() - 1) as u32
+                });
+        }
+    }
+    // Rebuilding only helps where a split differs in the normal alone: other splits stay
+    // seams anyway.
+    let mut first_normal: HashMap<(u32, Vec<u64>), &[f64]> = HashMap::new();
+    let mut normal_only_split = false;
+    for &v in &pd.corners {
+        let v = v as usize;
+        let rest: Vec<u64> = pd
+            .columns
+            .iter()
+            .filter(|(c, _)| *c != normal_col)
+            .flat_map(|(_, d)| d.get(v).iter().map(|x| x.to_bits()))
+            .chain(pd.skin_sets.iter().flat_map(|(j, w)| {
+                j.get(v)
+                    .iter()
+                    .chain(w.get(v))
+                    .map(|x| x.to_bits())
+                    .collect::<Vec<_>>()
+            }))
+            .collect();
+        let n = normals.get(v);
+        let seen = first_normal.entry((vertex_of[v], rest)).or_insert(n);
+        normal_only_split |= *seen != n;
+    }
+    if !normal_only_split && options.normals == NormalPolicy::Auto {
+        return None;
+    }
+    let triangles: Vec<[u32; 3]> = pd
+        .corners
+        .chunks_exact(3)
+        .map(|t| [0, 1, 2].map(|k| vertex_of[t[k] as usize]))
+        .collect();
+    let input: Vec<DVec3> = pd
+        .corners
+        .iter()
+        .map(|&v| {
+            let n = normals.get(v as usize);
+            DVec3::new(n[0], n[1], n[2]).normalize_or_zero()
+        })
+        .collect();
+    let crease = Crease::new(&positions, &triangles);
+    let (angle, changed) = match options.crease_angle {
+        Some(a) => (a, crease.changed_share(a, &input)),
+        None => crease.fit(&input),
+    };
+    (options.normals == NormalPolicy::Rebuild || changed <= MAX_CHANGED_SHARE).then_some(angle)
 }
 
 /// The normalised influences of glTF vertex `v` and the raw weight sum.
@@ -812,7 +931,7 @@ fn read_primitive(
         input_mode: mode.as_gl_enum(),
         input_vertices: n,
         input_triangles: corners.len() / 3,
-        flat_normals: false,
+        rebuilt_normals: None,
     };
     Ok(PrimData {
         positions,

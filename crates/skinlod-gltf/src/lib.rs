@@ -43,6 +43,7 @@ mod doc;
 mod error;
 mod export;
 mod import;
+mod normals;
 mod quantize;
 mod scene;
 
@@ -54,8 +55,8 @@ pub use build::{model_clips, write_model, write_skinned, BuildOptions, BuildRepo
 pub use error::{ErrorKind, GltfError};
 pub use export::{save, SaveReport, MAX_EXPORT_INFLUENCES};
 pub use import::{
-    load, Asset, AttributeColumn, AttributeKind, AttributeLayout, Part, PartKind, PrimitiveInfo,
-    WeightFormat,
+    load, load_with, Asset, AttributeColumn, AttributeKind, AttributeLayout, LoadOptions,
+    NormalPolicy, Part, PartKind, PrimitiveInfo, WeightFormat,
 };
 pub use quantize::{float_weights, quantize_weights};
 pub use scene::{posed_scene, select_clips, MeshInstance, ScenePoser, SceneSoup};

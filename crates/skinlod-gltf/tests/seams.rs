@@ -109,7 +109,12 @@ fn flat_shaded_parts_simplify_and_stay_flat() {
     };
     let asset = skinlod_gltf::load(dir.join("RobotExpressive.glb")).unwrap();
     let flat: Vec<usize> = (0..asset.parts.len())
-        .filter(|&i| asset.parts[i].primitives.iter().all(|p| p.flat_normals))
+        .filter(|&i| {
+            asset.parts[i]
+                .primitives
+                .iter()
+                .all(|p| p.rebuilt_normals == Some(0.0))
+        })
         .filter(|&i| asset.parts[i].mesh.triangle_count() >= 200)
         .collect();
     assert!(!flat.is_empty(), "RobotExpressive has flat-shaded parts");
@@ -145,7 +150,9 @@ fn flat_shaded_parts_simplify_and_stay_flat() {
             .unwrap();
         assert_eq!(part.mesh.triangle_count(), lod.triangle_count());
         assert!(
-            part.primitives.iter().all(|p| p.flat_normals),
+            part.primitives
+                .iter()
+                .all(|p| p.rebuilt_normals == Some(0.0)),
             "{}: written normals are not the face normals",
             part.name
         );
