@@ -847,3 +847,33 @@ fn shared_models_agree_with_the_simplify_report() {
         );
     }
 }
+
+/// Extreme targets never leave a mesh empty (which no glTF can hold): RobotExpressive has
+/// 19 meshes, and `--triangles 10` asks for less than one triangle each.
+#[test]
+fn extreme_targets_keep_every_mesh() {
+    let Some(models) = models_dir() else {
+        return;
+    };
+    let dir = Scratch::new("extreme");
+    let input = models.join("RobotExpressive.glb");
+    let out = dir.path("tiny.glb");
+    let r = skinlod(&[
+        "simplify",
+        p(&input),
+        "-o",
+        p(&out),
+        "--triangles",
+        "10",
+        "--json",
+        "-q",
+    ]);
+    assert!(r.ok, "simplify failed: {}", r.stderr);
+    let v: Value = serde_json::from_str(&r.stdout).unwrap();
+    let parts = v["parts"].as_array().unwrap();
+    assert_eq!(parts.len(), 19);
+    for part in parts {
+        assert!(part["triangles_out"].as_u64().unwrap() > 0, "{part}");
+    }
+    assert!(out.is_file());
+}

@@ -828,6 +828,11 @@ impl State {
             if !self.is_safe(&plan) {
                 continue;
             }
+            // A mesh never vanishes: whatever the target, the last triangles stay (an empty
+            // mesh cannot be written, and a LOD that drops a whole part is not a LOD).
+            if self.edge_triangles(plan.a, plan.b).len() >= self.live_triangles {
+                continue;
+            }
             self.apply(&plan, &map);
             rebuilt_without_progress = false;
             since_report += 1;

@@ -457,6 +457,30 @@ fn lod_chain_equals_separate_runs() {
     assert!(chain[0].triangle_count() > chain[1].triangle_count());
 }
 
+/// Whatever the target, a mesh keeps some triangles: asked for none, a closed sphere and an
+/// open quad both stop at their last valid collapse instead of vanishing.
+#[test]
+fn a_mesh_never_vanishes() {
+    let sphere = noisy_sphere(6, 8, 1, 3);
+    for method in [Method::Static, Method::Mohr, Method::Articulated] {
+        let out = simplify(&sphere, &[], Target::Triangles(0), &opts(method)).unwrap();
+        assert!(out.triangle_count() > 0, "{method:?}");
+    }
+    let quad = SkinnedMesh::from_vertices(
+        vec![
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(0.0, 1.0, 0.0),
+        ],
+        vec![Influences::rigid(0); 4],
+        1,
+        vec![[0, 1, 2], [0, 2, 3]],
+    );
+    let out = simplify(&quad, &[], Target::Ratio(0.0), &opts(Method::Static)).unwrap();
+    assert!(out.triangle_count() > 0);
+}
+
 #[test]
 fn error_bound_stops_early() {
     let model = models::column(0.25, 0);
