@@ -2,20 +2,18 @@
 # Idempotent installer for the peer LOD tools used by bench/peers/.
 #
 #   bench/peers/setup.sh            install whatever is missing
-#   bench/peers/setup.sh --force    reinstall gltfpack (and the private Blender venv, if used;
-#                                   the shared one is rebuilt by tests/external/setup.sh --force)
+#   bench/peers/setup.sh --force    reinstall gltfpack (the shared Blender venv is rebuilt by
+#                                   tests/external/setup.sh --force)
 #
 # Installs:
 #   bench/.peers/node/      gltfpack, pinned by bench/peers/package.json + package-lock.json
 #                           (npm ci; gltfpack ships a WASM build, so nothing is downloaded
 #                           at install time beyond the npm tarball)
 #   Blender (bpy 5.0.1 + numpy 1.26.4, Python 3.11), pinned by
-#   tests/external/requirements-blender.txt. By default the venv of tests/external is shared
-#   (tests/external/.venv-blender, ~1 GB); if it is missing or stale, tests/external/setup.sh
+#   tests/external/requirements-blender.txt, in the venv of tests/external
+#   (tests/external/.venv-blender, ~1 GB): if it is missing or stale, tests/external/setup.sh
 #   is run to (re)build it (that script also installs the validator that smoke.sh uses, and
-#   Debian's chromium if /usr/bin/chromium is missing).
-#   PEERS_OWN_VENV=1 builds a private venv in bench/.peers/venv-blender instead (same pins),
-#   without touching tests/external.
+#   Debian's chromium if /usr/bin/chromium is missing). One venv for both, built in one place.
 #
 # Prints what it does; exits non-zero with a "FAILED:" line on any problem.
 set -euo pipefail
@@ -76,43 +74,17 @@ venv_ok() {  # venv_ok DIR: stamp matches the pins and bpy imports
   "$1/bin/python" -c 'import bpy, numpy' >/dev/null 2>&1
 }
 
-if [[ "${PEERS_OWN_VENV:-0}" == "1" ]]; then
-  VENV="$PEERS_DIR/venv-blender"
-  step "private Blender venv (PEERS_OWN_VENV=1) into $VENV"
-  T=$SECONDS
-  if [[ $FORCE -eq 0 ]] && venv_ok "$VENV"; then
-    info "up to date (requirements unchanged), skipping"
-  else
-    PY=""
-    for c in "${PYTHON311:-}" python3.11 python3; do
-      [[ -z "$c" ]] && continue
-      if command -v "$c" >/dev/null && [[ "$("$c" -c 'import sys;print("%d.%d"%sys.version_info[:2])' 2>/dev/null)" == "3.11" ]]; then
-        PY="$(command -v "$c")"; break
-      fi
-    done
-    [[ -n "$PY" ]] || die "Python 3.11 is required for bpy (set PYTHON311=/path/to/python3.11)"
-    rm -rf "$VENV"
-    info "running: $PY -m venv $VENV"
-    "$PY" -m venv "$VENV" || die "could not create venv (Debian: apt-get install python3-venv)"
-    info "running: pip install -r tests/external/requirements-blender.txt (bpy wheel is ~350 MB)"
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$REQ" \
-      || die "pip install of bpy failed (PyPI reachable? Python 3.11 x86_64 Linux needed for the bpy wheel)"
-    echo "$REQ_HASH" > "$VENV/.stamp"
-  fi
-  info "(venv: $((SECONDS - T)) s)"
+VENV="$EXT_DIR/.venv-blender"
+step "Blender venv shared with tests/external: $VENV"
+T=$SECONDS
+if venv_ok "$VENV"; then   # --force does not rebuild the shared venv: use tests/external/setup.sh --force
+  info "present and matches requirements-blender.txt, reusing"
 else
-  VENV="$EXT_DIR/.venv-blender"
-  step "Blender venv shared with tests/external: $VENV"
-  T=$SECONDS
-  if venv_ok "$VENV"; then   # --force does not rebuild the shared venv: use tests/external/setup.sh --force
-    info "present and matches requirements-blender.txt, reusing"
-  else
-    info "missing or stale: running tests/external/setup.sh (idempotent)"
-    "$EXT_DIR/setup.sh" || die "tests/external/setup.sh failed (see above); or try PEERS_OWN_VENV=1 $0"
-    venv_ok "$VENV" || die "tests/external/setup.sh finished but $VENV still does not import bpy"
-  fi
-  info "(venv: $((SECONDS - T)) s)"
+  info "missing or stale: running tests/external/setup.sh (idempotent)"
+  "$EXT_DIR/setup.sh" || die "tests/external/setup.sh failed (see above)"
+  venv_ok "$VENV" || die "tests/external/setup.sh finished but $VENV still does not import bpy"
 fi
+info "(venv: $((SECONDS - T)) s)"
 # Remember which venv the runners should use (blender_decimate.py / smoke.sh read this).
 echo "$VENV" > "$PEERS_DIR/blender-venv"
 info "$("$VENV/bin/python" -c 'import bpy, numpy; print("bpy", bpy.app.version_string, "| numpy", numpy.__version__)' 2>/dev/null | tail -1)"

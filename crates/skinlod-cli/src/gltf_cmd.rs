@@ -268,19 +268,20 @@ struct Prepared {
     options: SimplifyOptions,
 }
 
+/// Samples every part's poses and sets its options; prints the notes this gives (generated
+/// poses) unless quiet.
 fn prepare(
     asset: &Asset,
-    pose_args: &PoseArgs,
-    method: Method,
-    max_influences: usize,
-    max_error: Option<f64>,
+    common: &CommonArgs,
     warnings: &mut Vec<String>,
 ) -> Result<Vec<Prepared>> {
-    let pose_options = pose_args.options();
-    let limit = if max_influences == 0 {
+    let n_warn = warnings.len();
+    let pose_options = common.poses.options();
+    let (method, max_error) = (common.method, common.max_error);
+    let limit = if common.max_influences == 0 {
         skinlod_gltf::MAX_EXPORT_INFLUENCES
     } else {
-        max_influences
+        common.max_influences
     };
     let mut out = Vec::with_capacity(asset.parts.len());
     for (i, part) in asset.parts.iter().enumerate() {
@@ -302,6 +303,7 @@ fn prepare(
         };
         out.push(Prepared { poses, options });
     }
+    print_notes(common.quiet, warnings, n_warn);
     Ok(out)
 }
 
@@ -427,16 +429,7 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
         (None, None) if args.common.max_error.is_some() => 0.0,
         (None, None) => 0.5,
     };
-    let n_warn = warnings.len();
-    let prepared = prepare(
-        &asset,
-        &args.common.poses,
-        args.common.method,
-        args.common.max_influences,
-        args.common.max_error,
-        &mut warnings,
-    )?;
-    print_notes(args.common.quiet, &warnings, n_warn);
+    let prepared = prepare(&asset, &args.common, &mut warnings)?;
 
     let bar = progress::bar(args.common.quiet, "simplifying");
     let mut done = 0usize;
@@ -532,16 +525,7 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
     if total == 0 {
         bail!("{}: no triangles to simplify", args.input.display());
     }
-    let n_warn = warnings.len();
-    let prepared = prepare(
-        &asset,
-        &args.common.poses,
-        args.common.method,
-        args.common.max_influences,
-        args.common.max_error,
-        &mut warnings,
-    )?;
-    print_notes(args.common.quiet, &warnings, n_warn);
+    let prepared = prepare(&asset, &args.common, &mut warnings)?;
     let stem = args
         .input
         .file_stem()

@@ -6,40 +6,16 @@
 
 use glam::{DQuat, DVec3};
 use serde_json::{json, Value};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 // ---------------------------------------------------------------------------------------------
-// Scratch folders and running the binary.
+// Running the binary. Scratch folders, the shared model folder and the glTF builder are the
+// skinlod-gltf tests' helpers.
 
-static COUNTER: AtomicUsize = AtomicUsize::new(0);
-
-/// A fresh empty directory under the system temp dir, removed on drop.
-struct Scratch(PathBuf);
-
-impl Scratch {
-    fn new(tag: &str) -> Scratch {
-        let n = COUNTER.fetch_add(1, Ordering::SeqCst);
-        let dir = std::env::temp_dir().join(format!(
-            "skinlod-compare-test-{}-{tag}-{n}",
-            std::process::id()
-        ));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        Scratch(dir)
-    }
-
-    fn path(&self, name: &str) -> PathBuf {
-        self.0.join(name)
-    }
-}
-
-impl Drop for Scratch {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
+#[path = "../../skinlod-gltf/tests/common/mod.rs"]
+mod common;
+use common::{models_dir, Bin, Scratch};
 
 struct Run {
     ok: bool,
@@ -176,38 +152,6 @@ fn whole(g: &Geom) -> Prim {
 
 // ---------------------------------------------------------------------------------------------
 // A tiny glTF writer.
-
-#[derive(Default)]
-struct Bin {
-    data: Vec<u8>,
-    views: Vec<Value>,
-    accessors: Vec<Value>,
-}
-
-impl Bin {
-    fn accessor(&mut self, bytes: &[u8], count: usize, ct: u32, ty: &str, extra: Value) -> usize {
-        while self.data.len() % 4 != 0 {
-            self.data.push(0);
-        }
-        self.views.push(json!({
-            "buffer": 0, "byteOffset": self.data.len(), "byteLength": bytes.len()
-        }));
-        self.data.extend_from_slice(bytes);
-        let mut a = json!({
-            "bufferView": self.views.len() - 1, "count": count, "componentType": ct, "type": ty
-        });
-        if let (Value::Object(a), Value::Object(e)) = (&mut a, extra) {
-            a.extend(e);
-        }
-        self.accessors.push(a);
-        self.accessors.len() - 1
-    }
-
-    fn floats(&mut self, v: &[f32], comps: usize, ty: &str, extra: Value) -> usize {
-        let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
-        self.accessor(&bytes, v.len() / comps, 5126, ty, extra)
-    }
-}
 
 /// Where joint 1 sits above joint 0 (and where skin weights blend from one to the other).
 const JOINT1_Y: f64 = 0.5;
@@ -405,30 +349,8 @@ fn write_glb(path: &Path, layout: &Layout) {
         doc["nodes"] = json!(nodes);
         doc["scenes"] = json!([{"nodes": [0]}]);
     }
-    doc["accessors"] = Value::from(bin.accessors.clone());
-    doc["bufferViews"] = Value::from(bin.views.clone());
-    doc["buffers"] = json!([{"byteLength": bin.data.len()}]);
-
-    let mut js = serde_json::to_vec(&doc).unwrap();
-    while js.len() % 4 != 0 {
-        js.push(b' ');
-    }
-    let mut data = bin.data;
-    while data.len() % 4 != 0 {
-        data.push(0);
-    }
-    let total = 12 + 8 + js.len() + 8 + data.len();
-    let mut out = Vec::new();
-    out.extend_from_slice(b"glTF");
-    out.extend_from_slice(&2u32.to_le_bytes());
-    out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(js.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&js);
-    out.extend_from_slice(&(data.len() as u32).to_le_bytes());
-    out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&data);
-    std::fs::write(path, out).unwrap();
+    bin.finish(&mut doc);
+    common::write_glb(path, &doc, &bin.data);
 }
 
 fn skinned(meshes: Vec<Vec<Prim>>, clips: Clips) -> Layout {
@@ -766,25 +688,6 @@ fn an_empty_scene_is_infinitely_far_or_an_error() {
     // Nothing to compare against.
     let r = skinlod(&["compare", p(&empty), p(&sphere)]);
     assert!(!r.ok && r.stderr.contains("no triangles"), "{}", r.stderr);
-}
-
-/// `/work/shared/models`, or `$SKINLOD_SHARED/models`; `None` with a message when absent.
-fn models_dir() -> Option<PathBuf> {
-    let candidates: Vec<PathBuf> = std::env::var_os("SKINLOD_SHARED")
-        .map(PathBuf::from)
-        .into_iter()
-        .chain(std::iter::once(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
-        ))
-        .collect();
-    for c in &candidates {
-        let m = c.join("models");
-        if m.join("MANIFEST.md").is_file() {
-            return Some(m);
-        }
-    }
-    println!("SKIPPED: no shared model folder (looked in {candidates:?})");
-    None
 }
 
 #[test]

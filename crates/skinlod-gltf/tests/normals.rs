@@ -169,9 +169,7 @@ fn cylinder(normals: Normals, tangents: bool) -> (Value, Vec<u8>) {
             "channels": [{"sampler": 0, "target": {"node": 1, "path": "rotation"}}]
         }],
     });
-    doc["accessors"] = Value::from(bin.accessors.clone());
-    doc["bufferViews"] = Value::from(bin.views.clone());
-    doc["buffers"] = json!([{"byteLength": bin.data.len()}]);
+    bin.finish(&mut doc);
     (doc, bin.data)
 }
 

@@ -110,6 +110,13 @@ impl Bin {
         let bytes: Vec<u8> = v.iter().flat_map(|x| x.to_le_bytes()).collect();
         self.accessor(&bytes, v.len() / comps, 5126, ty, extra)
     }
+
+    /// Puts the accessors, buffer views and the one buffer into `doc`.
+    pub fn finish(&self, doc: &mut Value) {
+        doc["accessors"] = Value::from(self.accessors.clone());
+        doc["bufferViews"] = Value::from(self.views.clone());
+        doc["buffers"] = json!([{"byteLength": self.data.len()}]);
+    }
 }
 
 /// Interpolation and keys of the test joint's animation.
@@ -180,9 +187,7 @@ pub fn skinned_quad(anim: Option<AnimSpec>) -> (Value, Vec<u8>) {
             "channels": [{"sampler": 0, "target": {"node": 1, "path": a.path}}]
         }]);
     }
-    doc["accessors"] = Value::from(bin.accessors.clone());
-    doc["bufferViews"] = Value::from(bin.views.clone());
-    doc["buffers"] = json!([{"byteLength": bin.data.len()}]);
+    bin.finish(&mut doc);
     (doc, bin.data)
 }
 
