@@ -198,16 +198,33 @@ impl ErrorPair {
     }
 }
 
+/// One glTF primitive: its triangles of the original measured against its triangles in the
+/// LOD (primitives never merge, so each is a LOD of itself).
+#[derive(Serialize, Clone, Debug)]
+struct PrimitiveRecord {
+    /// Index of the primitive in its glTF mesh.
+    primitive: usize,
+    /// The glTF material index, if any.
+    material: Option<usize>,
+    triangles_in: usize,
+    /// 0 when simplification removed the primitive's last triangles (it is then not written).
+    triangles_out: usize,
+    max_influences: usize,
+    /// The crease angle (degrees) of normals rebuilt on export, or null when the input's
+    /// normals are carried.
+    rebuilt_normals: Option<f64>,
+    fit: Option<ErrorPair>,
+    heldout: Option<ErrorPair>,
+}
+
 #[derive(Serialize, Clone, Debug)]
 struct PartRecord {
     mesh: usize,
     name: String,
     kind: &'static str,
     method: &'static str,
-    primitives: usize,
-    /// Per primitive: the crease angle (degrees) of normals rebuilt on export, or null when
-    /// the input's normals are carried.
-    rebuilt_normals: Vec<Option<f64>>,
+    /// One entry per glTF primitive of the mesh.
+    primitives: Vec<PrimitiveRecord>,
     triangles_in: usize,
     triangles_out: usize,
     max_influences: usize,
@@ -307,23 +324,69 @@ fn prepare(
     Ok(out)
 }
 
-fn part_record(part: &Part, prep: &Prepared, out: &SkinnedMesh, err: &ErrorReport) -> PartRecord {
+fn part_record(
+    asset: &Asset,
+    part: &Part,
+    prep: &Prepared,
+    out: &SkinnedMesh,
+    err: &ErrorReport,
+) -> PartRecord {
     let p = &prep.poses.poses;
+    let fit = ErrorPair::of(&err.fit, p.fit.len());
+    let heldout = ErrorPair::of(&err.heldout, p.heldout.len());
+    let several = part.primitives.len() > 1;
+    let defaults = MetricOptions::default();
+    let total = part.mesh.triangle_count().max(1);
+    let primitives = part
+        .primitives
+        .iter()
+        .enumerate()
+        .map(|(g, info)| {
+            let (orig, lod) = (part.mesh.group(g as u32), out.group(g as u32));
+            let (fit, heldout) = if !several {
+                (fit, heldout)
+            } else if lod.triangle_count() == 0 || orig.triangle_count() == 0 {
+                (None, None)
+            } else {
+                // Samples in proportion to the primitive's share of the mesh, so that a
+                // mesh of many primitives costs about what one would.
+                let share = orig.triangle_count() as f64 / total as f64;
+                let options = MetricOptions {
+                    samples: ((defaults.samples as f64 * share) as usize).max(1000),
+                    ..defaults
+                };
+                let e = Reference::new(&orig, p, &options).evaluate(&lod);
+                (
+                    ErrorPair::of(&e.fit, p.fit.len()),
+                    ErrorPair::of(&e.heldout, p.heldout.len()),
+                )
+            };
+            PrimitiveRecord {
+                primitive: info.primitive,
+                material: asset.material_of(part.mesh_index, info.primitive),
+                triangles_in: orig.triangle_count(),
+                triangles_out: lod.triangle_count(),
+                max_influences: lod.max_influences(),
+                rebuilt_normals: info.rebuilt_normals,
+                fit,
+                heldout,
+            }
+        })
+        .collect();
     PartRecord {
         mesh: part.mesh_index,
         name: part.name.clone(),
         kind: if part.is_rigid() { "rigid" } else { "skinned" },
         method: prep.options.method.name(),
-        primitives: part.primitives.len(),
-        rebuilt_normals: part.primitives.iter().map(|p| p.rebuilt_normals).collect(),
+        primitives,
         triangles_in: part.mesh.triangle_count(),
         triangles_out: out.triangle_count(),
         max_influences: out.max_influences(),
         fit_poses: p.fit.len(),
         heldout_poses: p.heldout.len(),
         synthetic_poses: prep.poses.synthetic,
-        fit: ErrorPair::of(&err.fit, p.fit.len()),
-        heldout: ErrorPair::of(&err.heldout, p.heldout.len()),
+        fit,
+        heldout,
     }
 }
 
@@ -390,6 +453,27 @@ fn print_table(parts: &[PartRecord]) {
             fmt_err(p.fit),
             fmt_err(p.heldout)
         );
+        if p.primitives.len() > 1 {
+            for q in &p.primitives {
+                let what = match q.material {
+                    Some(m) => format!("  primitive {} (material {m})", q.primitive),
+                    None => format!("  primitive {}", q.primitive),
+                };
+                println!(
+                    "{:>4}  {:<28} {:<8} {:>8} -> {:<8} {:>4}  {:>5} {:>5}  {:>21}  {:>21}",
+                    "",
+                    what,
+                    "",
+                    q.triangles_in,
+                    q.triangles_out,
+                    q.max_influences,
+                    "",
+                    "",
+                    fmt_err(q.fit),
+                    fmt_err(q.heldout)
+                );
+            }
+        }
     }
 }
 
@@ -461,7 +545,7 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
     for ((part, prep), out) in asset.parts.iter().zip(&prepared).zip(&outputs) {
         let err =
             Reference::new(&part.mesh, &prep.poses.poses, &MetricOptions::default()).evaluate(out);
-        parts.push(part_record(part, prep, out, &err));
+        parts.push(part_record(&asset, part, prep, out, &err));
     }
     bar.finish_and_clear();
 
@@ -579,7 +663,7 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
         for (p, (part, prep)) in asset.parts.iter().zip(&prepared).enumerate() {
             let out = &levels[p][l];
             let err = references[p].evaluate(out);
-            parts.push(part_record(part, prep, out, &err));
+            parts.push(part_record(&asset, part, prep, out, &err));
         }
         lods.push(LodRecord {
             ratio: args.ratios[l],

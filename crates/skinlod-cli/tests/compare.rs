@@ -780,3 +780,70 @@ fn extreme_targets_keep_every_mesh() {
     }
     assert!(out.is_file());
 }
+
+/// `simplify --json` has one entry per glTF primitive: triangles in and out that add up to
+/// the mesh's, and each primitive's own error (a single primitive's is the mesh's); the
+/// table has a line per primitive.
+#[test]
+fn simplify_reports_every_primitive() {
+    let dir = Scratch::new("primitives");
+    let g = uv_sphere(1.0, 24, 12);
+    let n = g.triangles.len();
+    let one = dir.path("one.glb");
+    write_glb(&one, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
+    let two = dir.path("two.glb");
+    write_glb(
+        &two,
+        &skinned(
+            vec![vec![prim(&g, 0..n / 3), prim(&g, n / 3..n)]],
+            Clips::SpinBend,
+        ),
+    );
+    let out = dir.path("out.glb");
+    let json_of = |input: &Path| -> Value {
+        let r = skinlod(&[
+            "simplify",
+            p(input),
+            "-o",
+            p(&out),
+            "--ratio",
+            "0.5",
+            "--json",
+            "-q",
+        ]);
+        assert!(r.ok, "{}", r.stderr);
+        serde_json::from_str(&r.stdout).unwrap()
+    };
+    let v = json_of(&one);
+    let part = &v["parts"][0];
+    assert_eq!(part["primitives"].as_array().unwrap().len(), 1);
+    assert_eq!(part["primitives"][0]["heldout"], part["heldout"]);
+    assert_eq!(
+        part["primitives"][0]["triangles_out"],
+        part["triangles_out"]
+    );
+
+    let v = json_of(&two);
+    let part = &v["parts"][0];
+    let prims = part["primitives"].as_array().unwrap();
+    assert_eq!(prims.len(), 2);
+    let sum = |k: &str| prims.iter().map(|q| q[k].as_u64().unwrap()).sum::<u64>();
+    assert_eq!(sum("triangles_in"), part["triangles_in"].as_u64().unwrap());
+    assert_eq!(
+        sum("triangles_out"),
+        part["triangles_out"].as_u64().unwrap()
+    );
+    assert_eq!(prims[0]["triangles_in"].as_u64().unwrap() as usize, n / 3);
+    for q in prims {
+        let rms = f(&q["heldout"]["rms"]);
+        assert!(rms > 0.0 && rms < 0.05, "{q}");
+        assert!(f(&q["heldout"]["max"]) >= rms, "{q}");
+    }
+    let r = skinlod(&["simplify", p(&two), "-o", p(&out), "--ratio", "0.5"]);
+    assert!(r.ok, "{}", r.stderr);
+    assert!(
+        r.stdout.contains("primitive 0") && r.stdout.contains("primitive 1"),
+        "{}",
+        r.stdout
+    );
+}

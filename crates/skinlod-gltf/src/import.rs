@@ -236,6 +236,18 @@ impl Asset {
         &self.doc.root
     }
 
+    /// The material index of primitive `primitive` of glTF mesh `mesh`, if it has one.
+    pub fn material_of(&self, mesh: usize, primitive: usize) -> Option<usize> {
+        self.doc
+            .root
+            .meshes
+            .get(mesh)?
+            .primitives
+            .get(primitive)?
+            .material
+            .map(|m| m.value())
+    }
+
     /// The animation names, `animation N` for unnamed ones, in document order.
     pub fn clip_names(&self) -> Vec<String> {
         self.doc

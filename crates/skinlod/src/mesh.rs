@@ -190,6 +190,50 @@ impl SkinnedMesh {
         ]
     }
 
+    /// The triangles of group `g` alone, as a compact mesh (vertices and wedges they do not
+    /// use dropped, the group kept): per-material or per-primitive reports measure a group
+    /// of the original against the same group of its LOD.
+    pub fn group(&self, g: u32) -> SkinnedMesh {
+        let mut vmap = vec![u32::MAX; self.positions.len()];
+        let mut wmap = vec![u32::MAX; self.wedge_vertex.len()];
+        let mut out = SkinnedMesh {
+            bone_count: self.bone_count,
+            attributes: Attributes {
+                dim: self.attributes.dim,
+                values: Vec::new(),
+            },
+            ..Default::default()
+        };
+        for (t, tri) in self.triangles.iter().enumerate() {
+            if self.triangle_group[t] != g {
+                continue;
+            }
+            let mut nt = [0u32; 3];
+            for (k, &w) in tri.iter().enumerate() {
+                let w = w as usize;
+                if wmap[w] == u32::MAX {
+                    let v = self.wedge_vertex[w] as usize;
+                    if vmap[v] == u32::MAX {
+                        vmap[v] = out.positions.len() as u32;
+                        out.positions.push(self.positions[v]);
+                        out.influences.push(self.influences[v].clone());
+                    }
+                    wmap[w] = out.wedge_vertex.len() as u32;
+                    out.wedge_vertex.push(vmap[v]);
+                    if self.attributes.dim > 0 {
+                        out.attributes
+                            .values
+                            .extend_from_slice(self.attributes.row(w));
+                    }
+                }
+                nt[k] = wmap[w];
+            }
+            out.triangles.push(nt);
+            out.triangle_group.push(g);
+        }
+        out
+    }
+
     /// Triangles as vertex triples (wedges resolved), e.g. for posing and distance queries.
     pub fn vertex_triangles(&self) -> Vec<[u32; 3]> {
         (0..self.triangles.len())
