@@ -390,6 +390,32 @@ fn part_record(
     }
 }
 
+/// Says so when a mesh stopped well above its share of the target: the file is then larger
+/// than asked, and the user should know which mesh holds it up and why.
+fn note_short_stop(
+    part: &Part,
+    out: &SkinnedMesh,
+    target: Target,
+    common: &CommonArgs,
+    warnings: &mut Vec<String>,
+) {
+    let n = part.mesh.triangle_count();
+    let want = match target {
+        Target::Ratio(r) => (n as f64 * r).round() as usize,
+        Target::Triangles(t) => t,
+    };
+    // A collapse removes one or two triangles, so stopping one or two above is on target.
+    if common.max_error.is_some() || out.triangle_count() <= want + 2 {
+        return;
+    }
+    warnings.push(format!(
+        "mesh {} '{}': stopped at {} triangles of {n} (asked for {want}): every collapse left would tear a border, a UV or normal seam or a material border, or fold a triangle over",
+        part.mesh_index,
+        part.name,
+        out.triangle_count()
+    ));
+}
+
 /// A rigid part's relative error is the same in every pose (its poses are rigid motions), so
 /// its bind-pose error stands in for the held-out error in file-level numbers.
 fn heldout_or_rigid(p: &PartRecord) -> Option<ErrorPair> {
@@ -516,6 +542,7 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
     let prepared = prepare(&asset, &args.common, &mut warnings)?;
 
     let bar = progress::bar(args.common.quiet, "simplifying");
+    let n_short = warnings.len();
     let mut done = 0usize;
     let mut outputs = Vec::with_capacity(asset.parts.len());
     for (part, prep) in asset.parts.iter().zip(&prepared) {
@@ -538,9 +565,17 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
         .with_context(|| format!("simplifying mesh {} '{}'", part.mesh_index, part.name))?
         .remove(0);
         done += tris;
+        note_short_stop(
+            part,
+            &out,
+            Target::Ratio(ratio),
+            &args.common,
+            &mut warnings,
+        );
         outputs.push(out);
     }
     bar.set_message("measuring");
+    bar.suspend(|| print_notes(args.common.quiet, &warnings, n_short));
     let mut parts = Vec::with_capacity(outputs.len());
     for ((part, prep), out) in asset.parts.iter().zip(&prepared).zip(&outputs) {
         let err =
@@ -624,6 +659,7 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
     let targets: Vec<Target> = args.ratios.iter().map(|&r| Target::Ratio(r)).collect();
 
     let bar = progress::bar(args.common.quiet, "simplifying");
+    let n_short = warnings.len();
     let mut done = 0usize;
     // levels[part][lod]
     let mut levels: Vec<Vec<SkinnedMesh>> = Vec::with_capacity(asset.parts.len());
@@ -646,9 +682,13 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
         )
         .with_context(|| format!("simplifying mesh {} '{}'", part.mesh_index, part.name))?;
         done += tris;
+        for (lod, &t) in chain.iter().zip(&targets) {
+            note_short_stop(part, lod, t, &args.common, &mut warnings);
+        }
         levels.push(chain);
     }
     bar.set_message("measuring");
+    bar.suspend(|| print_notes(args.common.quiet, &warnings, n_short));
     let references: Vec<Reference> = asset
         .parts
         .iter()
