@@ -847,3 +847,54 @@ fn simplify_reports_every_primitive() {
         r.stdout
     );
 }
+
+/// Issue 3's acceptance table (README "Real characters"): at ratio 0.1, articulated has a
+/// lower held-out RMS than static on every animated shared model, by skinlod's own metric,
+/// with the two exceptions the README explains: BrainStem, skinned rigidly (every triangle
+/// on one bone), where every method is the same QEM and the files are byte-identical, and
+/// RobotExpressive, decided at its hands' border floor, where articulated must stay within
+/// 2% of static.
+#[test]
+fn articulated_beats_static_on_the_animated_characters() {
+    let Some(models) = models_dir() else {
+        return;
+    };
+    let dir = Scratch::new("acceptance");
+    let run = |name: &str, method: &str| -> (f64, Vec<u8>) {
+        let out = dir.path(&format!("{method}.glb"));
+        let input = models.join(name);
+        let r = skinlod(&[
+            "simplify",
+            p(&input),
+            "-o",
+            p(&out),
+            "--ratio",
+            "0.1",
+            "--method",
+            method,
+            "--json",
+            "-q",
+        ]);
+        assert!(r.ok, "{name} {method}: {}", r.stderr);
+        let v: Value = serde_json::from_str(&r.stdout).unwrap();
+        (f(&v["heldout"]["rms"]), std::fs::read(&out).unwrap())
+    };
+    for name in [
+        "SimpleSkin/SimpleSkin.gltf",
+        "RiggedFigure.glb",
+        "Fox.glb",
+        "CesiumMan.glb",
+        "Michelle.glb",
+        "Ely.glb",
+        "RobotExpressive.glb",
+        "BrainStem.glb",
+    ] {
+        let (s, s_bytes) = run(name, "static");
+        let (a, a_bytes) = run(name, "articulated");
+        match name {
+            "BrainStem.glb" => assert!(a == s && a_bytes == s_bytes, "{name}: {a} vs {s}"),
+            "RobotExpressive.glb" => assert!(a < 1.02 * s, "{name}: {a} vs {s}"),
+            _ => assert!(a < s, "{name}: articulated {a} vs static {s}"),
+        }
+    }
+}
