@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Builds the Python module into a venv and runs its tests:  crates/skinlod-py/test.sh
+# The venv (target/pyvenv, git-ignored) gets the pinned tools of requirements-dev.txt on
+# first use; `maturin develop --release` then installs the module from this checkout.
+set -euo pipefail
+HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+ROOT="$(cd "$HERE/../.." && pwd)"
+VENV="$ROOT/target/pyvenv"
+REQ="$HERE/requirements-dev.txt"
+STAMP="$VENV/.requirements"
+if [[ ! -x "$VENV/bin/python" || ! -f "$STAMP" ]] || ! cmp -s "$REQ" "$STAMP"; then
+  echo "== python venv: $VENV (maturin, numpy, pytest from requirements-dev.txt)"
+  rm -rf "$VENV"
+  python3 -m venv "$VENV"
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$REQ"
+  cp "$REQ" "$STAMP"
+fi
+echo "== maturin develop --release"
+VIRTUAL_ENV="$VENV" PATH="$VENV/bin:$PATH" maturin develop --release --quiet -m "$HERE/Cargo.toml"
+echo "== pytest crates/skinlod-py/tests"
+"$VENV/bin/python" -m pytest -q "$HERE/tests"

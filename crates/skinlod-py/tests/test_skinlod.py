@@ -1,0 +1,118 @@
+"""Tests of the Python module: the same engine as the Rust API, reached through numpy."""
+import os
+import pathlib
+
+import numpy as np
+import pytest
+
+import skinlod
+
+SHARED = pathlib.Path(os.environ.get("SKINLOD_SHARED", pathlib.Path(__file__).resolve().parents[4] / "shared")) / "models"
+
+
+@pytest.fixture(scope="module")
+def column():
+    return skinlod.column(0.25, 3)
+
+
+def test_articulated_beats_static_on_the_column(column):
+    mesh, poses = column
+    err = {}
+    for method in ("static", "mohr", "articulated"):
+        lod = skinlod.simplify(mesh, poses, triangles=1000, method=method)
+        assert abs(lod.triangle_count - 1000) <= 2
+        err[method] = skinlod.evaluate(mesh, lod, poses)["heldout"]["rms"]
+    assert err["articulated"] < err["mohr"] < err["static"], err
+
+
+def test_weights_are_on_the_simplex_under_the_limit(column):
+    mesh, poses = column
+    lod = skinlod.simplify(mesh, poses, ratio=0.1, max_influences=2)
+    w, j = lod.weights, lod.joints
+    assert w.shape == j.shape == (lod.vertex_count, lod.max_influences)
+    assert lod.max_influences <= 2
+    assert np.all(w >= 0)
+    np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-12)
+    assert np.all(np.diff(w, axis=1) <= 0), "influences sorted by decreasing weight"
+    assert j.dtype == np.uint32 and j.max() < lod.bone_count
+    t = lod.triangles
+    assert t.dtype == np.uint32 and t.shape == (lod.triangle_count, 3) and t.max() < lod.vertex_count
+
+
+def test_arrays_round_trip_and_give_the_same_lod(column):
+    mesh, poses = column
+    again = skinlod.Mesh.from_arrays(mesh.positions, mesh.triangles, mesh.joints, mesh.weights, mesh.bone_count)
+    for name in ("positions", "triangles", "joints", "weights"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(mesh, name))
+    same_poses = skinlod.Poses.from_arrays(poses.fit, poses.heldout)
+    np.testing.assert_array_equal(same_poses.fit, poses.fit)
+    a = skinlod.simplify(mesh, poses, triangles=800)
+    b = skinlod.simplify(again, same_poses, triangles=800)
+    for name in ("positions", "triangles", "joints", "weights"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_chain_levels_equal_separate_runs(column):
+    mesh, poses = column
+    chain = skinlod.simplify_chain(mesh, poses, [0.5, 0.2])
+    assert [m.triangle_count for m in chain] == [
+        skinlod.simplify(mesh, poses, ratio=r).triangle_count for r in (0.5, 0.2)
+    ]
+    np.testing.assert_array_equal(chain[1].positions, skinlod.simplify(mesh, poses, ratio=0.2).positions)
+
+
+def test_evaluate_is_zero_for_identical_meshes_and_grows_with_simplification(column):
+    mesh, poses = column
+    same = skinlod.evaluate(mesh, mesh, poses)
+    assert same["fit"]["rms"] == 0.0 and same["heldout"]["max"] == 0.0
+    e = [skinlod.evaluate(mesh, skinlod.simplify(mesh, poses, ratio=r), poses)["heldout"]["rms"] for r in (0.5, 0.1)]
+    assert 0.0 < e[0] < e[1]
+    assert len(same["heldout"]["per_pose_rms"]) == 3
+    assert skinlod.evaluate(mesh, mesh, skinlod.Poses.from_arrays(poses.fit))["heldout"] is None
+
+
+def test_bad_input_raises_clear_errors(column, tmp_path):
+    mesh, poses = column
+    with pytest.raises(OSError, match="nothere.glb"):
+        skinlod.load(tmp_path / "nothere.glb")
+    junk = tmp_path / "junk.glb"
+    junk.write_bytes(b"this is not a glTF file")
+    with pytest.raises(ValueError, match="junk.glb: not a glTF file"):
+        skinlod.load(junk)
+    with pytest.raises(ValueError, match="method"):
+        skinlod.simplify(mesh, poses, method="decimate")
+    with pytest.raises(ValueError, match="ratio"):
+        skinlod.simplify(mesh, poses, ratio=2.0)
+    with pytest.raises(ValueError, match="not both"):
+        skinlod.simplify(mesh, poses, ratio=0.5, triangles=10)
+    p = np.zeros((3, 3))
+    with pytest.raises(ValueError, match=r"\(n, 3\)"):
+        skinlod.Mesh.from_arrays(np.zeros((3, 2)), np.zeros((1, 3), np.uint32), np.zeros((3, 1), np.uint32), np.ones((3, 1)))
+    with pytest.raises(ValueError, match="vertex 1"):
+        skinlod.Mesh.from_arrays(p, np.array([[0, 1, 2]], np.uint32), np.zeros((3, 1), np.uint32), np.array([[1.0], [0.0], [1.0]]))
+    with pytest.raises(ValueError, match="triangle 0"):
+        skinlod.Mesh.from_arrays(p, np.array([[0, 1, 7]], np.uint32), np.zeros((3, 1), np.uint32), np.ones((3, 1)))
+    with pytest.raises(ValueError, match=r"\(poses, bones, 3, 4\)"):
+        skinlod.Poses.from_arrays(np.zeros((2, 7, 4, 4)))
+
+
+@pytest.mark.skipif(not SHARED.is_dir(), reason=f"no shared models at {SHARED}")
+def test_a_file_goes_through(tmp_path):
+    src = SHARED / "Fox.glb"
+    asset = skinlod.load(src)
+    assert [p.kind for p in asset.parts] == ["skinned"]
+    assert asset.clip_names == ["Survey", "Walk", "Run"]
+    part = asset.parts[0]
+    poses = asset.poses(part.index)
+    assert len(poses.fit_labels) == 8 and poses.fit_labels[0] == "bind"
+    lod = skinlod.simplify(part.mesh, poses, ratio=0.25)
+    err = skinlod.evaluate(part.mesh, lod, poses)
+    assert 0 < err["heldout"]["rms"] < 0.02
+    out = tmp_path / "fox_lod.glb"
+    asset.save(out, {part.index: lod})
+    back = skinlod.load(out)
+    assert back.parts[0].mesh.triangle_count == lod.triangle_count
+    before = src.read_bytes()
+    with pytest.raises((OSError, ValueError)):
+        asset.save(src, {part.index: lod})
+    assert src.read_bytes() == before
