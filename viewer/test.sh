@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# The viewer end to end: a built-in model and its LOD load side by side in headless
+# Chromium, both skinned and both drawn, at the same clip time; bad input gives an error.
+# Skips (exit 0, with a message) when Chromium is absent.
+set -euo pipefail
+HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+ROOT="$(cd "$HERE/.." && pwd)"
+CHROMIUM="${CHROMIUM:-/usr/bin/chromium}"
+if [[ ! -x "$CHROMIUM" ]]; then
+  echo "viewer test skipped: $CHROMIUM not found (tests/external/setup.sh installs Debian's chromium)"
+  exit 0
+fi
+if ! cmp -s "$HERE/package-lock.json" "$HERE/node_modules/.skinlod-lock" 2>/dev/null; then
+  echo "== npm ci --prefix viewer"
+  npm ci --prefix "$HERE" --no-audit --no-fund --loglevel=error
+  cp "$HERE/package-lock.json" "$HERE/node_modules/.skinlod-lock"
+fi
+WORK="$ROOT/target/viewer-test"
+rm -rf "$WORK"; mkdir -p "$WORK"
+cargo build --release -q -p skinlod-cli --manifest-path "$ROOT/Cargo.toml"
+cargo run --release -q -p skinlod-gltf --example builtin --manifest-path "$ROOT/Cargo.toml" -- "$WORK" 0.25 3 >/dev/null
+"$ROOT/target/release/skinlod" simplify "$WORK/creature.glb" -o "$WORK/creature_lod.glb" --ratio 0.05 -q >/dev/null
+
+echo "== viewer: creature.glb beside its 5% LOD, at t = 0.5 s"
+node "$HERE/serve.mjs" "$WORK/creature.glb" "$WORK/creature_lod.glb" --screenshot "$WORK/shot.png" --time 0.5 \
+  > "$WORK/state.json"
+node - "$WORK/state.json" <<'JS'
+const fs = require('node:fs');
+const s = JSON.parse(fs.readFileSync(process.argv[2], 'utf8'));
+const fail = (m) => { console.error(`viewer test FAILED: ${m}\n${JSON.stringify(s)}`); process.exit(1); };
+if (!s.ready || s.error) fail('not ready');
+if (!(s.triangles[1] > 0 && s.triangles[1] * 10 < s.triangles[0])) fail('triangle counts');
+if (s.skinnedMeshes.join() !== '1,1') fail('both sides must be skinned');
+if (s.clips.join() !== 'fit,heldout' || s.clip !== 'fit' || s.time !== 0.5) fail('clip and time');
+if (!(s.coverage[0] > 0.01 && s.coverage[1] > 0.01)) fail('a side drew nothing');
+if (Math.abs(s.coverage[0] - s.coverage[1]) > 0.5 * s.coverage[0]) fail('the LOD covers a very different area');
+if (!(fs.statSync(s.screenshot).size > 10000)) fail('screenshot');
+console.log(`viewer ok: ${s.triangles[0]} vs ${s.triangles[1]} triangles, coverage ${s.coverage.join(' / ')}, ${s.screenshot}`);
+JS
+
+echo "== viewer: bad input"
+if node "$HERE/serve.mjs" "$WORK/nothere.glb" "$WORK/creature_lod.glb" --screenshot "$WORK/x.png" 2>"$WORK/err.txt"; then
+  echo "viewer test FAILED: a missing file was accepted"; exit 1
+fi
+grep -q "no such file: .*nothere.glb" "$WORK/err.txt" || { echo "viewer test FAILED: $(cat "$WORK/err.txt")"; exit 1; }
+echo "not a glTF file" > "$WORK/junk.glb"
+if node "$HERE/serve.mjs" "$WORK/junk.glb" "$WORK/creature_lod.glb" --screenshot "$WORK/x.png" 2>"$WORK/err.txt"; then
+  echo "viewer test FAILED: a non-glTF file was accepted"; exit 1
+fi
+grep -q "viewer:" "$WORK/err.txt" || { echo "viewer test FAILED: $(cat "$WORK/err.txt")"; exit 1; }
+[[ ! -e "$WORK/x.png" ]] || { echo "viewer test FAILED: a screenshot was written for bad input"; exit 1; }
+echo "viewer bad input ok: $(head -c 200 "$WORK/err.txt")"
