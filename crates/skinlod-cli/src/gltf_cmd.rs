@@ -9,7 +9,7 @@
 use crate::progress;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
-use skinlod::metric::{ErrorReport, MetricOptions, Reference, Summary};
+use skinlod::metric::{MetricOptions, Reference, Summary};
 use skinlod::{Method, SimplifyOptions, SkinnedMesh, Target};
 use skinlod_gltf::{
     Asset, ClipSelector, LoadOptions, NormalPolicy, Part, PoseOptions, SampledPoses,
@@ -24,8 +24,8 @@ pub struct PoseArgs {
     /// without animation).
     #[arg(long, default_value_t = 30)]
     pub frames: usize,
-    /// Number of fit (example) poses, the bind pose included; the other frames are held out
-    /// for the error report.
+    /// Number of fit (example) poses, the bind pose included; of the other frames, at most
+    /// 32, picked evenly, are held out for the error report.
     #[arg(long = "fit-poses", default_value_t = 8)]
     pub fit_poses: usize,
     /// Clips to sample, by name or index, comma-separated (default: all).
@@ -324,53 +324,95 @@ fn prepare(
     Ok(out)
 }
 
+/// A part's original, prepared once for measuring any number of its LODs: the whole mesh,
+/// and for a mesh of several primitives each primitive's own triangles.
+struct PartReference {
+    whole: Reference,
+    /// Per primitive (empty for a single-primitive mesh, which the whole one measures):
+    /// its triangle group's Reference, `None` when the original group is empty.
+    primitives: Vec<Option<Reference>>,
+}
+
+impl PartReference {
+    fn new(part: &Part, prep: &Prepared) -> PartReference {
+        let p = &prep.poses.poses;
+        let defaults = MetricOptions::default();
+        let total = part.mesh.triangle_count().max(1);
+        let primitives = if part.primitives.len() > 1 {
+            (0..part.primitives.len() as u32)
+                .map(|g| {
+                    let orig = part.mesh.group(g);
+                    // Samples in proportion to the primitive's share of the mesh, so that
+                    // a mesh of many primitives costs about what one would.
+                    let share = orig.triangle_count() as f64 / total as f64;
+                    let options = MetricOptions {
+                        samples: ((defaults.samples as f64 * share) as usize).max(1000),
+                        ..defaults
+                    };
+                    (orig.triangle_count() > 0).then(|| Reference::new(&orig, p, &options))
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        PartReference {
+            whole: Reference::new(&part.mesh, p, &defaults),
+            primitives,
+        }
+    }
+}
+
 fn part_record(
     asset: &Asset,
     part: &Part,
     prep: &Prepared,
     out: &SkinnedMesh,
-    err: &ErrorReport,
+    reference: &PartReference,
 ) -> PartRecord {
     let p = &prep.poses.poses;
+    let err = reference.whole.evaluate(out);
     let fit = ErrorPair::of(&err.fit, p.fit.len());
     let heldout = ErrorPair::of(&err.heldout, p.heldout.len());
     let several = part.primitives.len() > 1;
-    let defaults = MetricOptions::default();
-    let total = part.mesh.triangle_count().max(1);
     let primitives = part
         .primitives
         .iter()
         .enumerate()
         .map(|(g, info)| {
-            let (orig, lod) = (part.mesh.group(g as u32), out.group(g as u32));
-            let (fit, heldout) = if !several {
-                (fit, heldout)
-            } else if lod.triangle_count() == 0 || orig.triangle_count() == 0 {
-                (None, None)
-            } else {
-                // Samples in proportion to the primitive's share of the mesh, so that a
-                // mesh of many primitives costs about what one would.
-                let share = orig.triangle_count() as f64 / total as f64;
-                let options = MetricOptions {
-                    samples: ((defaults.samples as f64 * share) as usize).max(1000),
-                    ..defaults
-                };
-                let e = Reference::new(&orig, p, &options).evaluate(&lod);
-                (
-                    ErrorPair::of(&e.fit, p.fit.len()),
-                    ErrorPair::of(&e.heldout, p.heldout.len()),
-                )
+            let record = |triangles_in: usize, lod: &SkinnedMesh, errors| {
+                let (fit, heldout) = errors;
+                PrimitiveRecord {
+                    primitive: info.primitive,
+                    material: asset.material_of(part.mesh_index, info.primitive),
+                    triangles_in,
+                    triangles_out: lod.triangle_count(),
+                    max_influences: lod.max_influences(),
+                    rebuilt_normals: info.rebuilt_normals,
+                    fit,
+                    heldout,
+                }
             };
-            PrimitiveRecord {
-                primitive: info.primitive,
-                material: asset.material_of(part.mesh_index, info.primitive),
-                triangles_in: orig.triangle_count(),
-                triangles_out: lod.triangle_count(),
-                max_influences: lod.max_influences(),
-                rebuilt_normals: info.rebuilt_normals,
-                fit,
-                heldout,
+            if !several {
+                return record(part.mesh.triangle_count(), out, (fit, heldout));
             }
+            let lod = out.group(g as u32);
+            let triangles_in = part
+                .mesh
+                .triangle_group
+                .iter()
+                .filter(|&&x| x == g as u32)
+                .count();
+            let errors = match &reference.primitives[g] {
+                Some(r) if lod.triangle_count() > 0 => {
+                    let e = r.evaluate(&lod);
+                    (
+                        ErrorPair::of(&e.fit, p.fit.len()),
+                        ErrorPair::of(&e.heldout, p.heldout.len()),
+                    )
+                }
+                _ => (None, None),
+            };
+            record(triangles_in, &lod, errors)
         })
         .collect();
     PartRecord {
@@ -390,6 +432,49 @@ fn part_record(
     }
 }
 
+/// Simplifies every part through `targets` in one pass per part (rigid parts against the
+/// bind pose alone, with the static method `prepare` chose), advancing `bar`, and notes the
+/// parts that stopped above their share. Returns `levels[part][level]`.
+fn simplify_parts(
+    asset: &Asset,
+    prepared: &[Prepared],
+    targets: &[Target],
+    common: &CommonArgs,
+    bar: &indicatif::ProgressBar,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<Vec<SkinnedMesh>>> {
+    let n_short = warnings.len();
+    let total = asset.triangle_count().max(1);
+    let mut done = 0usize;
+    let mut levels = Vec::with_capacity(asset.parts.len());
+    for (part, prep) in asset.parts.iter().zip(prepared) {
+        let tris = part.mesh.triangle_count();
+        let fit: &[skinlod::Pose] = if part.is_rigid() {
+            &[]
+        } else {
+            &prep.poses.poses.fit
+        };
+        let chain = skinlod::simplify_chain_with_progress(
+            &part.mesh,
+            fit,
+            targets,
+            &prep.options,
+            &mut |f| {
+                let at = (done as f64 + f * tris as f64) / total as f64;
+                bar.set_position((at * progress::SCALE as f64) as u64);
+            },
+        )
+        .with_context(|| format!("simplifying mesh {} '{}'", part.mesh_index, part.name))?;
+        done += tris;
+        for (lod, &t) in chain.iter().zip(targets) {
+            note_short_stop(part, lod, t, common, warnings);
+        }
+        levels.push(chain);
+    }
+    bar.suspend(|| print_notes(common.quiet, warnings, n_short));
+    Ok(levels)
+}
+
 /// Says so when a mesh stopped well above its share of the target: the file is then larger
 /// than asked, and the user should know which mesh holds it up and why.
 fn note_short_stop(
@@ -400,10 +485,7 @@ fn note_short_stop(
     warnings: &mut Vec<String>,
 ) {
     let n = part.mesh.triangle_count();
-    let want = match target {
-        Target::Ratio(r) => (n as f64 * r).round() as usize,
-        Target::Triangles(t) => t,
-    };
+    let want = target.triangles(n);
     // A collapse removes one or two triangles, so stopping one or two above is on target.
     if common.max_error.is_some() || out.triangle_count() <= want + 2 {
         return;
@@ -542,45 +624,22 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
     let prepared = prepare(&asset, &args.common, &mut warnings)?;
 
     let bar = progress::bar(args.common.quiet, "simplifying");
-    let n_short = warnings.len();
-    let mut done = 0usize;
-    let mut outputs = Vec::with_capacity(asset.parts.len());
-    for (part, prep) in asset.parts.iter().zip(&prepared) {
-        let tris = part.mesh.triangle_count();
-        let fit: &[skinlod::Pose] = if part.is_rigid() {
-            &[]
-        } else {
-            &prep.poses.poses.fit
-        };
-        let out = skinlod::simplify_chain_with_progress(
-            &part.mesh,
-            fit,
-            &[Target::Ratio(ratio)],
-            &prep.options,
-            &mut |f| {
-                let at = (done as f64 + f * tris as f64) / total as f64;
-                bar.set_position((at * progress::SCALE as f64) as u64);
-            },
-        )
-        .with_context(|| format!("simplifying mesh {} '{}'", part.mesh_index, part.name))?
-        .remove(0);
-        done += tris;
-        note_short_stop(
-            part,
-            &out,
-            Target::Ratio(ratio),
-            &args.common,
-            &mut warnings,
-        );
-        outputs.push(out);
-    }
+    let outputs: Vec<SkinnedMesh> = simplify_parts(
+        &asset,
+        &prepared,
+        &[Target::Ratio(ratio)],
+        &args.common,
+        &bar,
+        &mut warnings,
+    )?
+    .into_iter()
+    .map(|mut levels| levels.remove(0))
+    .collect();
     bar.set_message("measuring");
-    bar.suspend(|| print_notes(args.common.quiet, &warnings, n_short));
     let mut parts = Vec::with_capacity(outputs.len());
     for ((part, prep), out) in asset.parts.iter().zip(&prepared).zip(&outputs) {
-        let err =
-            Reference::new(&part.mesh, &prep.poses.poses, &MetricOptions::default()).evaluate(out);
-        parts.push(part_record(&asset, part, prep, out, &err));
+        let reference = PartReference::new(part, prep);
+        parts.push(part_record(&asset, part, prep, out, &reference));
     }
     bar.finish_and_clear();
 
@@ -659,51 +718,33 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
     let targets: Vec<Target> = args.ratios.iter().map(|&r| Target::Ratio(r)).collect();
 
     let bar = progress::bar(args.common.quiet, "simplifying");
-    let n_short = warnings.len();
-    let mut done = 0usize;
     // levels[part][lod]
-    let mut levels: Vec<Vec<SkinnedMesh>> = Vec::with_capacity(asset.parts.len());
-    for (part, prep) in asset.parts.iter().zip(&prepared) {
-        let tris = part.mesh.triangle_count();
-        let fit: &[skinlod::Pose] = if part.is_rigid() {
-            &[]
-        } else {
-            &prep.poses.poses.fit
-        };
-        let chain = skinlod::simplify_chain_with_progress(
-            &part.mesh,
-            fit,
-            &targets,
-            &prep.options,
-            &mut |f| {
-                let at = (done as f64 + f * tris as f64) / total as f64;
-                bar.set_position((at * progress::SCALE as f64) as u64);
-            },
-        )
-        .with_context(|| format!("simplifying mesh {} '{}'", part.mesh_index, part.name))?;
-        done += tris;
-        for (lod, &t) in chain.iter().zip(&targets) {
-            note_short_stop(part, lod, t, &args.common, &mut warnings);
-        }
-        levels.push(chain);
-    }
+    let levels = simplify_parts(
+        &asset,
+        &prepared,
+        &targets,
+        &args.common,
+        &bar,
+        &mut warnings,
+    )?;
     bar.set_message("measuring");
-    bar.suspend(|| print_notes(args.common.quiet, &warnings, n_short));
-    let references: Vec<Reference> = asset
+    let references: Vec<PartReference> = asset
         .parts
         .iter()
         .zip(&prepared)
-        .map(|(part, prep)| {
-            Reference::new(&part.mesh, &prep.poses.poses, &MetricOptions::default())
-        })
+        .map(|(part, prep)| PartReference::new(part, prep))
         .collect();
     let mut lods = Vec::with_capacity(targets.len());
     for (l, path) in paths.iter().enumerate() {
         let mut parts = Vec::with_capacity(asset.parts.len());
         for (p, (part, prep)) in asset.parts.iter().zip(&prepared).enumerate() {
-            let out = &levels[p][l];
-            let err = references[p].evaluate(out);
-            parts.push(part_record(&asset, part, prep, out, &err));
+            parts.push(part_record(
+                &asset,
+                part,
+                prep,
+                &levels[p][l],
+                &references[p],
+            ));
         }
         lods.push(LodRecord {
             ratio: args.ratios[l],

@@ -4,7 +4,7 @@
 use crate::gltf_cmd::parse_ratio;
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
-use skinlod::SkinnedMesh;
+use skinlod::{SkinnedMesh, Target};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -158,7 +158,7 @@ pub fn run_meshopt(args: &MeshoptArgs) -> Result<()> {
     let mut parts = Vec::with_capacity(asset.parts.len());
     for part in &asset.parts {
         let tris = part.mesh.triangle_count();
-        let target = (tris as f64 * args.ratio).round() as usize;
+        let target = Target::Ratio(args.ratio).triangles(tris);
         let (lod, seconds) =
             meshoptimizer_wedges(&part.mesh, target, meshopt_options(args.regularize));
         lod.validate()
@@ -287,7 +287,7 @@ pub fn run_time(args: &TimeArgs) -> Result<()> {
         for _ in 0..args.baseline_repeat.max(1) {
             let (mut secs, mut tris) = (0.0, 0);
             for part in &asset.parts {
-                let target = (part.mesh.triangle_count() as f64 * args.ratio).round() as usize;
+                let target = Target::Ratio(args.ratio).triangles(part.mesh.triangle_count());
                 let (lod, s) =
                     meshoptimizer_wedges(&part.mesh, target, meshopt_options(regularize));
                 secs += s;

@@ -483,13 +483,6 @@ fn apply_clip(clip: &Clip, t: f64, locals: &mut [Local]) {
     }
 }
 
-fn affine(m: DMat4) -> DAffine3 {
-    DAffine3 {
-        matrix3: DMat3::from_mat4(m),
-        translation: m.w_axis.truncate(),
-    }
-}
-
 /// The bones of a part: the node of each and its inverse bind matrix.
 struct Bones {
     nodes: Vec<Option<usize>>,
@@ -595,7 +588,7 @@ fn skin_matrices(bones: &Bones, world: &[DMat4]) -> Vec<DAffine3> {
         .iter()
         .zip(&bones.ibm)
         .map(|(n, ibm)| match n {
-            Some(n) => affine(world[*n] * *ibm),
+            Some(n) => DAffine3::from_mat4(world[*n] * *ibm),
             None => DAffine3::IDENTITY,
         })
         .collect()
@@ -661,13 +654,7 @@ fn same_pose(a: &[DAffine3], b: &[DAffine3], weighted: &[usize], scale: f64) -> 
 }
 
 fn bbox_diagonal(part: &Part) -> f64 {
-    let mut lo = DVec3::splat(f64::INFINITY);
-    let mut hi = DVec3::splat(f64::NEG_INFINITY);
-    for p in &part.mesh.positions {
-        lo = lo.min(*p);
-        hi = hi.max(*p);
-    }
-    let d = (hi - lo).length();
+    let d = skinlod::collapse::bbox_diagonal(&part.mesh.positions);
     if d.is_finite() && d > 0.0 {
         d
     } else {

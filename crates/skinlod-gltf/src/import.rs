@@ -137,10 +137,10 @@ pub struct PrimitiveInfo {
 /// What to do with a primitive's `NORMAL`s.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum NormalPolicy {
-    /// Rebuild them when the crease-angle rule reproduces the input (a flat-shaded
-    /// primitive, or hard edges that split vertices: at most 5% of corners off by more
-    /// than 10 degrees at the best angle) and the input has splits that differ in the
-    /// normal alone; otherwise carry them as attributes, hard edges as seams.
+    /// Rebuild them for a flat-shaded primitive (every corner's normal its face's), and
+    /// for hard edges that split vertices when the crease-angle rule reproduces the input
+    /// (at most 5% of corners off by more than 10 degrees at the best angle) and some split
+    /// differs in the normal alone; otherwise carry them as attributes, hard edges as seams.
     #[default]
     Auto,
     /// Always carry the input's normals (authored normals stay exact where vertices
@@ -662,8 +662,13 @@ fn normal_rule(
     // seams anyway.
     let mut first_normal: HashMap<(u32, Vec<u64>), &[f64]> = HashMap::new();
     let mut normal_only_split = false;
+    let mut seen_vertex = vec![false; pd.positions.count];
     for &v in &pd.corners {
         let v = v as usize;
+        // The key depends on the glTF vertex only: each is looked at once.
+        if std::mem::replace(&mut seen_vertex[v], true) {
+            continue;
+        }
         let rest: Vec<u64> = pd
             .columns
             .iter()
@@ -705,7 +710,6 @@ fn normal_rule(
     (options.normals == NormalPolicy::Rebuild || changed <= MAX_CHANGED_SHARE).then_some(angle)
 }
 
-/// The normalised influences of glTF vertex `v` and the raw weight sum.
 /// Whether every corner normal of the primitive equals its triangle's face normal (within
 /// about 1.5 degrees), i.e. the primitive is flat shaded. Degenerate triangles are ignored;
 /// a primitive without a proper triangle is not flat.
@@ -735,6 +739,7 @@ fn is_flat_shaded(pd: &PrimData, normal_col: usize) -> bool {
     any
 }
 
+/// The normalised influences of glTF vertex `v` and the raw weight sum.
 fn vertex_influences(
     sets: &[(AccessorData, AccessorData)],
     v: usize,

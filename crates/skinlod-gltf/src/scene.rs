@@ -10,7 +10,7 @@ use crate::anim::{load_clip, resolve_clips, skin_joints, Clip, Hierarchy};
 use crate::error::{ErrorKind, GltfError, KResult};
 use crate::import::Asset;
 use crate::ClipSelector;
-use glam::{DAffine3, DMat3, DMat4, DVec3};
+use glam::{DAffine3, DMat4, DVec3};
 use skinlod::Pose;
 use std::sync::OnceLock;
 
@@ -285,12 +285,12 @@ impl<'a> ScenePoser<'a> {
                         .joints
                         .iter()
                         .zip(&inst.ibm)
-                        .map(|(&j, ibm)| affine(world[j] * *ibm))
+                        .map(|(&j, ibm)| DAffine3::from_mat4(world[j] * *ibm))
                         .collect(),
                 };
                 soup.positions.extend(pose.skin_mesh(mesh));
             } else {
-                let m = affine(world[inst.public.node]);
+                let m = DAffine3::from_mat4(world[inst.public.node]);
                 soup.positions
                     .extend(mesh.positions.iter().map(|&p| m.transform_point3(p)));
             }
@@ -298,13 +298,6 @@ impl<'a> ScenePoser<'a> {
                 .extend(inst.triangles.iter().map(|t| t.map(|v| v + inst.base)));
         }
         Ok(soup)
-    }
-}
-
-fn affine(m: DMat4) -> DAffine3 {
-    DAffine3 {
-        matrix3: DMat3::from_mat4(m),
-        translation: m.w_axis.truncate(),
     }
 }
 

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{Bin, Scratch};
+use common::{AnimSpec, Bin, Scratch};
 use glam::DVec3;
 use serde_json::{json, Value};
 use skinlod::{simplify, Method, SimplifyOptions, SkinnedMesh, Target};
@@ -131,45 +131,27 @@ fn cylinder(normals: Normals, tangents: bool) -> (Value, Vec<u8>) {
         .flat_map(|i| i.to_le_bytes())
         .collect();
     let i = bin.accessor(&idx, 3 * tris.len(), 5123, "SCALAR", json!({}));
-    #[rustfmt::skip]
-    let ibm: Vec<f32> = vec![
-        1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
-        1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, -1.0, 0.0, 1.0,
-    ];
-    let ibm = bin.floats(&ibm, 16, "MAT4", json!({}));
     let times: Vec<f32> = (0..5).map(|k| k as f32 * 0.25).collect();
-    let input = bin.floats(&times, 1, "SCALAR", json!({"min": [0.0], "max": [1.0]}));
-    let rot: Vec<f32> = times
+    let values: Vec<f32> = times
         .iter()
         .flat_map(|t| {
             let h = (t * 70.0f32).to_radians() / 2.0;
             [0.0, 0.0, h.sin(), h.cos()]
         })
         .collect();
-    let output = bin.floats(&rot, 4, "VEC4", json!({}));
     let mut attributes = json!({"POSITION": p, "NORMAL": n, "JOINTS_0": j, "WEIGHTS_0": w});
     if tangents {
         let t: Vec<f32> = pos.iter().flat_map(|_| [1.0, 0.0, 0.0, 1.0]).collect();
         attributes["TANGENT"] = json!(bin.floats(&t, 4, "VEC4", json!({})));
     }
-    let mut doc = json!({
-        "asset": {"version": "2.0", "generator": "skinlod-gltf tests"},
-        "scene": 0,
-        "scenes": [{"nodes": [0, 2]}],
-        "nodes": [
-            {"name": "root", "children": [1]},
-            {"name": "joint1", "translation": [0.0, 1.0, 0.0]},
-            {"name": "cylinder", "mesh": 0, "skin": 0}
-        ],
-        "skins": [{"joints": [0, 1], "inverseBindMatrices": ibm}],
-        "meshes": [{"name": "cylinder", "primitives": [{"attributes": attributes, "indices": i}]}],
-        "animations": [{
-            "name": "bend",
-            "samplers": [{"input": input, "output": output, "interpolation": "LINEAR"}],
-            "channels": [{"sampler": 0, "target": {"node": 1, "path": "rotation"}}]
-        }],
-    });
-    bin.finish(&mut doc);
+    let primitive = json!({"attributes": attributes, "indices": i});
+    let anim = AnimSpec {
+        interpolation: "LINEAR",
+        path: "rotation",
+        times,
+        values,
+    };
+    let doc = common::two_joint_doc(&mut bin, "cylinder", primitive, Some(anim));
     (doc, bin.data)
 }
 

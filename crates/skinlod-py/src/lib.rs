@@ -111,16 +111,6 @@ impl PyMesh {
         let bones =
             bone_count.unwrap_or_else(|| j.iter().map(|&b| b as usize + 1).max().unwrap_or(1));
         let tris: Vec<[u32; 3]> = t.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect();
-        if let Some((i, tri)) = tris
-            .iter()
-            .enumerate()
-            .find(|(_, tri)| tri.iter().any(|&v| v as usize >= positions.len()))
-        {
-            return Err(value_error(format!(
-                "triangle {i} {tri:?} refers to a vertex beyond the {} given",
-                positions.len()
-            )));
-        }
         let mesh = SkinnedMesh::from_vertices(positions, influences, bones, tris);
         mesh.validate().map_err(value_error)?;
         Ok(PyMesh { mesh })
@@ -566,10 +556,10 @@ fn simplify(
 ) -> PyResult<PyMesh> {
     let t = target(ratio, triangles, max_error)?;
     let o = options(method, max_influences, max_error)?;
-    let fit: Vec<Pose> = poses.map(|p| p.set.fit.clone()).unwrap_or_default();
-    let m = mesh.mesh.clone();
+    let fit: &[Pose] = poses.map_or(&[], |p| &p.set.fit);
+    let m = &mesh.mesh;
     let out = py
-        .detach(move || skinlod::simplify(&m, &fit, t, &o))
+        .detach(|| skinlod::simplify(m, fit, t, &o))
         .map_err(value_error)?;
     Ok(PyMesh { mesh: out })
 }
@@ -586,11 +576,11 @@ fn simplify_chain(
     max_influences: usize,
 ) -> PyResult<Vec<PyMesh>> {
     let o = options(method, max_influences, None)?;
-    let fit: Vec<Pose> = poses.map(|p| p.set.fit.clone()).unwrap_or_default();
+    let fit: &[Pose] = poses.map_or(&[], |p| &p.set.fit);
     let targets: Vec<Target> = ratios.into_iter().map(Target::Ratio).collect();
-    let m = mesh.mesh.clone();
+    let m = &mesh.mesh;
     let out = py
-        .detach(move || skinlod::simplify_chain(&m, &fit, &targets, &o))
+        .detach(|| skinlod::simplify_chain(m, fit, &targets, &o))
         .map_err(value_error)?;
     Ok(out.into_iter().map(|mesh| PyMesh { mesh }).collect())
 }
@@ -627,16 +617,12 @@ fn evaluate<'py>(
     poses: &PyPoses,
     samples: usize,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let (o, s, set) = (
-        original.mesh.clone(),
-        simplified.mesh.clone(),
-        poses.set.clone(),
-    );
+    let (o, s, set) = (&original.mesh, &simplified.mesh, &poses.set);
     let options = MetricOptions {
         samples,
         ..MetricOptions::default()
     };
-    let report = py.detach(move || Reference::new(&o, &set, &options).evaluate(&s));
+    let report = py.detach(|| Reference::new(o, set, &options).evaluate(s));
     let d = PyDict::new(py);
     d.set_item("fit", summary(py, &report.fit, poses.set.fit.len())?)?;
     d.set_item(

@@ -43,8 +43,8 @@ use std::collections::BinaryHeap;
 /// Which error model drives the collapses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 pub enum Method {
-    /// Rest-pose quadrics only, weights carried from the kept endpoint: what gltfpack,
-    /// meshoptimizer and Blender's Decimate effectively do.
+    /// Rest-pose quadrics only, weights carried from the endpoint nearer the new position:
+    /// what gltfpack, meshoptimizer and Blender's Decimate effectively do.
     Static,
     /// Quadrics of all example poses, position optimised with carried weights, no weight
     /// optimisation (Mohr & Gleicher 2003).
@@ -87,12 +87,14 @@ impl std::str::FromStr for Method {
 pub enum Target {
     /// Stop at (at most) this many triangles.
     Triangles(usize),
-    /// Stop at this fraction of the input's triangles.
+    /// Stop at this fraction of the input's triangles (those with three distinct vertices;
+    /// degenerate ones are dropped before simplifying).
     Ratio(f64),
 }
 
 impl Target {
-    fn triangles(self, input: usize) -> usize {
+    /// The triangle count this target asks of a mesh with `input` triangles.
+    pub fn triangles(self, input: usize) -> usize {
         match self {
             Target::Triangles(n) => n,
             Target::Ratio(r) => (input as f64 * r).round() as usize,
@@ -261,7 +263,8 @@ impl Simplifier {
         self.state.evaluate(x, y).map(|p| (p.a, p.b, p.cand))
     }
 
-    /// Collapses until `target` is met (a ratio refers to the input's triangle count) and
+    /// Collapses until `target` is met (a ratio refers to the input's non-degenerate
+    /// triangles) and
     /// returns the mesh at that level. `progress` receives the live triangle count now and then.
     pub fn simplify_to(&mut self, target: Target, progress: &mut dyn FnMut(usize)) -> SkinnedMesh {
         let goal = target.triangles(self.input_triangles);
@@ -705,6 +708,15 @@ impl State {
     }
 
     fn evaluate(&mut self, x: u32, y: u32) -> Option<Plan> {
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let plan = self.evaluate_with(x, y, &mut scratch);
+        self.scratch = scratch;
+        plan
+    }
+
+    /// The collapse of edge {x, y} as `orient` allows it, with its best merged vertex,
+    /// solved with the caller's scratch buffers (one per thread when filling the heap).
+    fn evaluate_with(&self, x: u32, y: u32, scratch: &mut SolveScratch) -> Option<Plan> {
         let (a, b, placement) = self.orient(x, y)?;
         let j = self.poses.len();
         let (ai, bi) = (a as usize, b as usize);
@@ -718,7 +730,7 @@ impl State {
             poses: &self.poses,
             placement,
         };
-        let cand = solve_candidate(&problem, &self.settings, &mut self.scratch);
+        let cand = solve_candidate(&problem, &self.settings, scratch);
         Some(Plan { a, b, cand })
     }
 
@@ -746,21 +758,8 @@ impl State {
         let entries: Vec<Option<Entry>> = edges
             .par_iter()
             .map_init(SolveScratch::default, |scratch, &(x, y)| {
-                let (a, b, placement) = this.orient(x, y)?;
-                let j = this.poses.len();
-                let (ai, bi) = (a as usize, b as usize);
-                let problem = EdgeProblem {
-                    pa: this.positions[ai],
-                    pb: this.positions[bi],
-                    wa: &this.weights[ai],
-                    wb: &this.weights[bi],
-                    qa: &this.quadrics[ai * j..(ai + 1) * j],
-                    qb: &this.quadrics[bi * j..(bi + 1) * j],
-                    poses: &this.poses,
-                    placement,
-                };
-                let cand = solve_candidate(&problem, &this.settings, scratch);
-                Some(this.entry(a, b, cand.cost))
+                let p = this.evaluate_with(x, y, scratch)?;
+                Some(this.entry(p.a, p.b, p.cand.cost))
             })
             .collect();
         self.heap = entries.into_iter().flatten().collect();
@@ -806,10 +805,8 @@ impl State {
             };
             if (plan.a, plan.b) != (e.a, e.b) || plan.cand.cost > e.cost * (1.0 + 1e-9) + 1e-300 {
                 // The neighbourhood changed its kind since the entry was made: requeue.
-                let fresh = self.entry(plan.a, plan.b, plan.cand.cost);
-                if fresh != e {
-                    self.heap.push(fresh);
-                }
+                // (Always a new entry: the versions match, so the kind or the cost changed.)
+                self.heap.push(self.entry(plan.a, plan.b, plan.cand.cost));
                 continue;
             }
             if let Some(bound) = self.max_error2 {
@@ -830,7 +827,10 @@ impl State {
             }
             // A mesh never vanishes: whatever the target, the last triangles stay (an empty
             // mesh cannot be written, and a LOD that drops a whole part is not a LOD).
-            if self.edge_triangles(plan.a, plan.b).len() >= self.live_triangles {
+            // A collapse removes at most two triangles, so only the last two need the count.
+            if self.live_triangles <= 2
+                && self.edge_triangles(plan.a, plan.b).len() >= self.live_triangles
+            {
                 continue;
             }
             self.apply(&plan, &map);

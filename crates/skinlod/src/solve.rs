@@ -293,7 +293,8 @@ fn carried_weights_candidate(
         if best.as_ref().is_none_or(|b| cand.cost < b.cost) {
             best = Some(cand);
         }
-        if settings.method == Method::Static {
+        // Static needs one solve; with equal weights the other endpoint's would be the same.
+        if settings.method == Method::Static || p.wa == p.wb {
             break;
         }
     }

@@ -150,6 +150,18 @@ pub fn skinned_quad(anim: Option<AnimSpec>) -> (Value, Vec<u8>) {
         .flat_map(|i| i.to_le_bytes())
         .collect();
     let i = bin.accessor(&idx, 6, 5123, "SCALAR", json!({}));
+    let primitive = json!({
+        "attributes": {"POSITION": p, "NORMAL": n, "JOINTS_0": j, "WEIGHTS_0": w},
+        "indices": i
+    });
+    let doc = two_joint_doc(&mut bin, "quad", primitive, anim);
+    (doc, bin.data)
+}
+
+/// The document around one skinned primitive: joint 0 at the origin with joint 1 at
+/// (0, 1, 0) under it, their inverse bind matrices, a node `name` using mesh 0 with that
+/// skin, and, with `anim`, the clip `bend` driving joint 1. Finishes `bin` into it.
+pub fn two_joint_doc(bin: &mut Bin, name: &str, primitive: Value, anim: Option<AnimSpec>) -> Value {
     #[rustfmt::skip]
     let ibm: Vec<f32> = vec![
         1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0,
@@ -163,13 +175,10 @@ pub fn skinned_quad(anim: Option<AnimSpec>) -> (Value, Vec<u8>) {
         "nodes": [
             {"name": "root", "children": [1]},
             {"name": "joint1", "translation": [0.0, 1.0, 0.0]},
-            {"name": "quad", "mesh": 0, "skin": 0}
+            {"name": name, "mesh": 0, "skin": 0}
         ],
         "skins": [{"joints": [0, 1], "inverseBindMatrices": ibm}],
-        "meshes": [{"name": "quad", "primitives": [{
-            "attributes": {"POSITION": p, "NORMAL": n, "JOINTS_0": j, "WEIGHTS_0": w},
-            "indices": i
-        }]}],
+        "meshes": [{"name": name, "primitives": [primitive]}],
     });
     if let Some(a) = anim {
         let comps = if a.path == "rotation" { 4 } else { 3 };
@@ -188,7 +197,7 @@ pub fn skinned_quad(anim: Option<AnimSpec>) -> (Value, Vec<u8>) {
         }]);
     }
     bin.finish(&mut doc);
-    (doc, bin.data)
+    doc
 }
 
 /// Bytes of a .glb holding `doc` and `bin`.
