@@ -11,27 +11,14 @@
 // viewer/package-lock.json). Files are served from their own folders, so a .gltf with
 // external buffers and textures works. Nothing is fetched from the network.
 import http from 'node:http';
-import { createReadStream, existsSync, statSync } from 'node:fs';
+import { existsSync, statSync } from 'node:fs';
 import { createRequire } from 'node:module';
 import { fileURLToPath } from 'node:url';
 import path from 'node:path';
+import { CHROMIUM_FLAGS, requestPath, send404, serveUnder } from './local_web.mjs';
 
 const HERE = path.dirname(fileURLToPath(import.meta.url));
 const require = createRequire(import.meta.url);
-const MIME = {
-  '.html': 'text/html; charset=utf-8', '.js': 'text/javascript; charset=utf-8', '.mjs': 'text/javascript; charset=utf-8',
-  '.json': 'application/json', '.gltf': 'model/gltf+json', '.glb': 'model/gltf-binary', '.bin': 'application/octet-stream',
-  '.png': 'image/png', '.jpg': 'image/jpeg', '.jpeg': 'image/jpeg', '.webp': 'image/webp', '.ktx2': 'image/ktx2',
-};
-/** Chromium without a GPU and without any network service of its own. */
-export const CHROMIUM_FLAGS = [
-  '--headless', '--no-sandbox', '--disable-gpu', '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
-  '--disable-background-networking', '--disable-component-update', '--disable-sync', '--no-first-run',
-  '--disable-quic', '--disable-domain-reliability', '--disable-breakpad', '--disable-default-apps',
-  '--disable-extensions', '--no-default-browser-check', '--metrics-recording-only',
-  '--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1', '--proxy-server=127.0.0.1:9',
-];
-
 function die(msg, code = 2) {
   console.error(`serve.mjs: ${msg}`);
   process.exit(code);
@@ -62,28 +49,15 @@ if (!(opt.port >= 0) || !(opt.time >= 0) || !(opt.clip >= 0) || opt.size.some((v
 const THREE_DIR = path.join(HERE, 'node_modules', 'three');
 if (!existsSync(path.join(THREE_DIR, 'build', 'three.module.js'))) die('three.js is not installed: run `npm ci --prefix viewer` first');
 
-function send(res, file) {
-  if (!existsSync(file) || !statSync(file).isFile()) { res.writeHead(404); res.end('not found'); return; }
-  res.writeHead(200, { 'content-type': MIME[path.extname(file).toLowerCase()] || 'application/octet-stream', 'cache-control': 'no-store' });
-  createReadStream(file).pipe(res);
-}
-// Paths under a root only: "/files/1/../../etc/passwd" resolves outside and is refused.
-function under(root, rel) {
-  const p = path.resolve(root, '.' + path.sep + rel);
-  return p === root || p.startsWith(root + path.sep) ? p : null;
-}
 const server = http.createServer((req, res) => {
-  const url = new URL(req.url, 'http://localhost');
-  const p = decodeURIComponent(url.pathname);
+  const p = requestPath(req);
+  if (p === null) return send404(res);
   let m;
-  if (p === '/' || p === '/index.html') return send(res, path.join(HERE, 'index.html'));
-  if (p === '/viewer.mjs') return send(res, path.join(HERE, 'viewer.mjs'));
-  if (p.startsWith('/three/')) { const f = under(THREE_DIR, p.slice(7)); return f ? send(res, f) : send(res, ''); }
-  if ((m = /^\/files\/([01])\/(.+)$/.exec(p))) {
-    const f = under(path.dirname(files[Number(m[1])]), m[2]);
-    return f ? send(res, f) : send(res, '');
-  }
-  res.writeHead(404); res.end('not found');
+  if (p === '/' || p === '/index.html') return serveUnder(HERE, 'index.html', res);
+  if (p === '/viewer.mjs') return serveUnder(HERE, 'viewer.mjs', res);
+  if ((m = /^\/three\/(.+)$/.exec(p))) return serveUnder(THREE_DIR, m[1], res);
+  if ((m = /^\/files\/([01])\/(.+)$/.exec(p))) return serveUnder(path.dirname(files[Number(m[1])]), m[2], res);
+  return send404(res);
 });
 server.listen(opt.screenshot ? 0 : opt.port, '127.0.0.1', async () => {
   const port = server.address().port;

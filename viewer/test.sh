@@ -1,14 +1,12 @@
 #!/usr/bin/env bash
 # The viewer end to end: a built-in model and its LOD load side by side in headless
 # Chromium, both skinned and both drawn, at the same clip time; bad input gives an error.
-# Skips (exit 0, with a message) when Chromium is absent.
+# Installs Debian's chromium when missing (unless $CHROMIUM names another browser).
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 ROOT="$(cd "$HERE/.." && pwd)"
-CHROMIUM="${CHROMIUM:-/usr/bin/chromium}"
-if [[ ! -x "$CHROMIUM" ]]; then
-  echo "viewer test skipped: $CHROMIUM not found (tests/external/setup.sh installs Debian's chromium)"
-  exit 0
+if [[ -z "${CHROMIUM:-}" ]]; then
+  "$ROOT/tests/external/apt_install.sh" chromium
 fi
 if ! cmp -s "$HERE/package-lock.json" "$HERE/node_modules/.skinlod-lock" 2>/dev/null; then
   echo "== npm ci --prefix viewer"

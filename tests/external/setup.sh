@@ -7,7 +7,7 @@
 # Installs, all into git-ignored folders beside this script:
 #   .node/            npm packages pinned by package.json + package-lock.json (npm ci)
 #   .venv-blender/    Python 3.11 venv with bpy + numpy<2 (requirements-blender.txt)
-# and, system-wide, Debian's `chromium` package if /usr/bin/chromium is missing.
+# and, system-wide (apt_install.sh), Debian's `chromium` and the libraries bpy loads.
 set -euo pipefail
 
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -31,19 +31,9 @@ T0=$SECONDS
 
 # ---------------------------------------------------------------- chromium
 step "Chromium (Debian package) for three_load.mjs"
-if [[ -x /usr/bin/chromium ]]; then
-  info "/usr/bin/chromium present: $(/usr/bin/chromium --version 2>/dev/null || echo '?')"
-else
-  command -v apt-get >/dev/null || die "/usr/bin/chromium missing and apt-get not available; install Debian's chromium package by hand"
-  SUDO=""; [[ $(id -u) -ne 0 ]] && SUDO="sudo"
-  info "running: apt-get update"
-  $SUDO apt-get update -qq || die "apt-get update failed"
-  info "running: apt-get install -y --no-install-recommends chromium"
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends chromium >/dev/null \
-    || die "apt-get install chromium failed"
-  [[ -x /usr/bin/chromium ]] || die "chromium package installed but /usr/bin/chromium is missing"
-  info "installed: $(/usr/bin/chromium --version 2>/dev/null || echo '?')"
-fi
+"$HERE/apt_install.sh" chromium || die "could not install Debian's chromium"
+[[ -x /usr/bin/chromium ]] || die "chromium package installed but /usr/bin/chromium is missing"
+info "/usr/bin/chromium: $(/usr/bin/chromium --version 2>/dev/null || echo '?')"
 
 # ---------------------------------------------------------------- npm
 step "npm packages (gltf-validator, three, playwright-core) into $NODE_DIR"
@@ -90,6 +80,10 @@ else
     || die "pip install of bpy failed (PyPI reachable? Python 3.11 x86_64 Linux needed for the bpy wheel)"
   echo "$WANT" > "$VENV_DIR/.stamp"
 fi
+# bpy loads X11/GL client libraries even without a display; chromium usually brings them,
+# but not on every machine.
+"$HERE/apt_install.sh" libxrender1 libxi6 libxkbcommon0 libsm6 libgl1 \
+  || die "could not install the system libraries bpy needs"
 info "checking: import bpy"
 "$VENV_DIR/bin/python" -c 'import bpy, numpy; print("    bpy", bpy.app.version_string, "| numpy", numpy.__version__)' 2>&1 | grep -v '^$' \
   || die "import bpy failed in $VENV_DIR (missing system libraries? try: apt-get install libxrender1 libxi6 libxkbcommon0 libsm6 libgl1)"

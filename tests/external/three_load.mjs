@@ -16,27 +16,15 @@
 // makes every name except 127.0.0.1 unresolvable, a proxy that does not exist catches
 // anything else, and requests leaving the local origin are aborted (and reported).
 import http from 'node:http';
-import { createReadStream, existsSync, statSync, mkdirSync, mkdtempSync, rmSync } from 'node:fs';
+import { existsSync, mkdirSync, mkdtempSync, rmSync } from 'node:fs';
 import os from 'node:os';
 import { spawnSync } from 'node:child_process';
 import { fileURLToPath } from 'node:url';
 import path from 'node:path';
 import { NODE_MODULES, requireInstalled } from './lib.mjs';
+import { CHROMIUM_FLAGS, MIME, requestPath, send404, serveUnder } from '../../viewer/local_web.mjs';
 
 const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
-const CHROMIUM_FLAGS = [
-  '--headless', '--no-sandbox', '--disable-gpu',
-  '--disable-background-networking', '--disable-component-update', '--disable-sync',
-  '--no-first-run', '--disable-quic',
-  // WebGL on SwiftShader (software); newer Chromium needs the explicit opt-in.
-  '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
-  // Belt and braces against any network access from the browser itself.
-  '--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1',
-  '--proxy-server=127.0.0.1:9', // loopback is implicitly bypassed; everything else goes nowhere
-  '--disable-domain-reliability', '--disable-breakpad', '--disable-crash-reporter',
-  '--disable-default-apps', '--disable-extensions', '--no-default-browser-check',
-  '--metrics-recording-only', '--safebrowsing-disable-auto-update', '--password-store=basic',
-];
 
 function usage(msg) {
   if (msg) console.error(`error: ${msg}`);
@@ -89,12 +77,6 @@ const { chromium } = requireInstalled('playwright-core');
 const THREE_DIR = path.join(NODE_MODULES, 'three');
 
 // ------------------------------------------------------------------ HTTP server
-const MIME = {
-  '.html': 'text/html; charset=utf-8', '.js': 'text/javascript; charset=utf-8', '.mjs': 'text/javascript; charset=utf-8',
-  '.json': 'application/json', '.gltf': 'model/gltf+json', '.glb': 'model/gltf-binary', '.bin': 'application/octet-stream',
-  '.png': 'image/png', '.jpg': 'image/jpeg', '.jpeg': 'image/jpeg', '.webp': 'image/webp', '.ktx2': 'image/ktx2',
-  '.wasm': 'application/wasm',
-};
 const roots = files.map((f) => path.dirname(path.resolve(f))); // /f/<i>/... -> roots[i]
 
 const PAGE = `<!doctype html><html><head><meta charset="utf-8">
@@ -197,24 +179,9 @@ window.runOne = async (url, frames) => {
 window.__ready = true;
 </script></body></html>`;
 
-function send404(res) { res.writeHead(404, { 'content-type': 'text/plain' }); res.end('not found'); }
-
-function serveUnder(root, rel, res) {
-  const p = path.resolve(root, rel);
-  if (p !== root && !p.startsWith(root + path.sep)) return send404(res);
-  let st;
-  try { st = statSync(p); } catch { return send404(res); }
-  if (!st.isFile()) return send404(res);
-  res.writeHead(200, {
-    'content-type': MIME[path.extname(p).toLowerCase()] || 'application/octet-stream',
-    'content-length': st.size, 'cache-control': 'no-store',
-  });
-  createReadStream(p).pipe(res);
-}
-
 const server = http.createServer((req, res) => {
-  let u;
-  try { u = decodeURIComponent(new URL(req.url, 'http://x').pathname); } catch { return send404(res); }
+  const u = requestPath(req);
+  if (u === null) return send404(res);
   if (u === '/' || u === '/index.html') {
     res.writeHead(200, { 'content-type': MIME['.html'], 'cache-control': 'no-store' });
     return res.end(PAGE);
