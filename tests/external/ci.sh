@@ -8,6 +8,10 @@ HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 REPO="$(cd "$HERE/../.." && pwd)"
 MODELS="${SKINLOD_MODELS:-$REPO/../shared/models}"
 if [[ ! -d "$MODELS" ]]; then
+  if [[ "${SKINLOD_REQUIRE_SHARED:-}" == 1 ]]; then
+    echo "SKINLOD_REQUIRE_SHARED is set but there are no shared models at $MODELS" >&2
+    exit 1
+  fi
   echo "external checks skipped: no shared models at $MODELS"
   exit 0
 fi

@@ -785,7 +785,9 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
         output_dir: args.output.display().to_string(),
         triangles_in: total,
         method: args.common.method.name(),
-        max_influences: args.common.max_influences,
+        // As in every other record: the most influences any output vertex has (the flag's
+        // 0 means "as many as glTF allows" and says nothing about the files written).
+        max_influences: lods.iter().map(|l| l.max_influences).max().unwrap_or(0),
         fit_poses,
         heldout_poses,
         seconds: start.elapsed().as_secs_f64(),

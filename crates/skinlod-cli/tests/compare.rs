@@ -698,10 +698,7 @@ fn shared_models_agree_with_the_simplify_report() {
     let dir = Scratch::new("shared");
     for name in ["Fox.glb", "CesiumMan.glb"] {
         let input = models.join(name);
-        if !input.is_file() {
-            println!("SKIPPED: {} is absent", input.display());
-            continue;
-        }
+        assert!(input.is_file(), "{} is absent", input.display());
         let out = dir.path(&format!("lod-{name}"));
         let r = skinlod(&[
             "simplify",
@@ -848,12 +845,85 @@ fn simplify_reports_every_primitive() {
     );
 }
 
+/// `lods` writes one file per ratio, named after the input, and each level is the file
+/// `simplify --ratio` writes for that ratio, byte for byte: the chain is one pass of the same
+/// collapse sequence, stopped at each level. The JSON has a record per level and, like every
+/// other record, reports the output's influence maximum (not the `--max-influences` flag).
+#[test]
+fn lods_writes_each_level_as_simplify_would() {
+    let dir = Scratch::new("lods");
+    let g = uv_sphere(1.0, 24, 12);
+    let input = dir.path("ball.glb");
+    write_glb(&input, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
+    let out = dir.path("levels");
+    let ratios = ["0.5", "0.25", "0.1"];
+    let r = skinlod(&[
+        "lods",
+        p(&input),
+        "-o",
+        p(&out),
+        "--ratios",
+        &ratios.join(","),
+        "--max-influences",
+        "0",
+        "--json",
+        "-q",
+    ]);
+    assert!(r.ok, "{}", r.stderr);
+    let v: Value = serde_json::from_str(&r.stdout).unwrap();
+    let lods = v["lods"].as_array().unwrap();
+    assert_eq!(lods.len(), ratios.len());
+    let mut names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["ball_lod1.glb", "ball_lod2.glb", "ball_lod3.glb"]);
+    let tin = v["triangles_in"].as_u64().unwrap();
+    assert_eq!(tin as usize, g.triangles.len());
+    let mut previous = tin;
+    for (lod, ratio) in lods.iter().zip(ratios) {
+        let tout = lod["triangles_out"].as_u64().unwrap();
+        assert!(tout < previous, "{lod}");
+        previous = tout;
+        let expected = dir.path(&format!("simplify-{ratio}.glb"));
+        let s = skinlod(&[
+            "simplify",
+            p(&input),
+            "-o",
+            p(&expected),
+            "--ratio",
+            ratio,
+            "--max-influences",
+            "0",
+            "--json",
+            "-q",
+        ]);
+        assert!(s.ok, "{}", s.stderr);
+        let sv: Value = serde_json::from_str(&s.stdout).unwrap();
+        let level = std::fs::read(lod["output"].as_str().unwrap()).unwrap();
+        assert!(
+            level == std::fs::read(&expected).unwrap(),
+            "ratio {ratio}: lods and simplify wrote different files"
+        );
+        assert_eq!(lod["triangles_out"], sv["triangles_out"]);
+        assert_eq!(lod["heldout"], sv["heldout"]);
+        assert_eq!(lod["max_influences"], sv["max_influences"]);
+    }
+    let most = lods
+        .iter()
+        .map(|l| l["max_influences"].as_u64().unwrap())
+        .max();
+    assert_eq!(v["max_influences"].as_u64(), most);
+    assert!((1..=8).contains(&most.unwrap()), "{v}");
+}
+
 /// Issue 3's acceptance table (README "Real characters"): at ratio 0.1, articulated has a
 /// lower held-out RMS than static on every animated shared model, by skinlod's own metric,
 /// with the two exceptions the README explains: BrainStem, skinned rigidly (every triangle
 /// on one bone), where every method is the same QEM and the files are byte-identical, and
 /// RobotExpressive, decided at its hands' border floor, where articulated must stay within
-/// 2% of static.
+/// 1% of static.
 #[test]
 fn articulated_beats_static_on_the_animated_characters() {
     let Some(models) = models_dir() else {
@@ -893,7 +963,7 @@ fn articulated_beats_static_on_the_animated_characters() {
         let (a, a_bytes) = run(name, "articulated");
         match name {
             "BrainStem.glb" => assert!(a == s && a_bytes == s_bytes, "{name}: {a} vs {s}"),
-            "RobotExpressive.glb" => assert!(a < 1.02 * s, "{name}: {a} vs {s}"),
+            "RobotExpressive.glb" => assert!(a < 1.01 * s, "{name}: {a} vs {s}"),
             _ => assert!(a < s, "{name}: articulated {a} vs static {s}"),
         }
     }

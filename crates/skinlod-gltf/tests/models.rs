@@ -167,7 +167,15 @@ fn check_poses(e: &Expect, a: &Asset) {
         if !p.is_rigid() {
             assert_eq!(s.poses.fit.len(), opts.fit_count, "{}", e.file.display());
             assert!(!s.poses.heldout.is_empty());
-            assert_eq!(s.synthetic, e.animations == 0 || s.synthetic);
+            // Poses are generated when the clips give fewer than 4 distinct poses: a file
+            // without animation, or Ely, whose only clip has 2 frames (MANIFEST.md).
+            let few_poses = e.animations == 0 || e.file.ends_with("Ely.glb");
+            assert_eq!(
+                s.synthetic,
+                few_poses,
+                "{}: synthetic poses",
+                e.file.display()
+            );
         }
         let bind_diag = diag(&p.mesh.positions);
         for pose in s.poses.fit.iter().chain(&s.poses.heldout) {

@@ -400,10 +400,12 @@ fn robot_hands_are_no_longer_locked_by_hard_edges() {
     let path = dir.join("RobotExpressive.glb");
     let auto = load(&path, NormalPolicy::Auto, None);
     let kept = load(&path, NormalPolicy::Keep, None);
+    let mut hands = 0;
     for (a, k) in auto.parts.iter().zip(&kept.parts) {
         if !a.name.starts_with("Hand") {
             continue;
         }
+        hands += 1;
         assert!(a.primitives[0].rebuilt_normals.is_some(), "{}", a.name);
         let (la, lk) = (static_lod(&a.mesh, 0.1), static_lod(&k.mesh, 0.1));
         let n = a.mesh.triangle_count();
@@ -420,4 +422,5 @@ fn robot_hands_are_no_longer_locked_by_hard_edges() {
             lk.triangle_count()
         );
     }
+    assert_eq!(hands, 4, "RobotExpressive has four skinned hand meshes");
 }

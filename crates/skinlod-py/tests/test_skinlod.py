@@ -96,7 +96,8 @@ def test_bad_input_raises_clear_errors(column, tmp_path):
         skinlod.Poses.from_arrays(np.zeros((2, 7, 4, 4)))
 
 
-@pytest.mark.skipif(not SHARED.is_dir(), reason=f"no shared models at {SHARED}")
+@pytest.mark.skipif(not SHARED.is_dir() and os.environ.get("SKINLOD_REQUIRE_SHARED") != "1",
+                    reason=f"no shared models at {SHARED}")
 def test_a_file_goes_through(tmp_path):
     src = SHARED / "Fox.glb"
     asset = skinlod.load(src)

@@ -10,7 +10,9 @@
 //! quartic jointly but quadratic in each of `v` and `alpha`. [`solve_candidate`] alternates:
 //! [`solve_position`] (a 3x3 QEM solve on the pulled-back quadric `sum_j T_j^T Q^j T_j`) and the
 //! weights QP on the simplex ([`crate::weights`]), with the influence limit applied inside the
-//! weights step ([`crate::influence`]).
+//! weights step ([`crate::influence`]). Because `E` is not convex jointly, the alternation can
+//! settle above what simply keeping one endpoint's weights gives; the candidate is then the
+//! better of the two, so the method is never worse by its own error than the `mohr` baseline.
 //!
 //! The same code computes the two baselines, so that the comparison measures the error model
 //! and not implementation details: `static` sees only the bind pose and carries the weights of
@@ -263,42 +265,45 @@ fn carried_weights_candidate(
     settings: &SolveSettings,
     s: &mut SolveScratch,
 ) -> Candidate {
-    let mut best: Option<Candidate> = None;
-    // b first, so that on a tie the kept endpoint is b, as in a half-edge collapse a -> b.
-    for w in [p.wb, p.wa] {
-        s.bones.clear();
-        s.bones.extend(w.0.iter().map(|x| x.0));
-        s.alpha.clear();
-        s.alpha.extend(w.0.iter().map(|x| x.1));
-        let m = pulled_back_quadric(&s.q, p.poses, &s.bones, &s.alpha);
-        let v = solve_position(&m, p.pa, p.pb, p.placement);
-        let cost = m.error(v).max(0.0);
-        let t = edge_parameter(p.pa, p.pb, v);
-        let weights = if settings.method == Method::Static {
-            // Rest-pose error does not depend on weights; carry the nearer endpoint's.
-            if t >= 0.5 {
-                p.wb.clone()
-            } else {
-                p.wa.clone()
-            }
-        } else {
-            w.clone()
-        };
-        let cand = Candidate {
-            position: v,
-            weights,
-            cost,
-            t,
-        };
-        if best.as_ref().is_none_or(|b| cand.cost < b.cost) {
-            best = Some(cand);
-        }
-        // Static needs one solve; with equal weights the other endpoint's would be the same.
-        if settings.method == Method::Static || p.wa == p.wb {
-            break;
-        }
+    if settings.method != Method::Static {
+        return endpoint_weights_candidate(p, s);
     }
-    best.expect("at least one endpoint evaluated")
+    // Rest-pose error does not depend on the weights: one solve, then carry the weights of
+    // the endpoint nearer to the new position.
+    let mut cand = position_for_weights(p, p.wb, s);
+    cand.weights = if cand.t >= 0.5 { p.wb } else { p.wa }.clone();
+    cand
+}
+
+/// The cheaper of keeping `b`'s or `a`'s weights, each with the position that is optimal for
+/// them (b first, so that on a tie the kept endpoint is b, as in a half-edge collapse a -> b).
+fn endpoint_weights_candidate(p: &EdgeProblem<'_>, s: &mut SolveScratch) -> Candidate {
+    let best = position_for_weights(p, p.wb, s);
+    if p.wa == p.wb {
+        return best;
+    }
+    let other = position_for_weights(p, p.wa, s);
+    if other.cost < best.cost {
+        other
+    } else {
+        best
+    }
+}
+
+/// The optimal position, and its error, for fixed weights `w`.
+fn position_for_weights(p: &EdgeProblem<'_>, w: &Influences, s: &mut SolveScratch) -> Candidate {
+    s.bones.clear();
+    s.bones.extend(w.0.iter().map(|x| x.0));
+    s.alpha.clear();
+    s.alpha.extend(w.0.iter().map(|x| x.1));
+    let m = pulled_back_quadric(&s.q, p.poses, &s.bones, &s.alpha);
+    let v = solve_position(&m, p.pa, p.pb, p.placement);
+    Candidate {
+        position: v,
+        weights: w.clone(),
+        cost: m.error(v).max(0.0),
+        t: edge_parameter(p.pa, p.pb, v),
+    }
 }
 
 /// The paper's method: alternate position and weights until the error stops decreasing.
@@ -317,7 +322,7 @@ fn articulated_candidate(
     if n == 1 {
         // One candidate bone: the weights are fixed at 1 and E is quadratic in the position
         // alone, so one position solve is exact (this is most of a character's surface).
-        return carried_weights_candidate(p, settings, s);
+        return endpoint_weights_candidate(p, s);
     }
     s.alpha.resize(n, 0.0);
     s.alpha0.resize(n, 0.0);
@@ -380,10 +385,21 @@ fn articulated_candidate(
     }
     s.wa = wa;
     s.wb = wb;
-    Candidate {
+    let alternated = Candidate {
         position: best_v,
         weights: sparsify(&s.bones, &s.best_alpha),
         cost: best_cost.max(0.0),
         t: edge_parameter(p.pa, p.pb, best_v),
+    };
+    // E is quartic jointly, so the alternation finds a local minimum from its start (the
+    // interpolated weights). Keeping an endpoint's weights is a feasible point too (within
+    // the limit, since the endpoints are), and near joints, where one side's weights describe
+    // the merged region better than any blend the alternation reaches, it can be cheaper: the
+    // method then never does worse, by its own measure, than the `mohr` baseline.
+    let kept = endpoint_weights_candidate(p, s);
+    if kept.cost < alternated.cost {
+        kept
+    } else {
+        alternated
     }
 }

@@ -516,9 +516,13 @@ fn error_depends_on_the_pose_and_the_weights() {
     assert!(report.heldout.max >= report.heldout.rms);
 }
 
-/// A cached reference gives the same report as the one-call convenience, for several meshes.
+/// The report composed by hand from its documented parts: each pose of the fit list, then of
+/// the held-out list, poses the original with its weights and the other mesh with ITS OWN
+/// weights ([`Pose::skin_mesh`]), measures [`two_sided`] relative to the posed original's
+/// diagonal, and summarises fit and held-out separately. Catches a swapped or shifted pose
+/// split, and a simplified mesh posed with the original's weights.
 #[test]
-fn reference_matches_evaluate() {
+fn reference_is_the_per_pose_two_sided_distance() {
     let original = bending_strip();
     let poses = PoseSet {
         fit: vec![bend(0.3), bend(0.9)],
@@ -526,15 +530,43 @@ fn reference_matches_evaluate() {
     };
     let options = small_options();
     let reference = Reference::new(&original, &poses, &options);
+    let triangles = original.vertex_triangles();
+    let by_hand = |other: &SkinnedMesh, list: &[Pose]| {
+        Summary::from_poses(
+            list.iter()
+                .map(|pose| {
+                    let a = Surface::new(&pose.skin_mesh(&original), &triangles, &options);
+                    let b =
+                        Surface::new(&pose.skin_mesh(other), &other.vertex_triangles(), &options);
+                    two_sided(&a, &b, a.diagonal())
+                })
+                .collect(),
+        )
+    };
     for angle in [0.0, 0.2, -0.5] {
         let mut other = original.clone();
         for p in &mut other.positions {
             p.z += angle * p.x * p.x;
         }
+        // Weights unlike the original's: rigid to the bone that moves.
+        for w in &mut other.influences {
+            *w = Influences::rigid(1);
+        }
+        let report = reference.evaluate(&other);
         assert_eq!(
-            reference.evaluate(&other),
-            evaluate(&original, &other, &poses, &options)
+            report.fit,
+            by_hand(&other, &poses.fit),
+            "angle {angle}: fit"
         );
+        assert_eq!(
+            report.heldout,
+            by_hand(&other, &poses.heldout),
+            "angle {angle}: held-out"
+        );
+        assert!(report.fit.rms > 0.0 && report.heldout.rms > 0.0);
+        assert_ne!(report.fit, report.heldout);
+        // The convenience function is the same computation.
+        assert_eq!(report, evaluate(&original, &other, &poses, &options));
     }
 }
 

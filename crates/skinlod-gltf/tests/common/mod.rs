@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// `/work/shared/models`, found as `$SKINLOD_SHARED/models` or `../../../shared/models`
-/// relative to this crate; `None` (with a printed reason) when absent.
+/// relative to this crate; `None` (with a printed reason) when absent. With
+/// `SKINLOD_REQUIRE_SHARED=1` (set by `.ci/run` when the models exist) absence is a failure
+/// instead, so that a test whose lookup broke cannot pass by skipping.
 pub fn models_dir() -> Option<PathBuf> {
     let candidates: Vec<PathBuf> = std::env::var_os("SKINLOD_SHARED")
         .map(PathBuf::from)
@@ -22,11 +24,20 @@ pub fn models_dir() -> Option<PathBuf> {
             return Some(m);
         }
     }
-    println!(
-        "SKIPPED: no shared model folder (looked in {:?}; set SKINLOD_SHARED to the folder that holds models/)",
-        candidates
+    let reason = format!(
+        "no shared model folder (looked in {candidates:?}; set SKINLOD_SHARED to the folder that holds models/)"
     );
+    assert!(
+        !require_shared(),
+        "SKINLOD_REQUIRE_SHARED is set but there is {reason}"
+    );
+    println!("SKIPPED: {reason}");
     None
+}
+
+/// Whether tests must find the shared models rather than skip (`SKINLOD_REQUIRE_SHARED=1`).
+pub fn require_shared() -> bool {
+    std::env::var_os("SKINLOD_REQUIRE_SHARED").is_some_and(|v| v == "1")
 }
 
 static COUNTER: AtomicUsize = AtomicUsize::new(0);
