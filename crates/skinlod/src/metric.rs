@@ -130,6 +130,32 @@ impl Surface {
     /// Never panics: an index past `positions` or a non-finite used position gives an invalid
     /// surface whose distances are NaN (see the module docs).
     pub fn new(positions: &[DVec3], triangles: &[[u32; 3]], options: &MetricOptions) -> Surface {
+        Self::build(positions, triangles, options, None)
+    }
+
+    /// The same surface as [`Surface::new`] gives for these positions of the triangles `self`
+    /// was built from (same vertex count, same `triangles`), with the BVH refitted to them
+    /// instead of built anew.
+    ///
+    /// For a posed mesh this is several times cheaper than a build, and as exact: refitting
+    /// keeps the tree's structure and only moves its boxes, which the nearest-point query
+    /// uses to prune, never to decide. A skinned pose moves limbs as wholes, so the bind-pose
+    /// tree stays a good one and queries cost about the same.
+    pub fn reposed(
+        &self,
+        positions: &[DVec3],
+        triangles: &[[u32; 3]],
+        options: &MetricOptions,
+    ) -> Surface {
+        Self::build(positions, triangles, options, self.mesh.as_ref())
+    }
+
+    fn build(
+        positions: &[DVec3],
+        triangles: &[[u32; 3]],
+        options: &MetricOptions,
+        template: Option<&TriMesh>,
+    ) -> Surface {
         let n = positions.len();
         let mut used = vec![false; n];
         let mut valid = true;
@@ -199,8 +225,15 @@ impl Surface {
                     }
                 })
                 .collect();
-            // `TriMesh::new` only fails on an empty index list, excluded above.
-            TriMesh::new(vertices, triangles.to_vec()).ok()
+            match template {
+                Some(t) if t.vertices().len() == vertices.len() && t.indices() == triangles => {
+                    let mut mesh = t.clone();
+                    mesh.set_vertices(&vertices);
+                    Some(mesh)
+                }
+                // `TriMesh::new` only fails on an empty index list, excluded above.
+                _ => TriMesh::new(vertices, triangles.to_vec()).ok(),
+            }
         };
 
         Surface {
@@ -509,10 +542,18 @@ impl Reference {
     pub fn new(original: &SkinnedMesh, poses: &PoseSet, options: &MetricOptions) -> Reference {
         let all: Vec<Pose> = poses.fit.iter().chain(&poses.heldout).cloned().collect();
         let triangles = safe_vertex_triangles(original);
-        let surfaces = all
-            .par_iter()
-            .map(|pose| Surface::new(&posed_positions(pose, original), &triangles, options))
-            .collect();
+        // One BVH, built in the first pose (the bind pose, for poses from a file) and refitted
+        // to the others: building is most of the cost of a reference.
+        let mut surfaces: Vec<Surface> = Vec::with_capacity(all.len());
+        if let Some(first) = all.first() {
+            let first = Surface::new(&posed_positions(first, original), &triangles, options);
+            let rest: Vec<Surface> = all[1..]
+                .par_iter()
+                .map(|pose| first.reposed(&posed_positions(pose, original), &triangles, options))
+                .collect();
+            surfaces.push(first);
+            surfaces.extend(rest);
+        }
         Reference {
             poses: all,
             fit_count: poses.fit.len(),

@@ -5,6 +5,7 @@ use proptest::prelude::*;
 use skinlod::metric::{
     evaluate, two_sided, DistanceStats, MetricOptions, Reference, Summary, Surface,
 };
+use skinlod::rng::SplitMix64;
 use skinlod::{Influences, Pose, PoseSet, SkinnedMesh};
 
 // ---------------------------------------------------------------------------------------------
@@ -225,6 +226,33 @@ proptest! {
         for p in queries {
             let got = surface.distance(p);
             let want = brute_distance(p, &positions, &triangles);
+            prop_assert!((got - want).abs() <= 1e-9 * (1.0 + want), "p {p}: got {got}, want {want}");
+        }
+    }
+
+    /// A surface refitted to new positions ([`Surface::reposed`]) answers like the brute force
+    /// on those positions, and samples them exactly as [`Surface::new`] does, even when the
+    /// move scrambles the vertices (the worst case for a refitted tree).
+    #[test]
+    fn reposed_matches_brute_force(
+        (positions, triangles) in random_mesh(),
+        moved_seed in any::<u64>(),
+        queries in prop::collection::vec(random_point(2.0), 1..20),
+    ) {
+        let options = small_options();
+        let base = Surface::new(&positions, &triangles, &options);
+        let mut rng = SplitMix64(moved_seed);
+        let moved: Vec<DVec3> = positions
+            .iter()
+            .map(|_| DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)))
+            .collect();
+        let reposed = base.reposed(&moved, &triangles, &options);
+        let fresh = Surface::new(&moved, &triangles, &options);
+        prop_assert_eq!(reposed.samples(), fresh.samples());
+        prop_assert_eq!(reposed.diagonal(), fresh.diagonal());
+        for p in queries {
+            let got = reposed.distance(p);
+            let want = brute_distance(p, &moved, &triangles);
             prop_assert!((got - want).abs() <= 1e-9 * (1.0 + want), "p {p}: got {got}, want {want}");
         }
     }
@@ -567,6 +595,36 @@ fn reference_is_the_per_pose_two_sided_distance() {
         assert_ne!(report.fit, report.heldout);
         // The convenience function is the same computation.
         assert_eq!(report, evaluate(&original, &other, &poses, &options));
+    }
+}
+
+/// On a mesh large enough for a deep tree, bent far from the pose the tree was built in, the
+/// refitted surface measures what a freshly built one does.
+#[test]
+fn reposed_surface_measures_like_a_fresh_one() {
+    let strip = bending_strip();
+    let options = small_options();
+    let triangles = strip.vertex_triangles();
+    let bind = Surface::new(&Pose::bind(2).skin_mesh(&strip), &triangles, &options);
+    let (q, u) = uv_sphere(6, 10, 0.3);
+    for angle in [0.4, 1.2, 2.5] {
+        let posed = bend(angle).skin_mesh(&strip);
+        let reposed = bind.reposed(&posed, &triangles, &options);
+        let fresh = Surface::new(&posed, &triangles, &options);
+        let other = Surface::new(&q, &u, &options);
+        let (a, b) = (
+            two_sided(&reposed, &other, 1.0),
+            two_sided(&fresh, &other, 1.0),
+        );
+        assert!(
+            (a.rms - b.rms).abs() <= 1e-12 * b.rms,
+            "{angle}: {a:?} vs {b:?}"
+        );
+        assert!(
+            (a.max - b.max).abs() <= 1e-12 * b.max,
+            "{angle}: {a:?} vs {b:?}"
+        );
+        assert!(b.rms > 0.0);
     }
 }
 
