@@ -52,7 +52,6 @@ use crate::pose::{Pose, PoseSet};
 use crate::rng::SplitMix64;
 use glam::DVec3;
 use parry3d_f64::math::Vector as PVec;
-use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::TriMesh;
 use rayon::prelude::*;
 
@@ -264,9 +263,10 @@ impl Surface {
         let Some(mesh) = &self.mesh else {
             return f64::INFINITY;
         };
-        let q = to_parry(p);
-        let proj = mesh.project_local_point(q, false);
-        self.snap_distance((proj.point - q).length())
+        match nearest_squared(mesh, to_parry(p), f64::MAX) {
+            Some(d2) => self.snap_distance(d2.sqrt()),
+            None => f64::INFINITY,
+        }
     }
 
     /// The sample points of this surface, in a fixed order: the area-weighted samples, then
@@ -321,12 +321,11 @@ impl Surface {
         if !self.valid || !p.is_finite() || !bound.is_finite() {
             return self.distance(p);
         }
-        let q = to_parry(p);
         // Slack so that rounding in the bound never excludes the true nearest triangle; if it
         // still does, fall back to the unbounded query.
         let slack = bound * (1.0 + 1e-9) + self.snap + f64::MIN_POSITIVE;
-        match mesh.project_local_point_with_max_dist(q, false, slack) {
-            Some(proj) => self.snap_distance((proj.point - q).length()),
+        match nearest_squared(mesh, to_parry(p), slack * slack) {
+            Some(d2) => self.snap_distance(d2.sqrt()),
             None => self.distance(p),
         }
     }
@@ -339,6 +338,94 @@ impl Surface {
             d
         }
     }
+}
+
+/// Squared distance from `p` to the nearest triangle of `mesh`, if one is nearer than
+/// `sqrt(max_squared)`.
+///
+/// parry's own point projection also classifies where the nearest point lies (vertex, edge,
+/// face) and tests pseudo-normals for inside/outside, none of which a distance needs; this
+/// walks the same BVH best-first with squared box distances and the plain closest-point
+/// test, which makes the metric's queries about twice as fast.
+fn nearest_squared(mesh: &TriMesh, p: PVec, max_squared: f64) -> Option<f64> {
+    let vertices = mesh.vertices();
+    let indices = mesh.indices();
+    mesh.bvh()
+        .find_best(
+            max_squared,
+            |node, _| {
+                let d = (node.mins() - p).max(p - node.maxs()).max(PVec::ZERO);
+                d.length_squared()
+            },
+            |leaf, _| {
+                let [a, b, c] = indices[leaf as usize].map(|i| vertices[i as usize]);
+                Some(point_triangle_squared(p, a, b, c))
+            },
+        )
+        .map(|(_, d2)| d2)
+}
+
+/// Squared distance from `p` to triangle `abc`, by the Voronoi regions of its vertices,
+/// edges and face (Ericson, Real-Time Collision Detection, 5.1.5). A triangle without area
+/// is the union of its edges, and is measured as such.
+fn point_triangle_squared(p: PVec, a: PVec, b: PVec, c: PVec) -> f64 {
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    // The regions below divide by |ab|^2, |ac|^2, |bc|^2 and the squared doubled area.
+    if !(ab.cross(ac).length_squared() > 0.0) {
+        return segment_squared(p, a, b)
+            .min(segment_squared(p, b, c))
+            .min(segment_squared(p, c, a));
+    }
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return ap.length_squared();
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return bp.length_squared();
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let v = d1 / (d1 - d3);
+        return (p - (a + ab * v)).length_squared();
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return cp.length_squared();
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let w = d2 / (d2 - d6);
+        return (p - (a + ac * w)).length_squared();
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return (p - (b + (c - b) * w)).length_squared();
+    }
+    let denom = va + vb + vc;
+    if !(denom > 0.0) {
+        // Rounding on an almost flat triangle: its edges are as near as its face.
+        return segment_squared(p, a, b)
+            .min(segment_squared(p, b, c))
+            .min(segment_squared(p, c, a));
+    }
+    let (v, w) = (vb / denom, vc / denom);
+    (p - (a + ab * v + ac * w)).length_squared()
+}
+
+/// Squared distance from `p` to segment `ab` (a point when `a == b`).
+fn segment_squared(p: PVec, a: PVec, b: PVec) -> f64 {
+    let ab = b - a;
+    let l2 = ab.length_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).length_squared()
 }
 
 /// Converts a glam 0.30 vector (this crate's) to parry's glam vector (a different glam version).
