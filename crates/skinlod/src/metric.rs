@@ -369,12 +369,15 @@ fn nearest_squared(mesh: &TriMesh, p: PVec, max_squared: f64) -> Option<f64> {
 /// edges and face (Ericson, Real-Time Collision Detection, 5.1.5). A triangle without area
 /// is the union of its edges, and is measured as such.
 fn point_triangle_squared(p: PVec, a: PVec, b: PVec, c: PVec) -> f64 {
+    let edges = || {
+        segment_squared(p, a, b)
+            .min(segment_squared(p, b, c))
+            .min(segment_squared(p, c, a))
+    };
     let (ab, ac, ap) = (b - a, c - a, p - a);
     // The regions below divide by |ab|^2, |ac|^2, |bc|^2 and the squared doubled area.
     if !(ab.cross(ac).length_squared() > 0.0) {
-        return segment_squared(p, a, b)
-            .min(segment_squared(p, b, c))
-            .min(segment_squared(p, c, a));
+        return edges();
     }
     let (d1, d2) = (ab.dot(ap), ac.dot(ap));
     if d1 <= 0.0 && d2 <= 0.0 {
@@ -408,9 +411,7 @@ fn point_triangle_squared(p: PVec, a: PVec, b: PVec, c: PVec) -> f64 {
     let denom = va + vb + vc;
     if !(denom > 0.0) {
         // Rounding on an almost flat triangle: its edges are as near as its face.
-        return segment_squared(p, a, b)
-            .min(segment_squared(p, b, c))
-            .min(segment_squared(p, c, a));
+        return edges();
     }
     let (v, w) = (vb / denom, vc / denom);
     (p - (a + ab * v + ac * w)).length_squared()
