@@ -118,6 +118,12 @@ pub struct CommonArgs {
     pub crease_angle: Option<f64>,
     #[command(flatten)]
     pub poses: PoseArgs,
+    /// Area-weighted samples per mesh and pose for the error report (the vertices are
+    /// sampled too), as `compare --samples`. The report measures every fit and held-out pose
+    /// of every mesh, so on a file of many small meshes it takes most of the run; fewer
+    /// samples make it faster and its per-mesh figures noisier (2,000 moves them by ~1-2%).
+    #[arg(long, default_value_t = MetricOptions::default().samples)]
+    pub samples: usize,
     /// Print the result as JSON on stdout instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -334,9 +340,12 @@ struct PartReference {
 }
 
 impl PartReference {
-    fn new(part: &Part, prep: &Prepared) -> PartReference {
+    fn new(part: &Part, prep: &Prepared, samples: usize) -> PartReference {
         let p = &prep.poses.poses;
-        let defaults = MetricOptions::default();
+        let defaults = MetricOptions {
+            samples,
+            ..MetricOptions::default()
+        };
         let total = part.mesh.triangle_count().max(1);
         let primitives = if part.primitives.len() > 1 {
             (0..part.primitives.len() as u32)
@@ -346,7 +355,8 @@ impl PartReference {
                     // a mesh of many primitives costs about what one would.
                     let share = orig.triangle_count() as f64 / total as f64;
                     let options = MetricOptions {
-                        samples: ((defaults.samples as f64 * share) as usize).max(1000),
+                        samples: ((defaults.samples as f64 * share) as usize)
+                            .max(1000.min(samples)),
                         ..defaults
                     };
                     (orig.triangle_count() > 0).then(|| Reference::new(&orig, p, &options))
@@ -638,7 +648,7 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
     bar.set_message("measuring");
     let mut parts = Vec::with_capacity(outputs.len());
     for ((part, prep), out) in asset.parts.iter().zip(&prepared).zip(&outputs) {
-        let reference = PartReference::new(part, prep);
+        let reference = PartReference::new(part, prep, args.common.samples);
         parts.push(part_record(&asset, part, prep, out, &reference));
     }
     bar.finish_and_clear();
@@ -732,7 +742,7 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
         .parts
         .iter()
         .zip(&prepared)
-        .map(|(part, prep)| PartReference::new(part, prep))
+        .map(|(part, prep)| PartReference::new(part, prep, args.common.samples))
         .collect();
     let mut lods = Vec::with_capacity(targets.len());
     for (l, path) in paths.iter().enumerate() {

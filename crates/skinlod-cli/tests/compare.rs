@@ -845,6 +845,48 @@ fn simplify_reports_every_primitive() {
     );
 }
 
+/// `--samples` sets how densely the report measures, and nothing else: the written file is
+/// the same, the errors close (a sphere at half its triangles, 300 against 20,000 samples).
+#[test]
+fn report_samples_change_the_report_not_the_file() {
+    let dir = Scratch::new("samples");
+    let g = uv_sphere(1.0, 24, 12);
+    let input = dir.path("ball.glb");
+    write_glb(&input, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
+    let run = |samples: &str| -> (Value, Vec<u8>) {
+        let out = dir.path(&format!("out-{samples}.glb"));
+        let r = skinlod(&[
+            "simplify",
+            p(&input),
+            "-o",
+            p(&out),
+            "--ratio",
+            "0.5",
+            "--samples",
+            samples,
+            "--json",
+            "-q",
+        ]);
+        assert!(r.ok, "{}", r.stderr);
+        (
+            serde_json::from_str(&r.stdout).unwrap(),
+            std::fs::read(&out).unwrap(),
+        )
+    };
+    let (dense, dense_file) = run("20000");
+    let (sparse, sparse_file) = run("300");
+    assert!(
+        dense_file == sparse_file,
+        "--samples changed the output file"
+    );
+    let (d, s) = (f(&dense["heldout"]["rms"]), f(&sparse["heldout"]["rms"]));
+    assert!(
+        d > 0.0 && (s - d).abs() < 0.25 * d,
+        "held-out rms {s} with 300 samples vs {d}"
+    );
+    assert_ne!(dense["heldout"], sparse["heldout"], "--samples was ignored");
+}
+
 /// `lods` writes one file per ratio, named after the input, and each level is the file
 /// `simplify --ratio` writes for that ratio, byte for byte: the chain is one pass of the same
 /// collapse sequence, stopped at each level. The JSON has a record per level and, like every
