@@ -1,4 +1,6 @@
 """Tests of the Python module: the same engine as the Rust API, reached through numpy."""
+import ast
+import inspect
 import os
 import pathlib
 
@@ -117,3 +119,38 @@ def test_a_file_goes_through(tmp_path):
     with pytest.raises((OSError, ValueError)):
         asset.save(src, {part.index: lod})
     assert src.read_bytes() == before
+
+
+
+def _stub_params(fn):
+    """(name, default) pairs of a stub function's parameters, `self` left out."""
+    args = [a.arg for a in fn.args.args]
+    defaults = [ast.literal_eval(d) for d in fn.args.defaults]
+    defaults = [inspect.Parameter.empty] * (len(args) - len(defaults)) + defaults
+    return [(a, d) for a, d in zip(args, defaults) if a != "self"]
+
+
+def _live_params(f):
+    return [(p.name, p.default) for p in inspect.signature(f).parameters.values() if p.name != "self"]
+
+
+def test_type_stubs_describe_the_module():
+    """skinlod.pyi (shipped as the package's __init__.pyi) names every public function,
+    class, method and property of the module, with the module's parameters and defaults."""
+    tree = ast.parse((pathlib.Path(__file__).resolve().parents[1] / "skinlod.pyi").read_text())
+    funcs = {n.name: n for n in tree.body if isinstance(n, ast.FunctionDef)}
+    classes = {n.name: n for n in tree.body if isinstance(n, ast.ClassDef) and not n.name.startswith("_")}
+    public = {k for k in dir(skinlod) if not k.startswith("_") and not inspect.ismodule(getattr(skinlod, k))}
+    assert public == set(funcs) | set(classes)
+    for name, fn in funcs.items():
+        assert _stub_params(fn) == _live_params(getattr(skinlod, name)), name
+    for name, cls in classes.items():
+        live = getattr(skinlod, name)
+        members = {n.name: n for n in cls.body if isinstance(n, ast.FunctionDef)}
+        assert {k for k in dir(live) if not k.startswith("_")} == set(members), name
+        for m, fn in members.items():
+            stub_property = any(isinstance(d, ast.Name) and d.id == "property" for d in fn.decorator_list)
+            live_property = inspect.isdatadescriptor(inspect.getattr_static(live, m))
+            assert stub_property == live_property, f"{name}.{m}"
+            if not stub_property:
+                assert _stub_params(fn) == _live_params(getattr(live, m)), f"{name}.{m}"

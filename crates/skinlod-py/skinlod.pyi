@@ -1,0 +1,157 @@
+"""Type stubs for the skinlod extension module (pose-aware LODs of skinned meshes).
+
+Kept by hand next to src/lib.rs; tests/test_skinlod.py checks that the names and parameters
+here are the module's.
+"""
+
+from os import PathLike
+from pathlib import Path
+from typing import Literal, Optional, Sequence, TypedDict, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+_Path = Union[str, PathLike[str]]
+_Method = Literal["articulated", "mohr", "static"]
+
+class Mesh:
+    """A skinned triangle mesh in bind space: what `simplify` takes and returns."""
+
+    @staticmethod
+    def from_arrays(
+        positions: npt.ArrayLike,
+        triangles: npt.ArrayLike,
+        joints: npt.ArrayLike,
+        weights: npt.ArrayLike,
+        bone_count: Optional[int] = None,
+    ) -> Mesh:
+        """Positions (n, 3), triangles (m, 3), joints and weights (n, k); `bone_count`
+        defaults to the largest joint index plus one."""
+    @property
+    def positions(self) -> npt.NDArray[np.float64]:
+        """Rest positions, (n, 3)."""
+    @property
+    def triangles(self) -> npt.NDArray[np.uint32]:
+        """Triangles as vertex indices, (m, 3)."""
+    @property
+    def joints(self) -> npt.NDArray[np.uint32]:
+        """Joint indices, (n, k), sorted by decreasing weight; unused slots are 0."""
+    @property
+    def weights(self) -> npt.NDArray[np.float64]:
+        """Weights, (n, k), matching `joints`; each row sums to 1."""
+    @property
+    def bone_count(self) -> int: ...
+    @property
+    def triangle_count(self) -> int: ...
+    @property
+    def vertex_count(self) -> int: ...
+    @property
+    def max_influences(self) -> int:
+        """The largest number of nonzero influences on a vertex."""
+
+class Poses:
+    """Fit (example) and held-out poses: per pose, a 3x4 skin matrix per bone."""
+
+    @staticmethod
+    def from_arrays(fit: npt.ArrayLike, heldout: Optional[npt.ArrayLike] = None) -> Poses:
+        """Poses from arrays shaped (poses, bones, 3, 4)."""
+    @property
+    def fit(self) -> npt.NDArray[np.float64]:
+        """Fit poses, (poses, bones, 3, 4)."""
+    @property
+    def heldout(self) -> npt.NDArray[np.float64]:
+        """Held-out poses, (poses, bones, 3, 4)."""
+    @property
+    def fit_labels(self) -> list[str]: ...
+    @property
+    def heldout_labels(self) -> list[str]: ...
+    @property
+    def synthetic(self) -> bool:
+        """True when the poses were generated from the skeleton (no usable clip)."""
+
+class Part:
+    """One glTF mesh of a loaded file."""
+
+    @property
+    def index(self) -> int:
+        """Index of the glTF mesh (the key for `Asset.save`)."""
+    @property
+    def name(self) -> str: ...
+    @property
+    def kind(self) -> Literal["skinned", "rigid"]: ...
+    @property
+    def primitives(self) -> int:
+        """Number of glTF primitives combined in it."""
+    @property
+    def mesh(self) -> Mesh: ...
+
+class Asset:
+    """A loaded .glb or .gltf."""
+
+    @property
+    def parts(self) -> list[Part]: ...
+    @property
+    def path(self) -> Path: ...
+    @property
+    def clip_names(self) -> list[str]: ...
+    @property
+    def warnings(self) -> list[str]: ...
+    def poses(
+        self,
+        part: int,
+        frames: int = 30,
+        fit_poses: int = 8,
+        clips: Optional[Sequence[str]] = None,
+        all_frames: bool = False,
+    ) -> Poses:
+        """Part `part`'s poses sampled from the file's clips, as `skinlod simplify` does."""
+    def save(self, path: _Path, lods: dict[int, Mesh]) -> list[str]:
+        """Writes a .glb with the meshes in `lods` (glTF mesh index -> Mesh) replaced."""
+
+class _Errors(TypedDict):
+    rms: float
+    max: float
+    worst_rms: float
+    per_pose_rms: list[float]
+
+class _Report(TypedDict):
+    fit: Optional[_Errors]
+    heldout: Optional[_Errors]
+
+def load(
+    path: _Path,
+    normals: Literal["auto", "keep", "rebuild"] = "auto",
+    crease_angle: Optional[float] = None,
+) -> Asset:
+    """Loads a .glb or .gltf."""
+
+def simplify(
+    mesh: Mesh,
+    poses: Optional[Poses] = None,
+    ratio: Optional[float] = None,
+    triangles: Optional[int] = None,
+    method: _Method = "articulated",
+    max_influences: int = 4,
+    max_error: Optional[float] = None,
+) -> Mesh:
+    """Simplifies `mesh` against the fit poses of `poses` to `ratio` or `triangles`."""
+
+def simplify_chain(
+    mesh: Mesh,
+    poses: Optional[Poses],
+    ratios: Sequence[float],
+    method: _Method = "articulated",
+    max_influences: int = 4,
+) -> list[Mesh]:
+    """A LOD chain in one pass: one mesh per ratio, each a further simplification."""
+
+def evaluate(original: Mesh, simplified: Mesh, poses: Poses, samples: int = 20000) -> _Report:
+    """Pose-aware error of `simplified` against `original`, as fractions of the diagonal."""
+
+def column(resolution: float = 1.0, heldout: int = 8) -> tuple[Mesh, Poses]:
+    """The built-in column (114,688 triangles at resolution 1, 7 bones)."""
+
+def creature(resolution: float = 1.0, heldout: int = 8) -> tuple[Mesh, Poses]:
+    """The built-in creature (197,504 triangles at resolution 1, 60 bones)."""
