@@ -2,14 +2,19 @@
 """Runs `skinlod simplify --json` on every shared model with each method at the given ratios and
 prints a Markdown table of held-out error (skinlod's own metric). Used for the README's
 shared-model table:  python3 bench/shared_table.py [RATIO ...]"""
-import json, os, subprocess, sys, tempfile
+import glob, json, os, subprocess, sys, tempfile
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MODELS = os.environ.get("SKINLOD_MODELS", os.path.join(REPO, "..", "shared", "models"))
 BIN = os.path.join(REPO, "target", "release", "skinlod")
-FILES = ["SimpleSkin/SimpleSkin.gltf", "RiggedFigure.glb", "Fox.glb", "RobotExpressive.glb",
-         "CesiumMan.glb", "KayKitMannequin/manny_med_mod.gltf", "Ely.glb", "Michelle.glb",
-         "BrainStem.glb"]
+
+
+def model_files(models):
+    """Every .glb/.gltf in the folder or one level below it (a model with its own folder),
+    so a model added to ../shared/models is in the table without editing this script."""
+    found = glob.glob(os.path.join(models, "*")) + glob.glob(os.path.join(models, "*", "*"))
+    return sorted(os.path.relpath(p, models) for p in found if p.lower().endswith((".glb", ".gltf")))
+
 METHODS = ["static", "mohr", "articulated"]
 
 def run(path, ratio, method, out):
@@ -27,7 +32,7 @@ def main():
     print("| model | ratio | triangles in | " + " | ".join(f"{m} tris / held-out RMS %" for m in METHODS) + " |")
     print("|---|---:|---:|" + "---:|" * len(METHODS))
     with tempfile.TemporaryDirectory() as tmp:
-        for f in FILES:
+        for f in model_files(MODELS):
             for ratio in ratios:
                 cells, tin = [], 0
                 for m in METHODS:

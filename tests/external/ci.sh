@@ -21,8 +21,16 @@ BIN="$REPO/target/release/skinlod"
 WORK="$REPO/target/external"
 rm -rf "$WORK"; mkdir -p "$WORK"
 PAIRS=()
-for f in SimpleSkin/SimpleSkin.gltf RiggedFigure.glb Fox.glb RobotExpressive.glb CesiumMan.glb \
-         KayKitMannequin/manny_med_mod.gltf Ely.glb Michelle.glb BrainStem.glb; do
+# Every .glb/.gltf in the folder or one level below (a model with its own folder), so a model
+# added to ../shared/models is checked without editing this script.
+mapfile -t FILES < <(cd "$MODELS" && find . -maxdepth 2 -type f \( -iname '*.glb' -o -iname '*.gltf' \) \
+  | sed 's|^\./||' | LC_ALL=C sort)
+if [[ ${#FILES[@]} -eq 0 ]]; then
+  echo "no .glb/.gltf files in $MODELS" >&2
+  exit 1
+fi
+echo "external checks on ${#FILES[@]} models: ${FILES[*]}"
+for f in "${FILES[@]}"; do
   name="$(basename "${f%.*}")"
   for r in 0.25 0.1; do
     out="$WORK/${name}_${r}.glb"

@@ -961,23 +961,22 @@ fn lods_writes_each_level_as_simplify_would() {
 }
 
 /// Issue 3's acceptance table (README "Real characters"): at ratio 0.1, articulated has a
-/// lower held-out RMS than static on every animated shared model, by skinlod's own metric,
-/// with the two exceptions the README explains: BrainStem, skinned rigidly (every triangle
-/// on one bone), where every method is the same QEM and the files are byte-identical, and
-/// RobotExpressive, decided at its hands' border floor, where articulated must stay within
-/// 1% of static.
+/// lower held-out RMS than static on every shared model that has an animation (every file
+/// in the folder, found by `shared_model_files`), by skinlod's own metric, with the two
+/// exceptions the README explains: BrainStem, skinned rigidly (every triangle on one bone),
+/// where every method is the same QEM and the files are byte-identical, and RobotExpressive,
+/// decided at its hands' border floor, where articulated must stay within 1% of static.
 #[test]
 fn articulated_beats_static_on_the_animated_characters() {
     let Some(models) = models_dir() else {
         return;
     };
     let dir = Scratch::new("acceptance");
-    let run = |name: &str, method: &str| -> (f64, Vec<u8>) {
+    let run = |input: &Path, method: &str| -> (f64, Vec<u8>) {
         let out = dir.path(&format!("{method}.glb"));
-        let input = models.join(name);
         let r = skinlod(&[
             "simplify",
-            p(&input),
+            p(input),
             "-o",
             p(&out),
             "--ratio",
@@ -987,26 +986,26 @@ fn articulated_beats_static_on_the_animated_characters() {
             "--json",
             "-q",
         ]);
-        assert!(r.ok, "{name} {method}: {}", r.stderr);
+        assert!(r.ok, "{} {method}: {}", input.display(), r.stderr);
         let v: Value = serde_json::from_str(&r.stdout).unwrap();
         (f(&v["heldout"]["rms"]), std::fs::read(&out).unwrap())
     };
-    for name in [
-        "SimpleSkin/SimpleSkin.gltf",
-        "RiggedFigure.glb",
-        "Fox.glb",
-        "CesiumMan.glb",
-        "Michelle.glb",
-        "Ely.glb",
-        "RobotExpressive.glb",
-        "BrainStem.glb",
-    ] {
-        let (s, s_bytes) = run(name, "static");
-        let (a, a_bytes) = run(name, "articulated");
-        match name {
+    let mut animated = Vec::new();
+    for input in common::shared_model_files(&models) {
+        let asset = skinlod_gltf::load(&input).unwrap();
+        if asset.document().animations.is_empty() {
+            continue;
+        }
+        let name = input.file_name().unwrap().to_string_lossy().into_owned();
+        let (s, s_bytes) = run(&input, "static");
+        let (a, a_bytes) = run(&input, "articulated");
+        match name.as_str() {
             "BrainStem.glb" => assert!(a == s && a_bytes == s_bytes, "{name}: {a} vs {s}"),
             "RobotExpressive.glb" => assert!(a < 1.01 * s, "{name}: {a} vs {s}"),
             _ => assert!(a < s, "{name}: articulated {a} vs static {s}"),
         }
+        animated.push(name);
     }
+    // The folder this was written against: 8 of its 9 models have a clip (KayKit has none).
+    assert!(animated.len() >= 8, "only {animated:?} have animations");
 }

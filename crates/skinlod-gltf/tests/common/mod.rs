@@ -40,6 +40,33 @@ pub fn require_shared() -> bool {
     std::env::var_os("SKINLOD_REQUIRE_SHARED").is_some_and(|v| v == "1")
 }
 
+/// Every .glb/.gltf in the shared model folder or one level below it (a model with its own
+/// folder), sorted: the tests that cover "every shared model" take their list from here, so
+/// a model added to the folder is covered without editing them.
+pub fn shared_model_files(models: &Path) -> Vec<PathBuf> {
+    let is_model = |p: &Path| {
+        p.is_file()
+            && p.extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("glb") || e.eq_ignore_ascii_case("gltf"))
+    };
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(models).expect("read the shared model folder") {
+        let path = entry.expect("folder entry").path();
+        if path.is_dir() {
+            for inner in std::fs::read_dir(&path).expect("read a model folder") {
+                let inner = inner.expect("folder entry").path();
+                if is_model(&inner) {
+                    out.push(inner);
+                }
+            }
+        } else if is_model(&path) {
+            out.push(path);
+        }
+    }
+    out.sort();
+    out
+}
+
 static COUNTER: AtomicUsize = AtomicUsize::new(0);
 
 /// A fresh empty directory under the system temp dir, removed on drop.
