@@ -548,8 +548,11 @@ def main():
     os.makedirs(out_dir, exist_ok=True)
     img = os.path.join(out_dir, "img")
     os.makedirs(img, exist_ok=True)
-    for old in glob.glob(os.path.join(img, "*.png")):
-        os.remove(old)
+    # Only the plots bench/plot.py writes: docs/img also holds pictures made otherwise
+    # (viewer.png, by the viewer).
+    for pattern in ("error_*.png", "time.png", "headline.png"):
+        for old in glob.glob(os.path.join(img, pattern)):
+            os.remove(old)
     res_json = os.path.join(out_dir, "results.json")
     record["seconds"]["total_before_report"] = round(time.perf_counter() - t_start, 1)
     with open(res_json, "w") as f:
@@ -559,7 +562,8 @@ def main():
     if setup_info.get("plot_python"):
         lf = os.path.join(work, "logs", "plot.log")
         rc, so, err, _ = run([setup_info["plot_python"], os.path.join(BENCH, "plot.py"), res_json, img], lf)
-        plots = {"ok": rc == 0, "files": sorted(rel(p) for p in glob.glob(os.path.join(img, "*.png"))),
+        plots = {"ok": rc == 0, "files": sorted(rel(p) for p in glob.glob(os.path.join(img, "*.png"))
+                                                if not p.endswith("viewer.png")),
                  "matplotlib": so.strip().splitlines()[-1] if rc == 0 and so.strip() else None}
         if rc != 0:
             plots["reason"] = reason_of(rc, err, lf)
