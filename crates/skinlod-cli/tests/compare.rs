@@ -48,6 +48,16 @@ fn compare(orig: &Path, simp: &Path, extra: &[&str]) -> Value {
     serde_json::from_str(&r.stdout).unwrap_or_else(|e| panic!("{e}: {}", r.stdout))
 }
 
+/// `skinlod CMD IN -o OUT extra... --json -q`, which must succeed, parsed.
+fn run_json(cmd: &str, input: &Path, out: &Path, extra: &[&str]) -> Value {
+    let mut args = vec![cmd, p(input), "-o", p(out)];
+    args.extend_from_slice(extra);
+    args.extend(["--json", "-q"]);
+    let r = skinlod(&args);
+    assert!(r.ok, "{cmd} {}: {}", input.display(), r.stderr);
+    serde_json::from_str(&r.stdout).unwrap_or_else(|e| panic!("{e}: {}", r.stdout))
+}
+
 fn f(v: &Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
 }
@@ -700,18 +710,7 @@ fn shared_models_agree_with_the_simplify_report() {
         let input = models.join(name);
         assert!(input.is_file(), "{} is absent", input.display());
         let out = dir.path(&format!("lod-{name}"));
-        let r = skinlod(&[
-            "simplify",
-            p(&input),
-            "--ratio",
-            "0.25",
-            "-o",
-            p(&out),
-            "--json",
-            "-q",
-        ]);
-        assert!(r.ok, "simplify {name}: {}", r.stderr);
-        let s: Value = serde_json::from_str(&r.stdout).unwrap();
+        let s = run_json("simplify", &input, &out, &["--ratio", "0.25"]);
         let v = compare(&input, &out, &[]);
         for key in ["mean_rms", "worst_rms", "worst_max"] {
             let x = f(&v[key]);
@@ -758,18 +757,7 @@ fn extreme_targets_keep_every_mesh() {
     let dir = Scratch::new("extreme");
     let input = models.join("RobotExpressive.glb");
     let out = dir.path("tiny.glb");
-    let r = skinlod(&[
-        "simplify",
-        p(&input),
-        "-o",
-        p(&out),
-        "--triangles",
-        "10",
-        "--json",
-        "-q",
-    ]);
-    assert!(r.ok, "simplify failed: {}", r.stderr);
-    let v: Value = serde_json::from_str(&r.stdout).unwrap();
+    let v = run_json("simplify", &input, &out, &["--triangles", "10"]);
     let parts = v["parts"].as_array().unwrap();
     assert_eq!(parts.len(), 19);
     for part in parts {
@@ -797,20 +785,7 @@ fn simplify_reports_every_primitive() {
         ),
     );
     let out = dir.path("out.glb");
-    let json_of = |input: &Path| -> Value {
-        let r = skinlod(&[
-            "simplify",
-            p(input),
-            "-o",
-            p(&out),
-            "--ratio",
-            "0.5",
-            "--json",
-            "-q",
-        ]);
-        assert!(r.ok, "{}", r.stderr);
-        serde_json::from_str(&r.stdout).unwrap()
-    };
+    let json_of = |input: &Path| run_json("simplify", input, &out, &["--ratio", "0.5"]);
     let v = json_of(&one);
     let part = &v["parts"][0];
     assert_eq!(part["primitives"].as_array().unwrap().len(), 1);
@@ -855,23 +830,13 @@ fn report_samples_change_the_report_not_the_file() {
     write_glb(&input, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
     let run = |samples: &str| -> (Value, Vec<u8>) {
         let out = dir.path(&format!("out-{samples}.glb"));
-        let r = skinlod(&[
+        let v = run_json(
             "simplify",
-            p(&input),
-            "-o",
-            p(&out),
-            "--ratio",
-            "0.5",
-            "--samples",
-            samples,
-            "--json",
-            "-q",
-        ]);
-        assert!(r.ok, "{}", r.stderr);
-        (
-            serde_json::from_str(&r.stdout).unwrap(),
-            std::fs::read(&out).unwrap(),
-        )
+            &input,
+            &out,
+            &["--ratio", "0.5", "--samples", samples],
+        );
+        (v, std::fs::read(&out).unwrap())
     };
     let (dense, dense_file) = run("20000");
     let (sparse, sparse_file) = run("300");
@@ -899,20 +864,13 @@ fn lods_writes_each_level_as_simplify_would() {
     write_glb(&input, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
     let out = dir.path("levels");
     let ratios = ["0.5", "0.25", "0.1"];
-    let r = skinlod(&[
+    let joined = ratios.join(",");
+    let v = run_json(
         "lods",
-        p(&input),
-        "-o",
-        p(&out),
-        "--ratios",
-        &ratios.join(","),
-        "--max-influences",
-        "0",
-        "--json",
-        "-q",
-    ]);
-    assert!(r.ok, "{}", r.stderr);
-    let v: Value = serde_json::from_str(&r.stdout).unwrap();
+        &input,
+        &out,
+        &["--ratios", &joined, "--max-influences", "0"],
+    );
     let lods = v["lods"].as_array().unwrap();
     assert_eq!(lods.len(), ratios.len());
     let mut names: Vec<String> = std::fs::read_dir(&out)
@@ -929,20 +887,8 @@ fn lods_writes_each_level_as_simplify_would() {
         assert!(tout < previous, "{lod}");
         previous = tout;
         let expected = dir.path(&format!("simplify-{ratio}.glb"));
-        let s = skinlod(&[
-            "simplify",
-            p(&input),
-            "-o",
-            p(&expected),
-            "--ratio",
-            ratio,
-            "--max-influences",
-            "0",
-            "--json",
-            "-q",
-        ]);
-        assert!(s.ok, "{}", s.stderr);
-        let sv: Value = serde_json::from_str(&s.stdout).unwrap();
+        let extra = ["--ratio", ratio, "--max-influences", "0"];
+        let sv = run_json("simplify", &input, &expected, &extra);
         let level = std::fs::read(lod["output"].as_str().unwrap()).unwrap();
         assert!(
             level == std::fs::read(&expected).unwrap(),
@@ -974,20 +920,12 @@ fn articulated_beats_static_on_the_animated_characters() {
     let dir = Scratch::new("acceptance");
     let run = |input: &Path, method: &str| -> (f64, Vec<u8>) {
         let out = dir.path(&format!("{method}.glb"));
-        let r = skinlod(&[
+        let v = run_json(
             "simplify",
-            p(input),
-            "-o",
-            p(&out),
-            "--ratio",
-            "0.1",
-            "--method",
-            method,
-            "--json",
-            "-q",
-        ]);
-        assert!(r.ok, "{} {method}: {}", input.display(), r.stderr);
-        let v: Value = serde_json::from_str(&r.stdout).unwrap();
+            input,
+            &out,
+            &["--ratio", "0.1", "--method", method],
+        );
         (f(&v["heldout"]["rms"]), std::fs::read(&out).unwrap())
     };
     let mut animated = Vec::new();
