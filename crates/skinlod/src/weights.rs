@@ -87,9 +87,15 @@ pub fn solve_simplex_qp(
     }
 
     // A ridge relative to G's diagonal makes every KKT matrix regular without changing the
-    // optimum beyond ~1e-13 relative.
+    // optimum beyond ~1e-13 relative. The constraint row is scaled to the same size
+    // (`s 1^T y = s`, multiplier `mu / s`): with the plain row of ones, a G much smaller than
+    // one made the ridge fall below the elimination's singularity threshold, and the method
+    // stopped at its starting point. Where G is singular on the free set, the ridged
+    // subproblem's minimiser lies far along a direction of zero curvature, so the step below
+    // goes along it to the first bound, which is the active-set move for that case.
     let diag_scale = (0..n).map(|i| gm[i * n + i].abs()).fold(0.0, f64::max);
-    let ridge = 1e-13 * diag_scale.max(1e-300);
+    let row = if diag_scale > 0.0 { diag_scale } else { 1.0 };
+    let ridge = 1e-13 * row;
 
     ws.active.clear();
     ws.active.extend((0..n).map(|i| x[i] == 0.0));
@@ -112,16 +118,16 @@ pub fn solve_simplex_qp(
                 ws.kkt[r * k + c] = gm[i * n + j];
             }
             ws.kkt[r * k + r] += ridge;
-            ws.kkt[r * k + m] = 1.0;
-            ws.kkt[m * k + r] = 1.0;
+            ws.kkt[r * k + m] = row;
+            ws.kkt[m * k + r] = row;
             ws.rhs[r] = -gv[i];
         }
-        ws.rhs[m] = 1.0;
+        ws.rhs[m] = row;
         if !solve_dense(&mut ws.kkt, &mut ws.rhs, k) {
             // Cannot happen with the ridge and m >= 1; keep the current feasible point.
             break;
         }
-        let mu = ws.rhs[m];
+        let mu = ws.rhs[m] * row;
         // Step towards the subproblem's minimiser, stopping at the first bound it crosses.
         let mut step = 1.0;
         let mut blocking = None;

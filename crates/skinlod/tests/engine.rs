@@ -677,3 +677,41 @@ proptest! {
         }
     }
 }
+
+/// Two rank-one problems where the active-set method stopped at its starting point, 0.48 and
+/// 0.56 above the optimum (the first found by the proptest above in CI, the second by a
+/// 200,000-case sweep): G's entries were small enough that the ridge fell below the
+/// elimination's singularity threshold.
+#[test]
+fn weights_qp_rank_one_regressions() {
+    for seed in [6331307809370235754, 865755830561476426] {
+        let (g, c) = random_psd(3, 1, seed);
+        let mut x = vec![0.0; 3];
+        let r = solve_simplex_qp(&g, &c, None, &mut x, &mut QpWorkspace::default());
+        let brute = brute_force_qp(&g, &c, 3);
+        assert!(
+            (r.objective - brute).abs() <= 1e-9 * (1.0 + brute.abs()),
+            "seed {seed}: {} vs {brute}",
+            r.objective
+        );
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// The QP's answer does not depend on the size of G: rank-deficient G scaled down by up
+    /// to 10^8 (few poses, a small mesh) still gives the brute-force optimum.
+    #[test]
+    fn weights_qp_is_scale_free(n in 2usize..=6, rank_gap in 1usize..3, exponent in 0i32..=8, seed in any::<u64>()) {
+        let rank = n.saturating_sub(rank_gap).max(1);
+        let (mut g, c) = random_psd(n, rank, seed);
+        let scale = 10f64.powi(-exponent);
+        g.iter_mut().for_each(|v| *v *= scale);
+        let c: Vec<f64> = c.iter().map(|v| v * scale).collect();
+        let mut x = vec![0.0; n];
+        let r = solve_simplex_qp(&g, &c, None, &mut x, &mut QpWorkspace::default());
+        let brute = brute_force_qp(&g, &c, n);
+        prop_assert!((r.objective - brute).abs() <= 1e-9 * (scale + brute.abs()), "{} vs brute {}", r.objective, brute);
+    }
+}
