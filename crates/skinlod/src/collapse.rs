@@ -114,7 +114,12 @@ pub struct SimplifyOptions {
     pub max_influences: usize,
     /// Tikhonov weight pulling optimised weights towards the interpolated ones (relative to
     /// the weights Hessian's mean diagonal). Keeps the weights problem strictly convex when
-    /// the example poses do not determine all weights, and helps on held-out poses.
+    /// the example poses do not determine all weights, so that the weights are unique. The
+    /// default, 1e-6, does only that. Measured on held-out poses (skinlod-gltf's example
+    /// `regularization`, 10 models at ratios 0.1 and 0.25), 1e-6 to 1e-4 give the same
+    /// errors; 1e-3, the earlier default, is within 0.5% of them except on RobotExpressive's
+    /// hands at 0.1 (1.7% worse); 1e-1 is up to 59% worse (Fox at 0.1). Pulling harder
+    /// towards the interpolated weights does not generalise better.
     pub regularization: f64,
     /// Maximum position/weights alternations per candidate.
     pub iterations: usize,
@@ -144,7 +149,7 @@ impl Default for SimplifyOptions {
         SimplifyOptions {
             method: Method::Articulated,
             max_influences: 4,
-            regularization: 1e-3,
+            regularization: 1e-6,
             iterations: 4,
             max_error: None,
             border_weight: 1.0,

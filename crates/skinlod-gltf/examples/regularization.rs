@@ -1,0 +1,66 @@
+//! Measures the Tikhonov weight `regularization` (method.md, "Our additions: measure them"):
+//! held-out RMS of articulated LODs of the skinned meshes of each file, per value.
+//!
+//! `cargo run --release -p skinlod-gltf --example regularization -- RATIO FILE...`
+//! (the built-in models are written as .glb by the `builtin` example). The error is the
+//! triangle-weighted mean over the file's skinned meshes of skinlod's per-mesh held-out RMS,
+//! as `skinlod simplify` reports it.
+
+use skinlod::metric::{evaluate, MetricOptions};
+use skinlod::{simplify, Method, SimplifyOptions, Target};
+
+const VALUES: [f64; 7] = [0.0, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1];
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let Some((ratio, files)) = args.split_first() else {
+        eprintln!("usage: regularization RATIO FILE...");
+        std::process::exit(2);
+    };
+    let ratio: f64 = ratio.parse().expect("RATIO is a number");
+    print!("| file | ratio |");
+    for v in VALUES {
+        print!(" {v:e} |");
+    }
+    println!();
+    println!("|---|---:|{}", "---:|".repeat(VALUES.len()));
+    for path in files {
+        let asset = skinlod_gltf::load(path).unwrap_or_else(|e| panic!("{e}"));
+        let mut sums = [0.0; VALUES.len()];
+        let mut weight = 0.0;
+        for (i, part) in asset.parts.iter().enumerate() {
+            if part.is_rigid() {
+                continue;
+            }
+            let sampled = skinlod_gltf::sample_poses(&asset, i, &Default::default())
+                .unwrap_or_else(|e| panic!("{e}"));
+            let w = part.mesh.triangle_count() as f64;
+            for (k, &value) in VALUES.iter().enumerate() {
+                let options = SimplifyOptions {
+                    method: Method::Articulated,
+                    regularization: value,
+                    ..SimplifyOptions::default()
+                };
+                let lod = simplify(
+                    &part.mesh,
+                    &sampled.poses.fit,
+                    Target::Ratio(ratio),
+                    &options,
+                )
+                .unwrap_or_else(|e| panic!("{path} part {i}: {e}"));
+                let report = evaluate(&part.mesh, &lod, &sampled.poses, &MetricOptions::default());
+                sums[k] += w * report.heldout.rms;
+            }
+            weight += w;
+        }
+        let name = std::path::Path::new(path)
+            .file_name()
+            .unwrap()
+            .to_string_lossy();
+        print!("| {name} | {ratio} |");
+        for s in sums {
+            print!(" {:.4} |", 100.0 * s / weight);
+        }
+        println!();
+    }
+}
