@@ -46,6 +46,8 @@ METHODS = ENGINE + ["meshoptimizer", "meshoptimizer-regularize", "gltfpack", "bl
 PEER_TIMEOUT = 1800
 FULL_RATIOS = [0.5, 0.25, 0.1]
 QUICK_RATIOS = [0.5, 0.1]
+# The files bench/plot.py writes into docs/img (and the only ones a run removes there).
+PLOT_GLOBS = ("error_*.png", "time.png", "headline.png")
 QUICK_SHARED = ["RiggedFigure", "Fox", "CesiumMan"]
 
 
@@ -550,9 +552,10 @@ def main():
     os.makedirs(img, exist_ok=True)
     # Only the plots bench/plot.py writes: docs/img also holds pictures made otherwise
     # (viewer.png, by the viewer).
-    for pattern in ("error_*.png", "time.png", "headline.png"):
-        for old in glob.glob(os.path.join(img, pattern)):
-            os.remove(old)
+    def plot_files():
+        return sorted(p for pattern in PLOT_GLOBS for p in glob.glob(os.path.join(img, pattern)))
+    for old in plot_files():
+        os.remove(old)
     res_json = os.path.join(out_dir, "results.json")
     record["seconds"]["total_before_report"] = round(time.perf_counter() - t_start, 1)
     with open(res_json, "w") as f:
@@ -562,8 +565,7 @@ def main():
     if setup_info.get("plot_python"):
         lf = os.path.join(work, "logs", "plot.log")
         rc, so, err, _ = run([setup_info["plot_python"], os.path.join(BENCH, "plot.py"), res_json, img], lf)
-        plots = {"ok": rc == 0, "files": sorted(rel(p) for p in glob.glob(os.path.join(img, "*.png"))
-                                                if not p.endswith("viewer.png")),
+        plots = {"ok": rc == 0, "files": [rel(p) for p in plot_files()],
                  "matplotlib": so.strip().splitlines()[-1] if rc == 0 and so.strip() else None}
         if rc != 0:
             plots["reason"] = reason_of(rc, err, lf)

@@ -11,6 +11,8 @@ STAMP="$VENV/.requirements"
 if [[ ! -x "$VENV/bin/python" || ! -f "$STAMP" ]] || ! cmp -s "$REQ" "$STAMP"; then
   echo "== python venv: $VENV (maturin, numpy, pytest from requirements-dev.txt)"
   rm -rf "$VENV"
+  # A Debian system Python keeps venv's ensurepip in a separate package.
+  python3 -c 'import ensurepip' 2>/dev/null || "$ROOT/tests/external/apt_install.sh" python3-venv
   python3 -m venv "$VENV"
   "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$REQ"
   cp "$REQ" "$STAMP"

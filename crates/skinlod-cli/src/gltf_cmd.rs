@@ -121,7 +121,7 @@ pub struct CommonArgs {
     /// Area-weighted samples per mesh and pose for the error report (the vertices are
     /// sampled too), as `compare --samples`. The report measures every fit and held-out pose
     /// of every mesh, so on a file of many small meshes it takes most of the run; fewer
-    /// samples make it faster and its per-mesh figures noisier (2,000 moves them by ~1-2%).
+    /// samples make it faster and its per-mesh figures noisier (2,000 moves held-out RMS by ~1-2%).
     #[arg(long, default_value_t = MetricOptions::default().samples)]
     pub samples: usize,
     /// Print the result as JSON on stdout instead of a table.
@@ -351,8 +351,8 @@ impl PartReference {
             (0..part.primitives.len() as u32)
                 .map(|g| {
                     let orig = part.mesh.group(g);
-                    // Samples in proportion to the primitive's share of the mesh, so that
-                    // a mesh of many primitives costs about what one would.
+                    // Samples in proportion to the primitive's share of the mesh (at least
+                    // 1,000), so that the primitives together cost about what the whole does.
                     let share = orig.triangle_count() as f64 / total as f64;
                     let options = MetricOptions {
                         samples: ((defaults.samples as f64 * share) as usize)

@@ -5,8 +5,14 @@
 //! (the built-in models are written as .glb by the `builtin` example). The error is the
 //! triangle-weighted mean over the file's skinned meshes of skinlod's per-mesh held-out RMS,
 //! as `skinlod simplify` reports it.
+//!
+//! Measured 2026-12-13 on the shared models and the built-in ones (10 files, ratios 0.1 and
+//! 0.25): 1e-6 to 1e-4 give the same errors; 1e-3 (the default until then) is within 0.5% of
+//! them except on RobotExpressive's hands at 0.1 (1.7% worse); 1e-1 is up to 59% worse (Fox
+//! at 0.1); 0 jumps around on RobotExpressive's hands (better at 0.1, worse at 0.25), which
+//! sit at their border floor. Hence the default 1e-6.
 
-use skinlod::metric::{evaluate, MetricOptions};
+use skinlod::metric::{MetricOptions, Reference};
 use skinlod::{simplify, Method, SimplifyOptions, Target};
 
 const VALUES: [f64; 7] = [0.0, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1];
@@ -35,6 +41,7 @@ fn main() {
             let sampled = skinlod_gltf::sample_poses(&asset, i, &Default::default())
                 .unwrap_or_else(|e| panic!("{e}"));
             let w = part.mesh.triangle_count() as f64;
+            let reference = Reference::new(&part.mesh, &sampled.poses, &MetricOptions::default());
             for (k, &value) in VALUES.iter().enumerate() {
                 let options = SimplifyOptions {
                     method: Method::Articulated,
@@ -48,7 +55,7 @@ fn main() {
                     &options,
                 )
                 .unwrap_or_else(|e| panic!("{path} part {i}: {e}"));
-                let report = evaluate(&part.mesh, &lod, &sampled.poses, &MetricOptions::default());
+                let report = reference.evaluate(&lod);
                 sums[k] += w * report.heldout.rms;
             }
             weight += w;

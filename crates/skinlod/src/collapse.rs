@@ -115,11 +115,9 @@ pub struct SimplifyOptions {
     /// Tikhonov weight pulling optimised weights towards the interpolated ones (relative to
     /// the weights Hessian's mean diagonal). Keeps the weights problem strictly convex when
     /// the example poses do not determine all weights, so that the weights are unique. The
-    /// default, 1e-6, does only that. Measured on held-out poses (skinlod-gltf's example
-    /// `regularization`, 10 models at ratios 0.1 and 0.25), 1e-6 to 1e-4 give the same
-    /// errors; 1e-3, the earlier default, is within 0.5% of them except on RobotExpressive's
-    /// hands at 0.1 (1.7% worse); 1e-1 is up to 59% worse (Fox at 0.1). Pulling harder
-    /// towards the interpolated weights does not generalise better.
+    /// default, 1e-6, does only that: pulling harder towards the interpolated weights does
+    /// not generalise better on held-out poses (measure it with skinlod-gltf's example
+    /// `regularization`; its doc gives the figures).
     pub regularization: f64,
     /// Maximum position/weights alternations per candidate.
     pub iterations: usize,

@@ -34,8 +34,8 @@
 //! * A surface without triangles is empty. Every point is [`f64::INFINITY`] away from it, so
 //!   comparing a non-empty surface with an empty one gives an infinite RMS and maximum (the
 //!   simplification lost the whole surface). Two empty surfaces are at distance zero.
-//! * Zero-area triangles get no area samples but stay in the BVH (parry projects onto their
-//!   longest edge), and their vertices are still samples.
+//! * Zero-area triangles get no area samples but stay in the BVH (measured as the union of
+//!   their edges), and their vertices are still samples.
 //! * Vertices that no triangle uses are not part of the surface: they are neither sampled nor
 //!   counted in the bounding box.
 //! * A non-finite coordinate on a used vertex, a triangle index past the vertex list, or a pose
@@ -136,10 +136,11 @@ impl Surface {
     /// was built from (same vertex count, same `triangles`), with the BVH refitted to them
     /// instead of built anew.
     ///
-    /// For a posed mesh this is several times cheaper than a build, and as exact: refitting
-    /// keeps the tree's structure and only moves its boxes, which the nearest-point query
-    /// uses to prune, never to decide. A skinned pose moves limbs as wholes, so the bind-pose
-    /// tree stays a good one and queries cost about the same.
+    /// Refitting is linear in the triangles where a build is not, and as exact: it keeps the
+    /// tree's structure and only moves its boxes, which the nearest-point query uses to
+    /// prune, never to decide. A skinned pose moves limbs as wholes, so the bind-pose tree
+    /// stays a good one (measured: `skinlod simplify` user time on the 114,688-triangle
+    /// column 6.5 -> 5.3 s; BrainStem and Michelle faster too, with identical reports).
     pub fn reposed(
         &self,
         positions: &[DVec3],
@@ -344,9 +345,9 @@ impl Surface {
 /// `sqrt(max_squared)`.
 ///
 /// parry's own point projection also classifies where the nearest point lies (vertex, edge,
-/// face) and tests pseudo-normals for inside/outside, none of which a distance needs; this
-/// walks the same BVH best-first with squared box distances and the plain closest-point
-/// test, which makes the metric's queries about twice as fast.
+/// face), which a distance does not need; this walks the same BVH best-first with squared
+/// box distances and the plain closest-point test (with the refit above, `skinlod simplify`
+/// on BrainStem 5.65 -> 4.76 s, reports equal to 1e-14 relative).
 fn nearest_squared(mesh: &TriMesh, p: PVec, max_squared: f64) -> Option<f64> {
     let vertices = mesh.vertices();
     let indices = mesh.indices();
@@ -630,7 +631,7 @@ impl Reference {
     pub fn new(original: &SkinnedMesh, poses: &PoseSet, options: &MetricOptions) -> Reference {
         let all: Vec<Pose> = poses.fit.iter().chain(&poses.heldout).cloned().collect();
         let triangles = safe_vertex_triangles(original);
-        // One BVH, built in the first pose (the bind pose, for poses from a file) and refitted
+        // One BVH, built in the first pose (the bind pose, where poses come from a file) and refitted
         // to the others: building is most of the cost of a reference.
         let mut surfaces: Vec<Surface> = Vec::with_capacity(all.len());
         if let Some(first) = all.first() {

@@ -270,37 +270,55 @@ fn carried_weights_candidate(
     }
     // Rest-pose error does not depend on the weights: one solve, then carry the weights of
     // the endpoint nearer to the new position.
-    let mut cand = position_for_weights(p, p.wb, s);
-    cand.weights = if cand.t >= 0.5 { p.wb } else { p.wa }.clone();
-    cand
+    let placed = position_for_weights(p, p.wb, s);
+    let kept = if placed.t >= 0.5 { p.wb } else { p.wa };
+    placed.with_weights(kept)
 }
 
 /// The cheaper of keeping `b`'s or `a`'s weights, each with the position that is optimal for
 /// them (b first, so that on a tie the kept endpoint is b, as in a half-edge collapse a -> b).
 fn endpoint_weights_candidate(p: &EdgeProblem<'_>, s: &mut SolveScratch) -> Candidate {
-    let best = position_for_weights(p, p.wb, s);
+    let at_b = position_for_weights(p, p.wb, s);
     if p.wa == p.wb {
-        return best;
+        return at_b.with_weights(p.wb);
     }
-    let other = position_for_weights(p, p.wa, s);
-    if other.cost < best.cost {
-        other
+    let at_a = position_for_weights(p, p.wa, s);
+    if at_a.cost < at_b.cost {
+        at_a.with_weights(p.wa)
     } else {
-        best
+        at_b.with_weights(p.wb)
+    }
+}
+
+/// A position with its error and edge parameter, before weights are attached (so that only
+/// the chosen candidate's weights are cloned).
+struct Placed {
+    position: DVec3,
+    cost: f64,
+    t: f64,
+}
+
+impl Placed {
+    fn with_weights(self, w: &Influences) -> Candidate {
+        Candidate {
+            position: self.position,
+            weights: w.clone(),
+            cost: self.cost,
+            t: self.t,
+        }
     }
 }
 
 /// The optimal position, and its error, for fixed weights `w`.
-fn position_for_weights(p: &EdgeProblem<'_>, w: &Influences, s: &mut SolveScratch) -> Candidate {
+fn position_for_weights(p: &EdgeProblem<'_>, w: &Influences, s: &mut SolveScratch) -> Placed {
     s.bones.clear();
     s.bones.extend(w.0.iter().map(|x| x.0));
     s.alpha.clear();
     s.alpha.extend(w.0.iter().map(|x| x.1));
     let m = pulled_back_quadric(&s.q, p.poses, &s.bones, &s.alpha);
     let v = solve_position(&m, p.pa, p.pb, p.placement);
-    Candidate {
+    Placed {
         position: v,
-        weights: w.clone(),
         cost: m.error(v).max(0.0),
         t: edge_parameter(p.pa, p.pb, v),
     }

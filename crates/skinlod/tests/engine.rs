@@ -642,10 +642,9 @@ proptest! {
         placement in 0usize..3,
         seed in any::<u64>(),
     ) {
-        let edge = random_edge(bones, poses, seed);
+        let mut edge = random_edge(bones, poses, seed);
         let placement = [Placement::Free, Placement::Segment, Placement::AtB][placement];
         // The engine limits every vertex before it collapses anything; do the same here.
-        let mut edge = edge;
         limit_influences(&mut edge.wa, limit);
         limit_influences(&mut edge.wb, limit);
         let settings = |method| SolveSettings {

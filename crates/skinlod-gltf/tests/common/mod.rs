@@ -41,8 +41,8 @@ pub fn require_shared() -> bool {
 }
 
 /// Every .glb/.gltf in the shared model folder or one level below it (a model with its own
-/// folder), sorted: the tests that cover "every shared model" take their list from here, so
-/// a model added to the folder is covered without editing them.
+/// folder), sorted: tests that must cover every model file (rather than the MANIFEST's rows)
+/// take their list from here, so a model added to the folder is covered without editing them.
 pub fn shared_model_files(models: &Path) -> Vec<PathBuf> {
     let is_model = |p: &Path| {
         p.is_file()
