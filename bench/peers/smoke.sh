@@ -5,8 +5,8 @@
 #   bench/peers/smoke.sh [RATIO] [MODEL...]
 #
 #   RATIO    default 0.25
-#   MODEL    default: every *.glb in $MODELS_DIR plus SimpleSkin/SimpleSkin.gltf and
-#            KayKitMannequin/manny_med_mod.gltf (MODELS_DIR default /work/shared/models)
+#   MODEL    default: every .glb/.gltf in $MODELS_DIR or one folder below it, as the other
+#            checks find them (MODELS_DIR default /work/shared/models)
 #   PEERS="gltfpack blender"   which peers to run (default both)
 #
 # Needs bench/peers/setup.sh (peers) and tests/external/setup.sh (validator; run here if
@@ -36,9 +36,8 @@ if [[ $# -gt 0 ]]; then
 else
   [[ -d "$MODELS_DIR" ]] || die "models directory not found: $MODELS_DIR (set MODELS_DIR)"
   MODELS=()
-  for f in "$MODELS_DIR"/*.glb "$MODELS_DIR/SimpleSkin/SimpleSkin.gltf" "$MODELS_DIR/KayKitMannequin/manny_med_mod.gltf"; do
-    [[ -f "$f" ]] && MODELS+=("$f")
-  done
+  while IFS= read -r f; do MODELS+=("$f"); done < <(
+    find "$MODELS_DIR" -mindepth 1 -maxdepth 2 -type f \( -iname '*.glb' -o -iname '*.gltf' \) | LC_ALL=C sort)
   [[ ${#MODELS[@]} -gt 0 ]] || die "no models found in $MODELS_DIR"
 fi
 for m in "${MODELS[@]}"; do [[ -f "$m" ]] || die "model not found: $m"; done

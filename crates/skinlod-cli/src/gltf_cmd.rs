@@ -335,8 +335,9 @@ fn prepare(
 struct PartReference {
     whole: Reference,
     /// Per primitive (empty for a single-primitive mesh, which the whole one measures):
-    /// its triangle group's Reference, `None` when the original group is empty.
-    primitives: Vec<Option<Reference>>,
+    /// its triangle count and its triangle group's Reference, `None` when the original group
+    /// is empty.
+    primitives: Vec<(usize, Option<Reference>)>,
 }
 
 impl PartReference {
@@ -359,7 +360,8 @@ impl PartReference {
                             .max(1000.min(samples)),
                         ..defaults
                     };
-                    (orig.triangle_count() > 0).then(|| Reference::new(&orig, p, &options))
+                    let n = orig.triangle_count();
+                    (n, (n > 0).then(|| Reference::new(&orig, p, &options)))
                 })
                 .collect()
         } else {
@@ -380,9 +382,14 @@ fn part_record(
     reference: &PartReference,
 ) -> PartRecord {
     let p = &prep.poses.poses;
-    let err = reference.whole.evaluate(out);
-    let fit = ErrorPair::of(&err.fit, p.fit.len());
-    let heldout = ErrorPair::of(&err.heldout, p.heldout.len());
+    let errors = |r: &Reference, lod: &SkinnedMesh| {
+        let e = r.evaluate(lod);
+        (
+            ErrorPair::of(&e.fit, p.fit.len()),
+            ErrorPair::of(&e.heldout, p.heldout.len()),
+        )
+    };
+    let (fit, heldout) = errors(&reference.whole, out);
     let several = part.primitives.len() > 1;
     let primitives = part
         .primitives
@@ -406,23 +413,12 @@ fn part_record(
                 return record(part.mesh.triangle_count(), out, (fit, heldout));
             }
             let lod = out.group(g as u32);
-            let triangles_in = part
-                .mesh
-                .triangle_group
-                .iter()
-                .filter(|&&x| x == g as u32)
-                .count();
-            let errors = match &reference.primitives[g] {
-                Some(r) if lod.triangle_count() > 0 => {
-                    let e = r.evaluate(&lod);
-                    (
-                        ErrorPair::of(&e.fit, p.fit.len()),
-                        ErrorPair::of(&e.heldout, p.heldout.len()),
-                    )
-                }
+            let (triangles_in, primitive_reference) = &reference.primitives[g];
+            let errors = match primitive_reference {
+                Some(r) if lod.triangle_count() > 0 => errors(r, &lod),
                 _ => (None, None),
             };
-            record(triangles_in, &lod, errors)
+            record(*triangles_in, &lod, errors)
         })
         .collect();
     PartRecord {

@@ -766,6 +766,68 @@ fn extreme_targets_keep_every_mesh() {
     assert!(out.is_file());
 }
 
+/// A mesh that cannot reach its share of the target is named, with where it stopped, in the
+/// JSON's warnings and on stderr, and no other mesh is: RobotExpressive's two 124-triangle
+/// hands stop at their border floor at `--ratio 0.1` (every vertex on one of six open loops).
+#[test]
+fn meshes_held_up_above_their_target_are_named() {
+    let Some(models) = models_dir() else {
+        return;
+    };
+    let dir = Scratch::new("held-up");
+    let input = models.join("RobotExpressive.glb");
+    let out = dir.path("lod.glb");
+    let v = run_json(
+        "simplify",
+        &input,
+        &out,
+        &["--ratio", "0.1", "--method", "static", "--samples", "500"],
+    );
+    let warnings: Vec<&str> = v["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|w| w.as_str().unwrap())
+        .collect();
+    let mut held_up = 0;
+    for part in v["parts"].as_array().unwrap() {
+        let (name, n, got) = (
+            part["name"].as_str().unwrap(),
+            part["triangles_in"].as_u64().unwrap(),
+            part["triangles_out"].as_u64().unwrap(),
+        );
+        let want = (n as f64 * 0.1).round() as u64;
+        let line = format!("'{name}': stopped at {got} triangles of {n} (asked for {want})");
+        let named = warnings.iter().any(|w| w.contains(&line));
+        // One or two above is on target: a collapse removes one or two triangles.
+        assert_eq!(
+            named,
+            got > want + 2,
+            "{name}: {got} of {n}, warnings {warnings:?}"
+        );
+        held_up += usize::from(named);
+    }
+    assert!(held_up >= 2, "the hands should be held up: {warnings:?}");
+    let stops = warnings.iter().filter(|w| w.contains("stopped at")).count();
+    assert_eq!(stops, held_up, "{warnings:?}");
+    let r = skinlod(&[
+        "simplify",
+        p(&input),
+        "-o",
+        p(&out),
+        "--ratio",
+        "0.1",
+        "--method",
+        "static",
+        "--samples",
+        "500",
+    ]);
+    assert!(r.ok, "{}", r.stderr);
+    for w in warnings.iter().filter(|w| w.contains("stopped at")) {
+        assert!(r.stderr.contains(&format!("note: {w}")), "{}", r.stderr);
+    }
+}
+
 /// `simplify --json` has one entry per glTF primitive: triangles in and out that add up to
 /// the mesh's, and each primitive's own error (a single primitive's is the mesh's); the
 /// table has a line per primitive.

@@ -594,7 +594,12 @@ fn build_part(
     }
     if degenerate > 0 {
         warnings.push(format!(
-            "{mesh_ctx}: dropped {degenerate} triangles that are degenerate after welding"
+            "{mesh_ctx}: dropped {degenerate} {} degenerate after welding",
+            if degenerate == 1 {
+                "triangle that is"
+            } else {
+                "triangles that are"
+            }
         ));
     }
     let skinned = SkinnedMesh {
@@ -646,29 +651,23 @@ fn normal_rule(
     let mut welded: HashMap<[u64; 3], u32> = HashMap::new();
     let mut positions: Vec<DVec3> = Vec::new();
     let mut vertex_of = vec![u32::MAX; pd.positions.count];
-    for &v in &pd.corners {
-        let v = v as usize;
-        if vertex_of[v] == u32::MAX {
-            let p = pd.positions.get(v);
-            vertex_of[v] = *welded
-                .entry([p[0].to_bits(), p[1].to_bits(), p[2].to_bits()])
-                .or_insert_with(|| {
-                    positions.push(DVec3::new(p[0], p[1], p[2]));
-                    (positions.len() - 1) as u32
-                });
-        }
-    }
     // Rebuilding only helps where a split differs in the normal alone: other splits stay
     // seams anyway.
     let mut first_normal: HashMap<(u32, Vec<u64>), &[f64]> = HashMap::new();
     let mut normal_only_split = false;
-    let mut seen_vertex = vec![false; pd.positions.count];
     for &v in &pd.corners {
         let v = v as usize;
-        // The key depends on the glTF vertex only: each is looked at once.
-        if std::mem::replace(&mut seen_vertex[v], true) {
+        // Each glTF vertex is looked at once, at its first corner: the key depends on it alone.
+        if vertex_of[v] != u32::MAX {
             continue;
         }
+        let p = pd.positions.get(v);
+        vertex_of[v] = *welded
+            .entry([p[0].to_bits(), p[1].to_bits(), p[2].to_bits()])
+            .or_insert_with(|| {
+                positions.push(DVec3::new(p[0], p[1], p[2]));
+                (positions.len() - 1) as u32
+            });
         let rest: Vec<u64> = pd
             .columns
             .iter()

@@ -168,8 +168,9 @@ fn check_poses(e: &Expect, a: &Asset) {
             assert_eq!(s.poses.fit.len(), opts.fit_count, "{}", e.file.display());
             assert!(!s.poses.heldout.is_empty());
             // Poses are generated when the clips give fewer than 4 distinct poses: a file
-            // without animation, or Ely, whose only clip has 2 frames (MANIFEST.md).
-            let few_poses = e.animations == 0 || e.file.ends_with("Ely.glb");
+            // without animation, or one whose clips only step between a few keyframes (Ely's
+            // one clip has 2, MANIFEST.md).
+            let few_poses = clip_poses_at_most(a) < 4;
             assert_eq!(
                 s.synthetic,
                 few_poses,
@@ -190,6 +191,27 @@ fn check_poses(e: &Expect, a: &Asset) {
             );
         }
     }
+}
+
+/// An upper bound on the distinct poses a file's clips can give, read from the document
+/// alone: a STEP sampler holds one value per keyframe, while any interpolating sampler with
+/// two keys moves continuously (unbounded).
+fn clip_poses_at_most(a: &Asset) -> usize {
+    use gltf::json::animation::Interpolation;
+    let doc = a.document();
+    let mut total = 0usize;
+    for anim in &doc.animations {
+        let mut keys = 0usize;
+        for sampler in &anim.samplers {
+            let count = doc.accessors[sampler.input.value()].count.0 as usize;
+            if sampler.interpolation.unwrap() != Interpolation::Step && count > 1 {
+                return usize::MAX;
+            }
+            keys = keys.max(count);
+        }
+        total += keys;
+    }
+    total
 }
 
 fn diag(p: &[glam::DVec3]) -> f64 {

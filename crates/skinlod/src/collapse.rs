@@ -32,6 +32,7 @@
 //! example pose (the static baseline checks only the bind pose, as rest-pose tools do).
 //! Vertices on non-manifold edges are locked.
 
+use crate::mesh::MeshArrays;
 use crate::quadric::Quadric;
 use crate::solve::{solve_candidate, EdgeProblem, Placement, SolveScratch, SolveSettings};
 use crate::{Error, Influences, Pose, SkinnedMesh};
@@ -828,14 +829,6 @@ impl State {
             if !self.is_safe(&plan) {
                 continue;
             }
-            // A mesh never vanishes: whatever the target, the last triangles stay (an empty
-            // mesh cannot be written, and a LOD that drops a whole part is not a LOD).
-            // A collapse removes at most two triangles, so only the last two need the count.
-            if self.live_triangles <= 2
-                && self.edge_triangles(plan.a, plan.b).len() >= self.live_triangles
-            {
-                continue;
-            }
             self.apply(&plan, &map);
             rebuilt_without_progress = false;
             since_report += 1;
@@ -876,7 +869,8 @@ impl State {
         Some(map)
     }
 
-    /// Link condition, duplicate faces, and flips or degeneracies in every checked pose.
+    /// Link condition, a mesh that would vanish, duplicate faces, and flips or degeneracies
+    /// in every checked pose.
     fn is_safe(&self, plan: &Plan) -> bool {
         let (a, b) = (plan.a, plan.b);
         let mut na: Vec<u32> = Vec::with_capacity(16);
@@ -892,8 +886,13 @@ impl State {
             out.sort_unstable();
             out.dedup();
         }
-        let mut opposite: Vec<u32> = self
-            .edge_triangles(a, b)
+        let shared = self.edge_triangles(a, b);
+        // A mesh never vanishes: whatever the target, the last triangles stay (an empty mesh
+        // cannot be written, and a LOD that drops a whole part is not a LOD).
+        if shared.len() >= self.live_triangles {
+            return false;
+        }
+        let mut opposite: Vec<u32> = shared
             .into_iter()
             .flat_map(|t| self.tri_vertices(t))
             .filter(|&o| o != a && o != b)
@@ -1034,39 +1033,17 @@ impl State {
 
     /// The current mesh, compacted.
     fn extract(&self) -> SkinnedMesh {
-        let mut vmap = vec![u32::MAX; self.positions.len()];
-        let mut wmap = vec![u32::MAX; self.wedge_vertex.len()];
-        let mut out = SkinnedMesh {
+        MeshArrays {
+            positions: &self.positions,
+            influences: &self.weights,
+            wedge_vertex: &self.wedge_vertex,
+            attribute_dim: self.attr_dim,
+            attributes: &self.attributes,
+            triangles: &self.triangles,
+            triangle_group: &self.triangle_group,
             bone_count: self.bone_count,
-            ..Default::default()
-        };
-        out.attributes.dim = self.attr_dim;
-        for t in 0..self.triangles.len() {
-            if !self.tri_alive[t] {
-                continue;
-            }
-            let mut nt = [0u32; 3];
-            for (k, &w) in self.triangles[t].iter().enumerate() {
-                if wmap[w as usize] == u32::MAX {
-                    let v = self.wedge_vertex[w as usize] as usize;
-                    if vmap[v] == u32::MAX {
-                        vmap[v] = out.positions.len() as u32;
-                        out.positions.push(self.positions[v]);
-                        out.influences.push(self.weights[v].clone());
-                    }
-                    wmap[w as usize] = out.wedge_vertex.len() as u32;
-                    out.wedge_vertex.push(vmap[v]);
-                    let d = self.attr_dim;
-                    out.attributes
-                        .values
-                        .extend_from_slice(&self.attributes[w as usize * d..(w as usize + 1) * d]);
-                }
-                nt[k] = wmap[w as usize];
-            }
-            out.triangles.push(nt);
-            out.triangle_group.push(self.triangle_group[t]);
         }
-        out
+        .compact(|t| self.tri_alive[t])
     }
 }
 

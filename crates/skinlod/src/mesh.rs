@@ -194,44 +194,17 @@ impl SkinnedMesh {
     /// use dropped, the group kept): per-material or per-primitive reports measure a group
     /// of the original against the same group of its LOD.
     pub fn group(&self, g: u32) -> SkinnedMesh {
-        let mut vmap = vec![u32::MAX; self.positions.len()];
-        let mut wmap = vec![u32::MAX; self.wedge_vertex.len()];
-        let mut out = SkinnedMesh {
+        MeshArrays {
+            positions: &self.positions,
+            influences: &self.influences,
+            wedge_vertex: &self.wedge_vertex,
+            attribute_dim: self.attributes.dim,
+            attributes: &self.attributes.values,
+            triangles: &self.triangles,
+            triangle_group: &self.triangle_group,
             bone_count: self.bone_count,
-            attributes: Attributes {
-                dim: self.attributes.dim,
-                values: Vec::new(),
-            },
-            ..Default::default()
-        };
-        for (t, tri) in self.triangles.iter().enumerate() {
-            if self.triangle_group[t] != g {
-                continue;
-            }
-            let mut nt = [0u32; 3];
-            for (k, &w) in tri.iter().enumerate() {
-                let w = w as usize;
-                if wmap[w] == u32::MAX {
-                    let v = self.wedge_vertex[w] as usize;
-                    if vmap[v] == u32::MAX {
-                        vmap[v] = out.positions.len() as u32;
-                        out.positions.push(self.positions[v]);
-                        out.influences.push(self.influences[v].clone());
-                    }
-                    wmap[w] = out.wedge_vertex.len() as u32;
-                    out.wedge_vertex.push(vmap[v]);
-                    if self.attributes.dim > 0 {
-                        out.attributes
-                            .values
-                            .extend_from_slice(self.attributes.row(w));
-                    }
-                }
-                nt[k] = wmap[w];
-            }
-            out.triangles.push(nt);
-            out.triangle_group.push(g);
         }
-        out
+        .compact(|t| self.triangle_group[t] == g)
     }
 
     /// Triangles as vertex triples (wedges resolved), e.g. for posing and distance queries.
@@ -317,5 +290,64 @@ impl SkinnedMesh {
             }
         }
         Ok(())
+    }
+}
+
+/// The arrays of a mesh, borrowed: the simplifier's working state is laid out differently from
+/// [`SkinnedMesh`] (flat attributes, dead triangles), and both compact through this one view.
+pub(crate) struct MeshArrays<'a> {
+    pub positions: &'a [DVec3],
+    pub influences: &'a [Influences],
+    pub wedge_vertex: &'a [u32],
+    pub attribute_dim: usize,
+    /// `attribute_dim` values per wedge.
+    pub attributes: &'a [f32],
+    pub triangles: &'a [[u32; 3]],
+    pub triangle_group: &'a [u32],
+    pub bone_count: usize,
+}
+
+impl MeshArrays<'_> {
+    /// The triangles for which `keep` holds, as a mesh of only the vertices and wedges they
+    /// use, numbered in order of first use (so the result depends only on the kept triangles
+    /// and their order, never on what was dropped).
+    pub(crate) fn compact(&self, keep: impl Fn(usize) -> bool) -> SkinnedMesh {
+        let d = self.attribute_dim;
+        let mut vmap = vec![u32::MAX; self.positions.len()];
+        let mut wmap = vec![u32::MAX; self.wedge_vertex.len()];
+        let mut out = SkinnedMesh {
+            bone_count: self.bone_count,
+            attributes: Attributes {
+                dim: d,
+                values: Vec::new(),
+            },
+            ..Default::default()
+        };
+        for (t, tri) in self.triangles.iter().enumerate() {
+            if !keep(t) {
+                continue;
+            }
+            let mut nt = [0u32; 3];
+            for (k, &w) in tri.iter().enumerate() {
+                let w = w as usize;
+                if wmap[w] == u32::MAX {
+                    let v = self.wedge_vertex[w] as usize;
+                    if vmap[v] == u32::MAX {
+                        vmap[v] = out.positions.len() as u32;
+                        out.positions.push(self.positions[v]);
+                        out.influences.push(self.influences[v].clone());
+                    }
+                    wmap[w] = out.wedge_vertex.len() as u32;
+                    out.wedge_vertex.push(vmap[v]);
+                    out.attributes
+                        .values
+                        .extend_from_slice(&self.attributes[w * d..(w + 1) * d]);
+                }
+                nt[k] = wmap[w];
+            }
+            out.triangles.push(nt);
+            out.triangle_group.push(self.triangle_group[t]);
+        }
+        out
     }
 }

@@ -119,6 +119,8 @@ pub struct Surface {
     snap: f64,
     /// False when the input had non-finite coordinates or broken indices.
     valid: bool,
+    /// True when the BVH was refitted from another surface's instead of built.
+    refitted: bool,
 }
 
 impl Surface {
@@ -181,6 +183,7 @@ impl Surface {
                 diagonal: f64::NAN,
                 snap: 0.0,
                 valid: false,
+                refitted: false,
             };
         }
 
@@ -210,6 +213,7 @@ impl Surface {
                 .map(|(p, _)| *p),
         );
 
+        let mut refitted = false;
         let mesh = if triangles.is_empty() {
             None
         } else {
@@ -229,6 +233,7 @@ impl Surface {
                 Some(t) if t.vertices().len() == vertices.len() && t.indices() == triangles => {
                     let mut mesh = t.clone();
                     mesh.set_vertices(&vertices);
+                    refitted = true;
                     Some(mesh)
                 }
                 // `TriMesh::new` only fails on an empty index list, excluded above.
@@ -243,7 +248,15 @@ impl Surface {
             diagonal,
             snap: SNAP_RELATIVE * magnitude,
             valid: true,
+            refitted,
         }
+    }
+
+    /// Whether [`Surface::reposed`] could refit the template's BVH (same vertex count and
+    /// triangles) rather than fall back to a build. Both answer the same; this says which
+    /// path ran, so that tests and profiles can tell.
+    pub fn refitted(&self) -> bool {
+        self.refitted
     }
 
     /// Bounding-box diagonal of the surface (of the vertices its triangles use); `0.0` for an
@@ -719,5 +732,25 @@ fn posed_positions(pose: &Pose, mesh: &SkinnedMesh) -> Vec<DVec3> {
         pose.skin_mesh(mesh)
     } else {
         vec![DVec3::NAN; mesh.positions.len()]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The reference builds one tree and refits it to every other pose (the cost its docs
+    /// claim): a fallback to a build per pose would still answer right, so only this sees it.
+    #[test]
+    fn reference_refits_every_pose_after_the_first() {
+        let model = crate::models::column(0.1, 2);
+        let options = MetricOptions {
+            samples: 100,
+            seed: 1,
+        };
+        let reference = Reference::new(&model.mesh, &model.poses, &options);
+        assert!(reference.surfaces.len() > 2);
+        assert!(!reference.surfaces[0].refitted());
+        assert!(reference.surfaces[1..].iter().all(Surface::refitted));
     }
 }

@@ -464,11 +464,15 @@ fn lod_chain_equals_separate_runs() {
 /// open quad both stop at their last valid collapse instead of vanishing.
 #[test]
 fn a_mesh_never_vanishes() {
+    // A closed surface stops at the tetrahedron: below it every collapse breaks the link
+    // condition (this half tests the link condition, not the vanishing rule).
     let sphere = noisy_sphere(6, 8, 1, 3);
     for method in [Method::Static, Method::Mohr, Method::Articulated] {
         let out = simplify(&sphere, &[], Target::Triangles(0), &opts(method)).unwrap();
-        assert!(out.triangle_count() > 0, "{method:?}");
+        assert_eq!(out.triangle_count(), 4, "{method:?}");
     }
+    // An open quad can legally lose both triangles (a lone triangle passes the link condition
+    // and has no surviving neighbour to flip): only the vanishing rule keeps the last one.
     let quad = SkinnedMesh::from_vertices(
         vec![
             DVec3::new(0.0, 0.0, 0.0),
@@ -480,8 +484,10 @@ fn a_mesh_never_vanishes() {
         1,
         vec![[0, 1, 2], [0, 2, 3]],
     );
-    let out = simplify(&quad, &[], Target::Ratio(0.0), &opts(Method::Static)).unwrap();
-    assert!(out.triangle_count() > 0);
+    for method in [Method::Static, Method::Mohr, Method::Articulated] {
+        let out = simplify(&quad, &[], Target::Ratio(0.0), &opts(method)).unwrap();
+        assert_eq!(out.triangle_count(), 1, "{method:?}");
+    }
 }
 
 #[test]

@@ -247,7 +247,9 @@ proptest! {
             .map(|_| DVec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)))
             .collect();
         let reposed = base.reposed(&moved, &triangles, &options);
+        prop_assert!(reposed.refitted());
         let fresh = Surface::new(&moved, &triangles, &options);
+        prop_assert!(!fresh.refitted());
         prop_assert_eq!(reposed.samples(), fresh.samples());
         prop_assert_eq!(reposed.diagonal(), fresh.diagonal());
         for p in queries {
@@ -598,6 +600,27 @@ fn reference_is_the_per_pose_two_sided_distance() {
     }
 }
 
+/// Other triangles than the template's cannot reuse its tree: `reposed` builds one, and
+/// answers as a fresh surface does.
+#[test]
+fn reposed_with_other_triangles_builds_anew() {
+    let strip = bending_strip();
+    let options = small_options();
+    let triangles = strip.vertex_triangles();
+    let posed = Pose::bind(2).skin_mesh(&strip);
+    let bind = Surface::new(&posed, &triangles, &options);
+    let fewer = &triangles[..triangles.len() / 2];
+    let half = bind.reposed(&posed, fewer, &options);
+    assert!(!half.refitted());
+    let fresh = Surface::new(&posed, fewer, &options);
+    let (q, u) = uv_sphere(6, 10, 0.3);
+    let other = Surface::new(&q, &u, &options);
+    assert_eq!(
+        two_sided(&half, &other, 1.0),
+        two_sided(&fresh, &other, 1.0)
+    );
+}
+
 /// On a mesh large enough for a deep tree, bent far from the pose the tree was built in, the
 /// refitted surface measures what a freshly built one does.
 #[test]
@@ -610,6 +633,7 @@ fn reposed_surface_measures_like_a_fresh_one() {
     for angle in [0.4, 1.2, 2.5] {
         let posed = bend(angle).skin_mesh(&strip);
         let reposed = bind.reposed(&posed, &triangles, &options);
+        assert!(reposed.refitted());
         let fresh = Surface::new(&posed, &triangles, &options);
         let other = Surface::new(&q, &u, &options);
         let (a, b) = (
