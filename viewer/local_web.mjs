@@ -1,7 +1,29 @@
-// What the viewer and tests/external/three_load.mjs share: Chromium flags for a headless,
-// offline browser, and serving files from a folder on 127.0.0.1. No side effects on import.
-import { createReadStream, statSync } from 'node:fs';
+// What the viewer and tests/external/three_load.mjs share on the Node side: where three.js and
+// playwright-core are installed, Chromium flags for a headless, offline browser, serving files
+// from a folder on 127.0.0.1, and keeping the browser's requests on that server. (What they
+// share inside the page is scene_tools.mjs.) No side effects on import.
+import { createReadStream, existsSync, statSync } from 'node:fs';
+import { createRequire } from 'node:module';
+import { fileURLToPath } from 'node:url';
 import path from 'node:path';
+
+export const VIEWER_DIR = path.dirname(fileURLToPath(import.meta.url));
+// One install of the pinned three.js and playwright-core (viewer/package-lock.json) serves the
+// viewer and tests/external alike, so the two cannot test against different versions.
+export const NODE_MODULES = path.join(VIEWER_DIR, 'node_modules');
+// three.js's package exports do not include package.json, so it is found by path.
+export const THREE_DIR = path.join(NODE_MODULES, 'three');
+
+/** Whether viewer/node_modules holds `name` (three is checked by the file the pages import). */
+export function installed(name) {
+  const marker = name === 'three' ? path.join('build', 'three.module.js') : 'package.json';
+  return existsSync(path.join(NODE_MODULES, name, marker));
+}
+
+/** `require(name)` from viewer/node_modules, whoever imports this module. */
+export function requireInstalled(name) {
+  return createRequire(path.join(VIEWER_DIR, 'package.json'))(name);
+}
 
 /** Headless Chromium on SwiftShader (no GPU) with every network service of its own off. */
 export const CHROMIUM_FLAGS = [
@@ -44,4 +66,29 @@ export function serveUnder(root, rel, res) {
 /** The request's path, or null when it is not valid percent-encoding. */
 export function requestPath(req) {
   try { return decodeURIComponent(new URL(req.url, 'http://x').pathname); } catch { return null; }
+}
+
+/** Serves what every page here loads: three.js under /three/ and /scene_tools.mjs. False for any other path. */
+export function serveShared(p, res) {
+  const m = /^\/three\/(.+)$/.exec(p);
+  if (m) serveUnder(THREE_DIR, m[1], res);
+  else if (p === '/scene_tools.mjs') serveUnder(VIEWER_DIR, 'scene_tools.mjs', res);
+  else return false;
+  return true;
+}
+
+/**
+ * Lets a Playwright page or context load only from `origin` (our own server) and the data:/blob:
+ * URLs the page makes itself; anything else is aborted and its URL pushed onto `blocked`, so a
+ * model that refers to the network fails here instead of depending on it. Other ports on
+ * 127.0.0.1 are blocked too: they are someone else's server.
+ */
+export async function allowOnlyLocal(target, origin, blocked = []) {
+  await target.route('**/*', (route) => {
+    const url = route.request().url();
+    if (url.startsWith(origin + '/') || url.startsWith('data:') || url.startsWith('blob:')) return route.continue();
+    blocked.push(url);
+    return route.abort('blockedbyclient');
+  });
+  return blocked;
 }

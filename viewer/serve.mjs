@@ -12,13 +12,12 @@
 // external buffers and textures works. Nothing is fetched from the network.
 import http from 'node:http';
 import { existsSync, statSync } from 'node:fs';
-import { createRequire } from 'node:module';
-import { fileURLToPath } from 'node:url';
 import path from 'node:path';
-import { CHROMIUM_FLAGS, requestPath, send404, serveUnder } from './local_web.mjs';
+import {
+  CHROMIUM_FLAGS, VIEWER_DIR as HERE, allowOnlyLocal, installed, requestPath, requireInstalled, send404, serveShared,
+  serveUnder,
+} from './local_web.mjs';
 
-const HERE = path.dirname(fileURLToPath(import.meta.url));
-const require = createRequire(import.meta.url);
 function die(msg, code = 2) {
   console.error(`serve.mjs: ${msg}`);
   process.exit(code);
@@ -45,9 +44,7 @@ function readHelp() {
 if (files.length !== 2) die(`give two files, the original and its LOD (got ${files.length}); ${readHelp()}`);
 for (const f of files) if (!existsSync(f) || !statSync(f).isFile()) die(`no such file: ${f}`);
 if (!(opt.port >= 0) || !(opt.time >= 0) || !(opt.clip >= 0) || opt.size.some((v) => !(v > 0))) die('bad --port/--time/--clip/--size');
-// three.js's package exports do not include package.json, so it is found by path.
-const THREE_DIR = path.join(HERE, 'node_modules', 'three');
-if (!existsSync(path.join(THREE_DIR, 'build', 'three.module.js'))) die('three.js is not installed: run `npm ci --prefix viewer` first');
+if (!installed('three')) die('three.js is not installed: run `npm ci --prefix viewer` first');
 
 const server = http.createServer((req, res) => {
   const p = requestPath(req);
@@ -55,7 +52,7 @@ const server = http.createServer((req, res) => {
   let m;
   if (p === '/' || p === '/index.html') return serveUnder(HERE, 'index.html', res);
   if (p === '/viewer.mjs') return serveUnder(HERE, 'viewer.mjs', res);
-  if ((m = /^\/three\/(.+)$/.exec(p))) return serveUnder(THREE_DIR, m[1], res);
+  if (serveShared(p, res)) return;
   if ((m = /^\/files\/([01])\/(.+)$/.exec(p))) return serveUnder(path.dirname(files[Number(m[1])]), m[2], res);
   return send404(res);
 });
@@ -79,16 +76,14 @@ server.listen(opt.screenshot ? 0 : opt.port, '127.0.0.1', async () => {
 async function screenshot(page) {
   const executablePath = process.env.CHROMIUM || '/usr/bin/chromium';
   if (!existsSync(executablePath)) throw new Error(`${executablePath} not found (Debian: apt-get install chromium)`);
-  let chromium;
-  try { ({ chromium } = require('playwright-core')); } catch {
-    throw new Error('playwright-core is not installed: run `npm ci --prefix viewer` first');
-  }
+  if (!installed('playwright-core')) throw new Error('playwright-core is not installed: run `npm ci --prefix viewer` first');
+  const { chromium } = requireInstalled('playwright-core');
   const browser = await chromium.launch({ executablePath, args: CHROMIUM_FLAGS });
   try {
     const tab = await browser.newPage({ viewport: { width: opt.size[0], height: opt.size[1] } });
     const errors = [];
     tab.on('pageerror', (e) => errors.push(String(e)));
-    await tab.route('**/*', (r) => (new URL(r.request().url()).hostname === '127.0.0.1' ? r.continue() : r.abort()));
+    await allowOnlyLocal(tab, new URL(page).origin);
     await tab.goto(page);
     await tab.waitForFunction(() => window.viewerState && (window.viewerState().ready || window.viewerState().error), null, { timeout: 120000 });
     let state = await tab.evaluate(() => window.viewerState());

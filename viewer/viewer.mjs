@@ -4,24 +4,13 @@
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
+import { bounds, countMeshes, coverage, framingCamera } from './scene_tools.mjs';
 
 const params = new URLSearchParams(location.search);
 const urls = [params.get('a'), params.get('b')];
 const $ = (id) => document.getElementById(id);
 const state = { ready: false, error: null, files: urls, triangles: [], skinnedMeshes: [], clips: [], clip: null, time: 0 };
 window.viewerState = () => JSON.parse(JSON.stringify(state));
-
-function triangles(scene) {
-  let n = 0, skinned = 0;
-  scene.traverse((o) => {
-    if (o.isMesh && o.geometry && !o.isPoints && !o.isLine) {
-      const g = o.geometry;
-      n += Math.floor((g.index ? g.index.count : g.attributes.position.count) / 3);
-      if (o.isSkinnedMesh) skinned++;
-    }
-  });
-  return [n, skinned];
-}
 
 function setup(gltf) {
   const scene = new THREE.Scene();
@@ -33,16 +22,6 @@ function setup(gltf) {
   return { gltf, scene, mixer: new THREE.AnimationMixer(gltf.scene), action: null };
 }
 
-function frame(scene) {
-  scene.updateMatrixWorld(true);
-  const box = new THREE.Box3();
-  scene.traverse((o) => {
-    if (o.isSkinnedMesh) { o.computeBoundingBox(); box.union(o.boundingBox.clone().applyMatrix4(o.matrixWorld)); }
-  });
-  if (box.isEmpty()) box.setFromObject(scene);
-  return box;
-}
-
 async function main() {
   if (!urls[0] || !urls[1]) throw new Error('give two files: ?a=ORIGINAL&b=LOD');
   const loader = new GLTFLoader();
@@ -52,7 +31,8 @@ async function main() {
   });
   const models = (await Promise.all(urls.map(load))).map(setup);
   for (const [i, m] of models.entries()) {
-    const [tris, skinned] = triangles(m.scene);
+    const counts = countMeshes(m.scene);
+    const tris = counts.triangles, skinned = counts.skinned.length;
     state.triangles.push(tris);
     state.skinnedMeshes.push(skinned);
     $(i ? 'lb' : 'la').textContent = `${i ? 'LOD' : 'original'}: ${names[i]}\n${tris.toLocaleString()} triangles, ${skinned} skinned meshes`;
@@ -68,14 +48,11 @@ async function main() {
   const renderer = new THREE.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
   renderer.setPixelRatio(window.devicePixelRatio);
   renderer.setScissorTest(true);
-  const box = frame(models[0].scene);
-  const size = box.getSize(new THREE.Vector3()), centre = box.getCenter(new THREE.Vector3());
-  const radius = Math.max(size.length() / 2, 1e-6);
-  const camera = new THREE.PerspectiveCamera(40, 1, radius / 100, radius * 100);
+  const extent = bounds(models[0].scene);
   // Far enough that the whole bind-pose box fits a half-width viewport, with room to move.
-  camera.position.copy(centre).add(new THREE.Vector3(0, radius * 0.4, radius * 3.2));
+  const camera = framingCamera(extent, 40, [0, 0.4, 3.2]);
   const controls = new OrbitControls(camera, canvas);
-  controls.target.copy(centre);
+  controls.target.copy(extent.centre);
   controls.update();
 
   let duration = 0;
@@ -98,26 +75,15 @@ async function main() {
     $('time').value = String(state.time);
     $('clock').textContent = `${state.time.toFixed(2)} s`;
   }
-  // Share of each half's pixels that are not background: a check that both models drew.
-  function coverage() {
-    const gl = renderer.getContext();
-    const [w, h] = [gl.drawingBufferWidth, gl.drawingBufferHeight];
-    const px = new Uint8Array(w * h * 4);
-    gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, px);
-    const ref = [0x2a, 0x2d, 0x30]; // the clear colour as the canvas holds it (sRGB bytes)
-    const lit = [0, 0];
-    for (let y = 0; y < h; y++) for (let x = 0; x < w; x++) {
-      const i = 4 * (y * w + x);
-      if (Math.abs(px[i] - ref[0]) + Math.abs(px[i + 1] - ref[1]) + Math.abs(px[i + 2] - ref[2]) > 24) lit[x < w / 2 ? 0 : 1]++;
-    }
-    return lit.map((n) => +(n / (w * h / 2)).toFixed(4));
-  }
+  // The clear colour as the canvas holds it (sRGB bytes): what an undrawn pixel reads as.
+  const BACKGROUND_BYTES = [0x2a, 0x2d, 0x30];
   window.viewerSetTime = (t) => {
     playing = false;
     $('play').textContent = 'play';
     setTime(t);
     draw();
-    state.coverage = coverage();
+    // Share of each half's pixels that are not background: a check that both models drew.
+    state.coverage = coverage(renderer.getContext(), BACKGROUND_BYTES, 24, 2);
     return window.viewerState();
   };
   window.viewerSetClip = (i) => { choose(i); draw(); return window.viewerState(); };

@@ -39,7 +39,9 @@ done
 
 missing=()
 command -v node >/dev/null || missing+=("node")
-[[ -d "$HERE/.node/node_modules/gltf-validator" && -d "$HERE/.node/node_modules/three" && -d "$HERE/.node/node_modules/playwright-core" ]] || missing+=("npm packages in $HERE/.node")
+[[ -d "$HERE/.node/node_modules/gltf-validator" ]] || missing+=("gltf-validator in $HERE/.node")
+VIEWER_MODULES="$(cd "$HERE/../../viewer" && pwd)/node_modules"
+[[ -d "$VIEWER_MODULES/three" && -d "$VIEWER_MODULES/playwright-core" ]] || missing+=("three/playwright-core in $VIEWER_MODULES")
 [[ -x "${CHROMIUM:-/usr/bin/chromium}" ]] || missing+=("${CHROMIUM:-/usr/bin/chromium}")
 [[ -x "$PY" ]] || missing+=("$PY")
 if [[ ${#missing[@]} -gt 0 ]]; then

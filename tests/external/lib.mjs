@@ -1,6 +1,7 @@
 // Shared helpers for the tests/external scripts.
-// The npm packages live in ./.node/node_modules (installed by setup.sh), not in a
-// node_modules beside the scripts, so they are resolved through createRequire.
+// gltf-validator lives in ./.node/node_modules (installed by setup.sh), not in a
+// node_modules beside the scripts, so it is resolved through createRequire. three.js and
+// playwright-core are the viewer's install (viewer/local_web.mjs resolves them).
 import { createRequire } from 'node:module';
 import { existsSync } from 'node:fs';
 import { fileURLToPath } from 'node:url';

@@ -5,13 +5,16 @@
 #   tests/external/setup.sh --force    reinstall the npm and Python parts
 #
 # Installs, all into git-ignored folders beside this script:
-#   .node/            npm packages pinned by package.json + package-lock.json (npm ci)
+#   .node/            gltf-validator, pinned by package.json + package-lock.json (npm ci)
 #   .venv-blender/    Python 3.11 venv with bpy + numpy<2 (requirements-blender.txt)
-# and, system-wide (apt_install.sh), Debian's `chromium` and the libraries bpy loads.
+# three.js and playwright-core, pinned by viewer/package-lock.json, into viewer/node_modules
+# (viewer/install.sh), and, system-wide (apt_install.sh), Debian's `chromium` and the
+# libraries bpy loads.
 set -euo pipefail
 
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 NODE_DIR="$HERE/.node"
+VIEWER_DIR="$(cd "$HERE/../../viewer" && pwd)"
 VENV_DIR="$HERE/.venv-blender"
 FORCE=0
 [[ "${1:-}" == "--force" ]] && FORCE=1
@@ -36,7 +39,7 @@ step "Chromium (Debian package) for three_load.mjs"
 info "/usr/bin/chromium: $(/usr/bin/chromium --version 2>/dev/null || echo '?')"
 
 # ---------------------------------------------------------------- npm
-step "npm packages (gltf-validator, three, playwright-core) into $NODE_DIR"
+step "npm package gltf-validator into $NODE_DIR"
 command -v node >/dev/null || die "node not found (Node >= 20 required)"
 command -v npm  >/dev/null || die "npm not found"
 NODE_MAJOR=$(node -p 'process.versions.node.split(".")[0]')
@@ -47,15 +50,24 @@ if [[ $FORCE -eq 0 && -f "$NODE_DIR/.stamp" && "$(cat "$NODE_DIR/.stamp")" == "$
 else
   rm -rf "$NODE_DIR"; mkdir -p "$NODE_DIR"
   cp "$HERE/package.json" "$HERE/package-lock.json" "$NODE_DIR/"
-  info "running: npm ci --prefix $NODE_DIR (playwright-core downloads no browser; we use /usr/bin/chromium)"
-  PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm ci --prefix "$NODE_DIR" --no-audit --no-fund --loglevel=error \
+  info "running: npm ci --prefix $NODE_DIR"
+  npm ci --prefix "$NODE_DIR" --no-audit --no-fund --loglevel=error \
     || die "npm ci failed (is the npm registry reachable? is package-lock.json in sync with package.json?)"
-  for p in gltf-validator three playwright-core; do
-    [[ -f "$NODE_DIR/node_modules/$p/package.json" ]] || die "npm package $p missing after install"
-    info "$p $(node -p "require('$NODE_DIR/node_modules/$p/package.json').version")"
-  done
+  [[ -f "$NODE_DIR/node_modules/gltf-validator/package.json" ]] || die "npm package gltf-validator missing after install"
+  info "gltf-validator $(node -p "require('$NODE_DIR/node_modules/gltf-validator/package.json').version")"
   echo "$WANT" > "$NODE_DIR/.stamp"
 fi
+
+# The viewer's install, not a second copy: three_load.mjs then checks the very three.js the
+# viewer shows models with (viewer/local_web.mjs resolves both from there).
+step "npm packages three, playwright-core into $VIEWER_DIR/node_modules"
+FORCE_ARG=(); [[ $FORCE -eq 1 ]] && FORCE_ARG=(--force)
+"$VIEWER_DIR/install.sh" "${FORCE_ARG[@]}" \
+  || die "viewer/install.sh failed (is the npm registry reachable? is viewer/package-lock.json in sync with viewer/package.json?)"
+for p in three playwright-core; do
+  [[ -f "$VIEWER_DIR/node_modules/$p/package.json" ]] || die "npm package $p missing in $VIEWER_DIR/node_modules"
+  info "$p $(node -p "require('$VIEWER_DIR/node_modules/$p/package.json').version")"
+done
 
 # ---------------------------------------------------------------- bpy venv
 step "Python venv with bpy (Blender as a module) into $VENV_DIR"

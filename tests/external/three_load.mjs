@@ -3,7 +3,7 @@
 //
 //   node three_load.mjs FILE... [--frames N] [--timeout SECONDS] [--screenshot DIR]
 //
-// Serves three.js (from .node/node_modules) and each file's folder from a local HTTP
+// Serves three.js (from viewer/node_modules) and each file's folder from a local HTTP
 // server on 127.0.0.1 (ephemeral port); an import map maps 'three' and 'three/addons/'.
 // For each file, in a fresh page: GLTFLoader.loadAsync, count SkinnedMesh / triangles /
 // bones / animations, play the first animation for N frames with an AnimationMixer and
@@ -21,8 +21,10 @@ import os from 'node:os';
 import { spawnSync } from 'node:child_process';
 import { fileURLToPath } from 'node:url';
 import path from 'node:path';
-import { NODE_MODULES, requireInstalled } from './lib.mjs';
-import { CHROMIUM_FLAGS, MIME, requestPath, send404, serveUnder } from '../../viewer/local_web.mjs';
+import {
+  CHROMIUM_FLAGS, MIME, NODE_MODULES, allowOnlyLocal, installed, requestPath, requireInstalled, send404, serveShared,
+  serveUnder,
+} from '../../viewer/local_web.mjs';
 
 const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
 
@@ -73,8 +75,13 @@ if (!IN_NETNS && NETNS_MODE !== '0') {
   }
   console.error('three_load: note: no network namespace available (unshare -n); relying on Chromium flags + request blocking');
 }
+for (const name of ['three', 'playwright-core']) {
+  if (!installed(name)) {
+    console.error(`error: npm package '${name}' not found in ${NODE_MODULES}; run tests/external/setup.sh first`);
+    process.exit(2);
+  }
+}
 const { chromium } = requireInstalled('playwright-core');
-const THREE_DIR = path.join(NODE_MODULES, 'three');
 
 // ------------------------------------------------------------------ HTTP server
 const roots = files.map((f) => path.dirname(path.resolve(f))); // /f/<i>/... -> roots[i]
@@ -85,11 +92,7 @@ const PAGE = `<!doctype html><html><head><meta charset="utf-8">
 <script type="module">
 import * as THREE from 'three';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
-
-function triCount(g) {
-  const n = g.index ? g.index.count : (g.attributes.position ? g.attributes.position.count : 0);
-  return Math.floor(n / 3);
-}
+import { bounds, countMeshes, coverage, framingCamera } from '/scene_tools.mjs';
 
 window.runOne = async (url, frames) => {
   const out = { warnings: [] };
@@ -97,24 +100,16 @@ window.runOne = async (url, frames) => {
   const gltf = await new GLTFLoader().loadAsync(url);
   out.loadMs = Math.round(performance.now() - t0);
   const scene = gltf.scene || gltf.scenes[0];
-  const boneSet = new Set(), skeletons = new Set(), skinned = [];
-  let meshes = 0, triangles = 0, skinnedTriangles = 0, boneNodes = 0;
-  scene.traverse((o) => {
-    if (o.isBone) boneNodes++;
-    if (o.isMesh && o.geometry) {
-      meshes++;
-      const t = (o.isPoints || o.isLine) ? 0 : triCount(o.geometry);
-      triangles += t;
-      if (o.isSkinnedMesh) {
-        skinned.push(o);
-        skinnedTriangles += t;
-        skeletons.add(o.skeleton);
-        for (const b of o.skeleton.bones) boneSet.add(b);
-        if (!o.geometry.attributes.skinIndex || !o.geometry.attributes.skinWeight)
-          out.warnings.push('SkinnedMesh without skinIndex/skinWeight: ' + o.name);
-      }
-    }
-  });
+  const { meshes, triangles, skinned, skinnedTriangles } = countMeshes(scene);
+  const boneSet = new Set(), skeletons = new Set();
+  let boneNodes = 0;
+  scene.traverse((o) => { if (o.isBone) boneNodes++; });
+  for (const o of skinned) {
+    skeletons.add(o.skeleton);
+    for (const b of o.skeleton.bones) boneSet.add(b);
+    if (!o.geometry.attributes.skinIndex || !o.geometry.attributes.skinWeight)
+      out.warnings.push('SkinnedMesh without skinIndex/skinWeight: ' + o.name);
+  }
   Object.assign(out, {
     skinnedMeshes: skinned.length, skinnedTriangles, meshes, triangles,
     bones: boneSet.size, boneNodes, skeletons: skeletons.size,
@@ -130,18 +125,11 @@ window.runOne = async (url, frames) => {
   out.webgl = dbg ? gl.getParameter(dbg.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER);
   renderer.debug.checkShaderErrors = true;
 
-  scene.updateMatrixWorld(true);
-  const box = new THREE.Box3();
-  for (const m of skinned) { m.computeBoundingBox(); box.union(m.boundingBox.clone().applyMatrix4(m.matrixWorld)); }
-  if (box.isEmpty()) box.setFromObject(scene);
-  const size = box.getSize(new THREE.Vector3()), center = box.getCenter(new THREE.Vector3());
-  const radius = Math.max(size.length() / 2, 1e-6);
-  const camera = new THREE.PerspectiveCamera(45, 1, radius / 100, radius * 100);
-  camera.position.copy(center).add(new THREE.Vector3(0, 0, radius * 2.6));
-  camera.lookAt(center);
+  const extent = bounds(scene);
+  const camera = framingCamera(extent, 45, [0, 0, 2.6]);
   scene.add(new THREE.AmbientLight(0xffffff, 1.5));
   const sun = new THREE.DirectionalLight(0xffffff, 2); sun.position.set(1, 2, 3); scene.add(sun);
-  out.restSize = size.toArray().map((v) => +v.toPrecision(4));
+  out.restSize = extent.size.toArray().map((v) => +v.toPrecision(4));
 
   const mixer = new THREE.AnimationMixer(scene);
   let clip = null;
@@ -164,12 +152,9 @@ window.runOne = async (url, frames) => {
     const bm = m.skeleton.boneMatrices;
     for (let i = 0; i < bm.length; i++) if (!Number.isFinite(bm[i])) throw new Error('non-finite bone matrix in ' + m.name);
   }
-  // Rough "did it draw anything" measure: fraction of non-black pixels in the last frame.
-  const px = new Uint8Array(256 * 256 * 4);
-  gl.readPixels(0, 0, 256, 256, gl.RGBA, gl.UNSIGNED_BYTE, px);
-  let lit = 0;
-  for (let i = 0; i < px.length; i += 4) if (px[i] | px[i + 1] | px[i + 2]) lit++;
-  out.coverage = +(lit / (256 * 256)).toFixed(4);
+  // Rough "did it draw anything" measure: fraction of non-black pixels in the last frame
+  // (the renderer clears to black).
+  out.coverage = coverage(gl, [0, 0, 0], 0)[0];
   const info = renderer.info;
   out.drawCalls = info.render.calls;
   out.renderedTriangles = info.render.triangles;
@@ -187,8 +172,8 @@ const server = http.createServer((req, res) => {
     return res.end(PAGE);
   }
   if (u === '/favicon.ico') { res.writeHead(204); return res.end(); }
+  if (serveShared(u, res)) return;
   let m;
-  if ((m = u.match(/^\/three\/(.+)$/))) return serveUnder(THREE_DIR, m[1], res);
   if ((m = u.match(/^\/f\/(\d+)\/(.+)$/)) && roots[+m[1]]) return serveUnder(roots[+m[1]], m[2], res);
   return send404(res);
 });
@@ -210,13 +195,7 @@ try {
   rmSync(profile, { recursive: true, force: true });
   process.exit(2);
 }
-const blocked = [];
-await context.route('**/*', (route) => {
-  const url = route.request().url();
-  if (url.startsWith(ORIGIN + '/') || url.startsWith('data:') || url.startsWith('blob:')) return route.continue();
-  blocked.push(url);
-  return route.abort('blockedbyclient');
-});
+const blocked = await allowOnlyLocal(context, ORIGIN);
 if (shotDir) mkdirSync(shotDir, { recursive: true });
 
 let failed = false;
