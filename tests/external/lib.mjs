@@ -18,7 +18,3 @@ export function requireInstalled(name) {
   }
   return createRequire(path.join(NODE_DIR, 'package.json'))(name);
 }
-
-export function installedVersion(name) {
-  return createRequire(path.join(NODE_DIR, 'package.json'))(`${name}/package.json`).version;
-}

@@ -777,12 +777,8 @@ fn meshes_held_up_above_their_target_are_named() {
     let dir = Scratch::new("held-up");
     let input = models.join("RobotExpressive.glb");
     let out = dir.path("lod.glb");
-    let v = run_json(
-        "simplify",
-        &input,
-        &out,
-        &["--ratio", "0.1", "--method", "static", "--samples", "500"],
-    );
+    let options = ["--ratio", "0.1", "--method", "static", "--samples", "500"];
+    let v = run_json("simplify", &input, &out, &options);
     let warnings: Vec<&str> = v["warnings"]
         .as_array()
         .unwrap()
@@ -810,18 +806,7 @@ fn meshes_held_up_above_their_target_are_named() {
     assert!(held_up >= 2, "the hands should be held up: {warnings:?}");
     let stops = warnings.iter().filter(|w| w.contains("stopped at")).count();
     assert_eq!(stops, held_up, "{warnings:?}");
-    let r = skinlod(&[
-        "simplify",
-        p(&input),
-        "-o",
-        p(&out),
-        "--ratio",
-        "0.1",
-        "--method",
-        "static",
-        "--samples",
-        "500",
-    ]);
+    let r = skinlod(&[&["simplify", p(&input), "-o", p(&out)][..], &options].concat());
     assert!(r.ok, "{}", r.stderr);
     for w in warnings.iter().filter(|w| w.contains("stopped at")) {
         assert!(r.stderr.contains(&format!("note: {w}")), "{}", r.stderr);

@@ -193,9 +193,11 @@ fn check_poses(e: &Expect, a: &Asset) {
     }
 }
 
-/// An upper bound on the distinct poses a file's clips can give, read from the document
-/// alone: a STEP sampler holds one value per keyframe, while any interpolating sampler with
-/// two keys moves continuously (unbounded).
+/// The distinct poses a file's clips can give, read from the document alone: a STEP sampler
+/// holds one value per keyframe, while any interpolating sampler with two keys moves
+/// continuously (unbounded). A clip counts its longest sampler's keys, which bounds its poses
+/// when its samplers share their key times (as exporters write them, Ely included); it is not
+/// a bound for STEP channels keyed at different instants.
 fn clip_poses_at_most(a: &Asset) -> usize {
     use gltf::json::animation::Interpolation;
     let doc = a.document();
