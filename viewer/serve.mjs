@@ -7,7 +7,7 @@
 //       [--size 1280x640]: renders one frame in headless Chromium (/usr/bin/chromium, or
 //       $CHROMIUM), writes the PNG and prints the viewer's state as JSON
 //
-// Install once: npm ci --prefix viewer (three.js and playwright-core, pinned by
+// Install once: viewer/install.sh (three.js and playwright-core, pinned by
 // viewer/package-lock.json). Files are served from their own folders, so a .gltf with
 // external buffers and textures works. Nothing is fetched from the network.
 import http from 'node:http';
@@ -44,7 +44,7 @@ function readHelp() {
 if (files.length !== 2) die(`give two files, the original and its LOD (got ${files.length}); ${readHelp()}`);
 for (const f of files) if (!existsSync(f) || !statSync(f).isFile()) die(`no such file: ${f}`);
 if (!(opt.port >= 0) || !(opt.time >= 0) || !(opt.clip >= 0) || opt.size.some((v) => !(v > 0))) die('bad --port/--time/--clip/--size');
-if (!installed('three')) die('three.js is not installed: run `npm ci --prefix viewer` first');
+if (!installed('three')) die('three.js is not installed: run viewer/install.sh first');
 
 const server = http.createServer((req, res) => {
   const p = requestPath(req);
@@ -76,7 +76,7 @@ server.listen(opt.screenshot ? 0 : opt.port, '127.0.0.1', async () => {
 async function screenshot(page) {
   const executablePath = process.env.CHROMIUM || '/usr/bin/chromium';
   if (!existsSync(executablePath)) throw new Error(`${executablePath} not found (Debian: apt-get install chromium)`);
-  if (!installed('playwright-core')) throw new Error('playwright-core is not installed: run `npm ci --prefix viewer` first');
+  if (!installed('playwright-core')) throw new Error('playwright-core is not installed: run viewer/install.sh first');
   const { chromium } = requireInstalled('playwright-core');
   const browser = await chromium.launch({ executablePath, args: CHROMIUM_FLAGS });
   try {
