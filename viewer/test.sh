@@ -28,8 +28,8 @@ if (s.skinnedMeshes.join() !== '1,1') fail('both sides must be skinned');
 if (s.clips.join() !== 'fit,heldout' || s.clip !== 'fit' || s.time !== 0.5) fail('clip and time');
 if (!(s.coverage[0] > 0.01 && s.coverage[1] > 0.01)) fail('a side drew nothing');
 // The creature is long and thin: each side covers about 3.5% of its half. Were the background
-// reference wrong, every pixel would count as drawn (coverage 1); 0.25 is 7 times what it is,
-// far from 1, and below the ~0.6 that even a ball filling its framing sphere would reach.
+// reference wrong, every pixel would count as drawn (coverage 1); 0.25 is 7 times what it is
+// and far from 1.
 if (!(s.coverage[0] < 0.25 && s.coverage[1] < 0.25)) fail('coverage implausibly high: is the background reference wrong?');
 if (Math.abs(s.coverage[0] - s.coverage[1]) > 0.5 * s.coverage[0]) fail('the LOD covers a very different area');
 if (!(fs.statSync(s.screenshot).size > 10000)) fail('screenshot');
