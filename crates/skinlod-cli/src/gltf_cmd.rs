@@ -12,7 +12,7 @@ use serde::Serialize;
 use skinlod::metric::{MetricOptions, Reference, Summary};
 use skinlod::{Method, SimplifyOptions, SkinnedMesh, Target};
 use skinlod_gltf::{
-    Asset, ClipSelector, LoadOptions, NormalPolicy, Part, PoseOptions, SampledPoses,
+    Asset, ClipSelector, JoinedParts, LoadOptions, NormalPolicy, Part, PoseOptions, SampledPoses,
 };
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -229,6 +229,9 @@ struct PartRecord {
     name: String,
     kind: &'static str,
     method: &'static str,
+    /// The other meshes simplified together with this one, because they share a border
+    /// (empty for most meshes).
+    simplified_with: Vec<usize>,
     /// One entry per glTF primitive of the mesh.
     primitives: Vec<PrimitiveRecord>,
     triangles_in: usize,
@@ -285,19 +288,23 @@ struct LodsRecord {
     warnings: Vec<String>,
 }
 
-/// What every part needs: its poses and its simplifier options.
+/// What every part needs: its poses and its simplifier options, and the parts of its group.
 struct Prepared {
     poses: SampledPoses,
     options: SimplifyOptions,
+    members: Vec<usize>,
 }
 
-/// Samples every part's poses and sets its options; prints the notes this gives (generated
-/// poses) unless quiet.
-fn prepare(
-    asset: &Asset,
-    common: &CommonArgs,
-    warnings: &mut Vec<String>,
-) -> Result<Vec<Prepared>> {
+/// The parts to simplify together ([`skinlod_gltf::welded_groups`]: meshes that share a
+/// border), with `prepared[part]` for every part; the parts of one group share its poses.
+struct Plan {
+    groups: Vec<JoinedParts>,
+    prepared: Vec<Prepared>,
+}
+
+/// Groups the parts, samples every group's poses and sets its options; prints the notes
+/// this gives (generated poses) unless quiet.
+fn prepare(asset: &Asset, common: &CommonArgs, warnings: &mut Vec<String>) -> Result<Plan> {
     let n_warn = warnings.len();
     let pose_options = common.poses.options();
     let (method, max_error) = (common.method, common.max_error);
@@ -306,12 +313,15 @@ fn prepare(
     } else {
         common.max_influences
     };
-    let mut out = Vec::with_capacity(asset.parts.len());
-    for (i, part) in asset.parts.iter().enumerate() {
-        let poses = skinlod_gltf::sample_poses(asset, i, &pose_options)?;
+    let mut groups = Vec::new();
+    let mut prepared: Vec<Option<Prepared>> = (0..asset.parts.len()).map(|_| None).collect();
+    for members in skinlod_gltf::welded_groups(asset) {
+        let joined = JoinedParts::new(asset, &members)?;
+        let part = &joined.part;
+        let poses = skinlod_gltf::sample_poses_of(asset, part, &pose_options)?;
         if !part.is_rigid() {
             for n in poses.notes.iter().filter(|n| n.contains("generated")) {
-                warnings.push(format!("mesh {} '{}': {n}", part.mesh_index, part.name));
+                warnings.push(format!("{}: {n}", group_label(asset, &members)));
             }
         }
         let options = SimplifyOptions {
@@ -324,10 +334,42 @@ fn prepare(
             max_error,
             ..Default::default()
         };
-        out.push(Prepared { poses, options });
+        if members.len() > 1 {
+            warnings.push(format!(
+                "{} share a border: simplified together, with one budget, so that the border stays closed in every pose",
+                group_label(asset, &members)
+            ));
+        }
+        for &m in &members {
+            prepared[m] = Some(Prepared {
+                poses: poses.clone(),
+                options: options.clone(),
+                members: members.clone(),
+            });
+        }
+        groups.push(joined);
     }
     print_notes(common.quiet, warnings, n_warn);
-    Ok(out)
+    Ok(Plan {
+        groups,
+        prepared: prepared
+            .into_iter()
+            .map(|p| p.expect("welded_groups lists every part"))
+            .collect(),
+    })
+}
+
+/// `mesh 3 'Hand'`, or for meshes simplified together `meshes 3 'Hand' and 4 'Palm'`.
+fn group_label(asset: &Asset, members: &[usize]) -> String {
+    let named: Vec<String> = members
+        .iter()
+        .map(|&m| format!("{} '{}'", asset.parts[m].mesh_index, asset.parts[m].name))
+        .collect();
+    match named.split_last() {
+        Some((last, [])) => format!("mesh {last}"),
+        Some((last, rest)) => format!("meshes {} and {last}", rest.join(", ")),
+        None => String::new(),
+    }
 }
 
 /// A part's original, prepared once for measuring any number of its LODs: the whole mesh,
@@ -426,6 +468,12 @@ fn part_record(
         name: part.name.clone(),
         kind: if part.is_rigid() { "rigid" } else { "skinned" },
         method: prep.options.method.name(),
+        simplified_with: prep
+            .members
+            .iter()
+            .map(|&m| asset.parts[m].mesh_index)
+            .filter(|&m| m != part.mesh_index)
+            .collect(),
         primitives,
         triangles_in: part.mesh.triangle_count(),
         triangles_out: out.triangle_count(),
@@ -438,12 +486,13 @@ fn part_record(
     }
 }
 
-/// Simplifies every part through `targets` in one pass per part (rigid parts against the
-/// bind pose alone, with the static method `prepare` chose), advancing `bar`, and notes the
-/// parts that stopped above their share. Returns `levels[part][level]`.
+/// Simplifies every group of parts through `targets` in one pass per group, each part to its
+/// own share of each target (rigid parts against the bind pose alone, with the static method
+/// `prepare` chose), advancing `bar`, and notes the parts that stopped above their share.
+/// Returns `levels[part][level]`.
 fn simplify_parts(
     asset: &Asset,
-    prepared: &[Prepared],
+    plan: &Plan,
     targets: &[Target],
     common: &CommonArgs,
     bar: &indicatif::ProgressBar,
@@ -452,17 +501,20 @@ fn simplify_parts(
     let n_short = warnings.len();
     let total = asset.triangle_count().max(1);
     let mut done = 0usize;
-    let mut levels = Vec::with_capacity(asset.parts.len());
-    for (part, prep) in asset.parts.iter().zip(prepared) {
+    let mut levels: Vec<Vec<SkinnedMesh>> = vec![Vec::new(); asset.parts.len()];
+    for group in &plan.groups {
+        let part = &group.part;
+        let prep = &plan.prepared[group.members[0]];
         let tris = part.mesh.triangle_count();
         let fit: &[skinlod::Pose] = if part.is_rigid() {
             &[]
         } else {
             &prep.poses.poses.fit
         };
-        let chain = skinlod::simplify_chain_with_progress(
+        let chain = skinlod::simplify_parts_chain(
             &part.mesh,
             fit,
+            group.parts(),
             targets,
             &prep.options,
             &mut |f| {
@@ -470,36 +522,51 @@ fn simplify_parts(
                 bar.set_position((at * progress::SCALE as f64) as u64);
             },
         )
-        .with_context(|| format!("simplifying mesh {} '{}'", part.mesh_index, part.name))?;
+        .with_context(|| format!("simplifying {}", group_label(asset, &group.members)))?;
         done += tris;
         for (lod, &t) in chain.iter().zip(targets) {
-            note_short_stop(part, lod, t, common, warnings);
+            note_short_stop(asset, &group.members, lod, t, common, warnings);
+            for (&m, share) in group.members.iter().zip(group.split(lod)) {
+                levels[m].push(share);
+            }
         }
-        levels.push(chain);
     }
     bar.suspend(|| print_notes(common.quiet, warnings, n_short));
     Ok(levels)
 }
 
-/// Says so when a mesh stopped well above its share of the target: the file is then larger
-/// than asked, and the user should know which mesh holds it up and why.
+/// Says so when a mesh, or a group of meshes simplified together, stopped well above its
+/// share of the target: the file is then larger than asked, and the user should know which
+/// mesh holds it up and why. (Within a group the meshes share one budget, so one may keep
+/// more than its own share while another keeps less; only the group's total is a promise.)
 fn note_short_stop(
-    part: &Part,
+    asset: &Asset,
+    members: &[usize],
     out: &SkinnedMesh,
     target: Target,
     common: &CommonArgs,
     warnings: &mut Vec<String>,
 ) {
-    let n = part.mesh.triangle_count();
-    let want = target.triangles(n);
+    let n: usize = members
+        .iter()
+        .map(|&m| asset.parts[m].mesh.triangle_count())
+        .sum();
+    let want: usize = members
+        .iter()
+        .map(|&m| target.triangles(asset.parts[m].mesh.triangle_count()))
+        .sum();
     // A collapse removes one or two triangles, so stopping one or two above is on target.
     if common.max_error.is_some() || out.triangle_count() <= want + 2 {
         return;
     }
+    let together = if members.len() > 1 {
+        " (simplified together: they share a border)"
+    } else {
+        ""
+    };
     warnings.push(format!(
-        "mesh {} '{}': stopped at {} triangles of {n} (asked for {want}): every collapse left would tear a border, a UV or normal seam or a material border, or fold a triangle over",
-        part.mesh_index,
-        part.name,
+        "{}{together}: stopped at {} triangles of {n} (asked for {want}): every collapse left would tear a border, a UV or normal seam or a material border, or fold a triangle over",
+        group_label(asset, members),
         out.triangle_count()
     ));
 }
@@ -627,12 +694,13 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
         (None, None) if args.common.max_error.is_some() => 0.0,
         (None, None) => 0.5,
     };
-    let prepared = prepare(&asset, &args.common, &mut warnings)?;
+    let plan = prepare(&asset, &args.common, &mut warnings)?;
+    let prepared = &plan.prepared;
 
     let bar = progress::bar(args.common.quiet, "simplifying");
     let outputs: Vec<SkinnedMesh> = simplify_parts(
         &asset,
-        &prepared,
+        &plan,
         &[Target::Ratio(ratio)],
         &args.common,
         &bar,
@@ -643,7 +711,7 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
     .collect();
     bar.set_message("measuring");
     let mut parts = Vec::with_capacity(outputs.len());
-    for ((part, prep), out) in asset.parts.iter().zip(&prepared).zip(&outputs) {
+    for ((part, prep), out) in asset.parts.iter().zip(prepared).zip(&outputs) {
         let reference = PartReference::new(part, prep, args.common.samples);
         parts.push(part_record(&asset, part, prep, out, &reference));
     }
@@ -709,7 +777,8 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
     if total == 0 {
         bail!("{}: no triangles to simplify", args.input.display());
     }
-    let prepared = prepare(&asset, &args.common, &mut warnings)?;
+    let plan = prepare(&asset, &args.common, &mut warnings)?;
+    let prepared = &plan.prepared;
     let stem = args
         .input
         .file_stem()
@@ -725,25 +794,18 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
 
     let bar = progress::bar(args.common.quiet, "simplifying");
     // levels[part][lod]
-    let levels = simplify_parts(
-        &asset,
-        &prepared,
-        &targets,
-        &args.common,
-        &bar,
-        &mut warnings,
-    )?;
+    let levels = simplify_parts(&asset, &plan, &targets, &args.common, &bar, &mut warnings)?;
     bar.set_message("measuring");
     let references: Vec<PartReference> = asset
         .parts
         .iter()
-        .zip(&prepared)
+        .zip(prepared)
         .map(|(part, prep)| PartReference::new(part, prep, args.common.samples))
         .collect();
     let mut lods = Vec::with_capacity(targets.len());
     for (l, path) in paths.iter().enumerate() {
         let mut parts = Vec::with_capacity(asset.parts.len());
-        for (p, (part, prep)) in asset.parts.iter().zip(&prepared).enumerate() {
+        for (p, (part, prep)) in asset.parts.iter().zip(prepared).enumerate() {
             parts.push(part_record(
                 &asset,
                 part,

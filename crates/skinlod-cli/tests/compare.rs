@@ -189,6 +189,8 @@ struct Layout {
     clips: Clips,
     /// The rigid meshes' parent node transform (JSON TRS fields).
     parent: Value,
+    /// Skinned meshes each get their own copy of the skin (as some exporters write it).
+    skin_copies: bool,
 }
 
 fn quat(axis: DVec3, deg: f64) -> [f32; 4] {
@@ -268,7 +270,8 @@ fn write_glb(path: &Path, layout: &Layout) {
             json!({"name": "j1", "translation": [0.0, JOINT1_Y, 0.0]}),
         ];
         for m in 0..n {
-            nodes.push(json!({"name": format!("body{m}"), "mesh": m, "skin": 0}));
+            let skin = if layout.skin_copies { m } else { 0 };
+            nodes.push(json!({"name": format!("body{m}"), "mesh": m, "skin": skin}));
         }
         #[rustfmt::skip]
         let ibm: Vec<f32> = vec![
@@ -281,7 +284,11 @@ fn write_glb(path: &Path, layout: &Layout) {
         roots.extend(2..2 + n);
         doc["nodes"] = json!(nodes);
         doc["scenes"] = json!([{"nodes": roots}]);
-        doc["skins"] = json!([{"joints": [0, 1], "inverseBindMatrices": ibm}]);
+        let copies = if layout.skin_copies { n.max(1) } else { 1 };
+        doc["skins"] = json!(vec![
+            json!({"joints": [0, 1], "inverseBindMatrices": ibm});
+            copies
+        ]);
         let mut anims = Vec::new();
         let key = |bin: &mut Bin, times: [f32; 2], node: usize, path: &str, v: Vec<f32>| {
             let input = bin.floats(
@@ -369,6 +376,7 @@ fn skinned(meshes: Vec<Vec<Prim>>, clips: Clips) -> Layout {
         skinned: true,
         clips,
         parent: json!({}),
+        skin_copies: false,
     }
 }
 
@@ -529,6 +537,7 @@ fn coarse_sphere_is_within_the_sagitta_bound() {
             skinned: false,
             clips: Clips::None,
             parent: parent.clone(),
+            skin_copies: false,
         };
         write_glb(path, &layout);
     }
@@ -688,6 +697,7 @@ fn an_empty_scene_is_infinitely_far_or_an_error() {
         skinned: false,
         clips: Clips::None,
         parent: json!({}),
+        skin_copies: false,
     };
     write_glb(&sphere, &rigid(vec![vec![whole(&g)]]));
     write_glb(&empty, &rigid(vec![]));
@@ -766,16 +776,17 @@ fn extreme_targets_keep_every_mesh() {
     assert!(out.is_file());
 }
 
-/// A mesh that cannot reach its share of the target is named, with where it stopped, in the
-/// JSON's warnings and on stderr, and no other mesh is: RobotExpressive's two 124-triangle
-/// hands stop at their border floor at `--ratio 0.1` (every vertex on one of six open loops).
+/// A mesh, or a group of meshes simplified together, that cannot reach its share of the
+/// target is named, with where it stopped, in the JSON's warnings and on stderr, and no other
+/// is: at `--ratio 0.1` most of KayKit's meshes stop at their seam floor (a fifth of their
+/// vertices are UV-seam junctions), its head and face among them, which share a border.
 #[test]
 fn meshes_held_up_above_their_target_are_named() {
     let Some(models) = models_dir() else {
         return;
     };
     let dir = Scratch::new("held-up");
-    let input = models.join("RobotExpressive.glb");
+    let input = models.join("KayKitMannequin/manny_med_mod.gltf");
     let out = dir.path("lod.glb");
     let options = ["--ratio", "0.1", "--method", "static", "--samples", "500"];
     let v = run_json("simplify", &input, &out, &options);
@@ -785,31 +796,80 @@ fn meshes_held_up_above_their_target_are_named() {
         .iter()
         .map(|w| w.as_str().unwrap())
         .collect();
-    let mut held_up = 0;
+    // Meshes by group (a mesh and the meshes simplified with it): names and triangle counts.
+    let mut groups: std::collections::BTreeMap<Vec<u64>, (Vec<String>, u64, u64, u64)> =
+        Default::default();
     for part in v["parts"].as_array().unwrap() {
-        let (name, n, got) = (
-            part["name"].as_str().unwrap(),
-            part["triangles_in"].as_u64().unwrap(),
-            part["triangles_out"].as_u64().unwrap(),
-        );
-        let want = (n as f64 * 0.1).round() as u64;
-        let line = format!("'{name}': stopped at {got} triangles of {n} (asked for {want})");
-        let named = warnings.iter().any(|w| w.contains(&line));
+        let mut members: Vec<u64> = part["simplified_with"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|m| m.as_u64().unwrap())
+            .collect();
+        members.push(part["mesh"].as_u64().unwrap());
+        members.sort_unstable();
+        let n = part["triangles_in"].as_u64().unwrap();
+        let g = groups.entry(members).or_default();
+        g.0.push(format!("'{}'", part["name"].as_str().unwrap()));
+        g.1 += n;
+        g.2 += (n as f64 * 0.1).round() as u64;
+        g.3 += part["triangles_out"].as_u64().unwrap();
+    }
+    let (mut held_up, mut groups_held_up) = (0, 0);
+    for (members, (names, n, want, got)) in &groups {
+        let line = format!("stopped at {got} triangles of {n} (asked for {want})");
+        let named = warnings
+            .iter()
+            .any(|w| w.contains(&line) && names.iter().all(|name| w.contains(name.as_str())));
         // One or two above is on target: a collapse removes one or two triangles.
         assert_eq!(
             named,
-            got > want + 2,
-            "{name}: {got} of {n}, warnings {warnings:?}"
+            *got > want + 2,
+            "{names:?}: {got} of {n}, warnings {warnings:?}"
         );
         held_up += usize::from(named);
+        groups_held_up += usize::from(named && members.len() > 1);
     }
-    assert!(held_up >= 2, "the hands should be held up: {warnings:?}");
+    assert!(held_up >= 4, "most meshes should be held up: {warnings:?}");
+    assert_eq!(groups_held_up, 1, "the head and face: {warnings:?}");
     let stops = warnings.iter().filter(|w| w.contains("stopped at")).count();
     assert_eq!(stops, held_up, "{warnings:?}");
     let r = skinlod(&[&["simplify", p(&input), "-o", p(&out)][..], &options].concat());
     assert!(r.ok, "{}", r.stderr);
     for w in warnings.iter().filter(|w| w.contains("stopped at")) {
         assert!(r.stderr.contains(&format!("note: {w}")), "{}", r.stderr);
+    }
+}
+
+/// RobotExpressive's hands are two meshes each, with a copy of the skin each, that make up a
+/// closed surface: it stays closed in the LOD, whatever the method.
+#[test]
+fn robot_hands_stay_closed() {
+    let Some(models) = models_dir() else {
+        return;
+    };
+    let dir = Scratch::new("robot-welded");
+    let input = models.join("RobotExpressive.glb");
+    let orig = skinlod_gltf::load(&input).unwrap();
+    let hand = |a: &skinlod_gltf::Asset, name: &str| {
+        let i = |n: String| a.parts.iter().position(|p| p.name == n).unwrap();
+        [i(format!("{name}_1")), i(format!("{name}_2"))]
+    };
+    for name in ["HandR", "HandL"] {
+        assert_eq!(
+            open_edges_of(&orig, &hand(&orig, name)),
+            0,
+            "{name} in the input"
+        );
+    }
+    for method in ["static", "mohr", "articulated"] {
+        let out = dir.path(&format!("{method}.glb"));
+        let options = ["--ratio", "0.1", "--method", method, "--samples", "500"];
+        run_json("simplify", &input, &out, &options);
+        let lod = skinlod_gltf::load(&out).unwrap();
+        for name in ["HandR", "HandL"] {
+            assert_eq!(open_edges_of(&lod, &hand(&lod, name)), 0, "{method} {name}");
+        }
     }
 }
 
@@ -958,7 +1018,9 @@ fn lods_writes_each_level_as_simplify_would() {
 /// in the folder, found by `shared_model_files`), by skinlod's own metric, with the two
 /// exceptions the README explains: BrainStem, skinned rigidly (every triangle on one bone),
 /// where every method is the same QEM and the files are byte-identical, and RobotExpressive,
-/// decided at its hands' border floor, where articulated must stay within 1% of static.
+/// decided by its hands (two meshes each, simplified together to 27 of 272 triangles, where
+/// a handful of collapses decide and articulated is behind), where articulated must stay
+/// within 5% of static.
 #[test]
 fn articulated_beats_static_on_the_animated_characters() {
     let Some(models) = models_dir() else {
@@ -986,11 +1048,131 @@ fn articulated_beats_static_on_the_animated_characters() {
         let (a, a_bytes) = run(&input, "articulated");
         match name.as_str() {
             "BrainStem.glb" => assert!(a == s && a_bytes == s_bytes, "{name}: {a} vs {s}"),
-            "RobotExpressive.glb" => assert!(a < 1.01 * s, "{name}: {a} vs {s}"),
+            "RobotExpressive.glb" => assert!(a < 1.05 * s, "{name}: {a} vs {s}"),
             _ => assert!(a < s, "{name}: articulated {a} vs static {s}"),
         }
         animated.push(name);
     }
     // The folder this was written against: 8 of its 9 models have a clip (KayKit has none).
     assert!(animated.len() >= 8, "only {animated:?} have animations");
+}
+
+/// Edges of the meshes of a file, all together and keyed by their rest end points, that
+/// fewer or more than two triangles use: none where the meshes make up a closed surface
+/// without cracks.
+fn open_edges(file: &Path) -> usize {
+    let asset = skinlod_gltf::load(file).unwrap();
+    open_edges_of(&asset, &(0..asset.parts.len()).collect::<Vec<_>>())
+}
+
+/// [`open_edges`] of some of the asset's meshes.
+fn open_edges_of(asset: &skinlod_gltf::Asset, parts: &[usize]) -> usize {
+    let mut count: std::collections::HashMap<[[u64; 3]; 2], usize> = Default::default();
+    for &p in parts {
+        let m = &asset.parts[p].mesh;
+        for t in 0..m.triangle_count() {
+            let v = m.triangle_vertices(t);
+            for k in 0..3 {
+                let key = |i: u32| m.positions[i as usize].to_array().map(f64::to_bits);
+                let (a, b) = (key(v[k]), key(v[(k + 1) % 3]));
+                *count.entry([a.min(b), a.max(b)]).or_default() += 1;
+            }
+        }
+    }
+    count.values().filter(|&&n| n != 2).count()
+}
+
+/// A closed sphere written as two meshes that meet at the equator (skinned with one skin,
+/// with a copy of the skin each, or rigid under one node) stays closed in every LOD: the two
+/// meshes are simplified together, the JSON and a note say so, and the file keeps the
+/// budget. The same halves simplified as separate files open at the equator, which shows the
+/// check can fail.
+#[test]
+fn meshes_that_share_a_border_stay_welded() {
+    let dir = Scratch::new("welded");
+    let g = uv_sphere(1.0, 48, 24);
+    let n = g.triangles.len();
+    let halves = || vec![vec![prim(&g, 0..n / 2)], vec![prim(&g, n / 2..n)]];
+    let layouts = [
+        ("one-skin", skinned(halves(), Clips::SpinBend)),
+        (
+            "skin-copies",
+            Layout {
+                skin_copies: true,
+                ..skinned(halves(), Clips::SpinBend)
+            },
+        ),
+        (
+            "rigid",
+            Layout {
+                meshes: halves(),
+                skinned: false,
+                clips: Clips::None,
+                parent: json!({"translation": [1.0, 2.0, 3.0]}),
+                skin_copies: false,
+            },
+        ),
+    ];
+    for (name, layout) in &layouts {
+        let input = dir.path(&format!("{name}.glb"));
+        write_glb(&input, layout);
+        assert_eq!(open_edges(&input), 0, "{name}: the input is closed");
+        for method in ["static", "articulated"] {
+            let out = dir.path(&format!("{name}-{method}.glb"));
+            let v = run_json(
+                "simplify",
+                &input,
+                &out,
+                &["--ratio", "0.1", "--method", method],
+            );
+            assert_eq!(open_edges(&out), 0, "{name} {method}: the LOD cracked");
+            let parts = v["parts"].as_array().unwrap();
+            assert_eq!(parts[0]["simplified_with"], json!([1]), "{name}");
+            assert_eq!(parts[1]["simplified_with"], json!([0]), "{name}");
+            assert!(parts.iter().all(|p| f(&p["triangles_out"]) > 0.0), "{name}");
+            let out_tris = f(&v["triangles_out"]);
+            assert!(
+                out_tris <= 0.1 * n as f64 + 2.0,
+                "{name} {method}: {out_tris}"
+            );
+            let warnings = v["warnings"].as_array().unwrap();
+            assert!(
+                warnings.iter().any(|w| w
+                    .as_str()
+                    .unwrap()
+                    .contains("meshes 0 'mesh0' and 1 'mesh1' share a border")),
+                "{name}: {warnings:?}"
+            );
+        }
+        // A LOD chain: every level closed.
+        let lods = dir.path(&format!("{name}-lods"));
+        run_json("lods", &input, &lods, &["--ratios", "0.5,0.2,0.05"]);
+        for i in 1..=3 {
+            let level = lods.join(format!("{name}_lod{i}.glb"));
+            assert_eq!(open_edges(&level), 0, "{name} level {i} cracked");
+        }
+    }
+    // The halves as separate files, simplified separately and put back together.
+    let mut soup = Vec::new();
+    for (i, half) in halves().into_iter().enumerate() {
+        let input = dir.path(&format!("half{i}.glb"));
+        write_glb(&input, &skinned(vec![half], Clips::SpinBend));
+        let out = dir.path(&format!("half{i}-lod.glb"));
+        run_json("simplify", &input, &out, &["--ratio", "0.1"]);
+        let lod = skinlod_gltf::load(&out).unwrap();
+        soup.push(lod.parts[0].mesh.clone());
+    }
+    let both = dir.path("halves-apart.glb");
+    let mut layout = skinned(Vec::new(), Clips::SpinBend);
+    for m in &soup {
+        layout.meshes.push(vec![Prim {
+            positions: m.positions.clone(),
+            triangles: m.vertex_triangles(),
+        }]);
+    }
+    write_glb(&both, &layout);
+    assert!(
+        open_edges(&both) > 10,
+        "halves simplified apart should crack"
+    );
 }

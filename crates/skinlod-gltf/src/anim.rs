@@ -799,17 +799,30 @@ pub fn sample_poses(
     part: usize,
     options: &PoseOptions,
 ) -> Result<SampledPoses, GltfError> {
+    let inner = || {
+        let p = asset.parts.get(part).ok_or_else(|| {
+            ErrorKind::Invalid(format!(
+                "part {part} does not exist (the asset has {})",
+                asset.parts.len()
+            ))
+        })?;
+        sample_inner(asset, p, options)
+    };
+    inner().map_err(|k| GltfError::new(&asset.path, k))
+}
+
+/// [`sample_poses`] for a part built from the asset's document but not one of its
+/// [`Asset::parts`]: the welded meshes of a [`crate::JoinedParts`] share one set of poses.
+pub fn sample_poses_of(
+    asset: &Asset,
+    part: &Part,
+    options: &PoseOptions,
+) -> Result<SampledPoses, GltfError> {
     sample_inner(asset, part, options).map_err(|k| GltfError::new(&asset.path, k))
 }
 
-fn sample_inner(asset: &Asset, part_idx: usize, options: &PoseOptions) -> KResult<SampledPoses> {
+fn sample_inner(asset: &Asset, part: &Part, options: &PoseOptions) -> KResult<SampledPoses> {
     let doc = &asset.doc;
-    let part = asset.parts.get(part_idx).ok_or_else(|| {
-        ErrorKind::Invalid(format!(
-            "part {part_idx} does not exist (the asset has {})",
-            asset.parts.len()
-        ))
-    })?;
     let h = Hierarchy::new(&doc.root)?;
     let bones = part_bones(doc, part, &h)?;
     let bone_count = part.mesh.bone_count;

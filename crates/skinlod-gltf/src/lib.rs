@@ -43,13 +43,14 @@ mod doc;
 mod error;
 mod export;
 mod import;
+mod join;
 mod normals;
 mod quantize;
 mod scene;
 
 pub use anim::{
-    node_trs_at, sample_poses, skin_matrices_at, ClipSelector, PoseOptions, PoseSource,
-    SampledPoses,
+    node_trs_at, sample_poses, sample_poses_of, skin_matrices_at, ClipSelector, PoseOptions,
+    PoseSource, SampledPoses,
 };
 pub use build::{model_clips, write_model, write_skinned, BuildOptions, BuildReport, PoseClip};
 pub use error::{ErrorKind, GltfError};
@@ -58,6 +59,7 @@ pub use import::{
     load, load_with, Asset, AttributeColumn, AttributeKind, AttributeLayout, LoadOptions,
     NormalPolicy, Part, PartKind, PrimitiveInfo, WeightFormat,
 };
+pub use join::{welded_groups, JoinedParts};
 pub use quantize::{float_weights, quantize_weights};
 pub use scene::{posed_scene, select_clips, MeshInstance, ScenePoser, SceneSoup};
 

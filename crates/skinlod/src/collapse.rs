@@ -40,6 +40,7 @@ use glam::DVec3;
 use rayon::prelude::*;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
+use std::ops::Range;
 
 /// Which error model drives the collapses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
@@ -191,22 +192,71 @@ pub fn simplify_chain_with_progress(
     options: &SimplifyOptions,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Vec<SkinnedMesh>, Error> {
+    simplify_parts_chain(mesh, poses, &[], targets, options, progress)
+}
+
+/// [`simplify_chain_with_progress`] for a mesh made of parts, e.g. the input meshes of a
+/// [`crate::join::JoinedMesh`]: `parts` are disjoint ranges of triangle groups covering all of
+/// the mesh's groups (empty: one part, the whole mesh).
+///
+/// The parts share one budget per level, allocated by error as the groups of one mesh are
+/// (so a part may keep more or fewer than its own share, and borders between parts stay
+/// shared), and no part loses its last triangle. A part that its borders and seams hold above
+/// its own share (a ratio of its own triangles; a triangle count spread in proportion to the
+/// parts' sizes) does not push the others below theirs: a first pass simplifies every part to
+/// its own share to find out how far each can go, and the budget grows by what the parts are
+/// held up. That costs a second simplification, for meshes of several parts only.
+pub fn simplify_parts_chain(
+    mesh: &SkinnedMesh,
+    poses: &[Pose],
+    parts: &[Range<u32>],
+    targets: &[Target],
+    options: &SimplifyOptions,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Vec<SkinnedMesh>, Error> {
     check_targets(targets)?;
-    let mut simplifier = Simplifier::new(mesh, poses, options)?;
+    let mut simplifier = Simplifier::with_parts(mesh, poses, parts, options)?;
     let first = simplifier.triangle_count();
-    let counts: Vec<usize> = targets.iter().map(|t| t.triangles(first)).collect();
-    let last = counts.iter().copied().min().unwrap_or(first).min(first);
+    let mut order: Vec<usize> = (0..targets.len()).collect();
+    let mut counts: Vec<usize> = targets
+        .iter()
+        .map(|&t| simplifier.goals(t).iter().sum())
+        .collect();
     // Levels are produced coarsening, whatever order they were asked in.
-    let mut order: Vec<usize> = (0..counts.len()).collect();
     order.sort_by_key(|&i| std::cmp::Reverse(counts[i]));
+    let two_passes = parts.len() > 1;
+    let passes = if two_passes { 2.0 } else { 1.0 };
+    if two_passes {
+        let last = counts.iter().copied().min().unwrap_or(first).min(first);
+        let span = (first - last).max(1) as f64;
+        for &i in &order {
+            let goals = simplifier.goals(targets[i]);
+            simplifier.simplify_each_to(targets[i], &mut |live| {
+                progress(((first - live.min(first)) as f64 / span / passes).clamp(0.0, 0.5));
+            });
+            counts[i] = simplifier
+                .part_triangle_counts()
+                .iter()
+                .zip(&goals)
+                .map(|(&live, &goal)| live.max(goal))
+                .sum();
+        }
+        simplifier = Simplifier::with_parts(mesh, poses, parts, options)?;
+    }
+    let last = counts.iter().copied().min().unwrap_or(first).min(first);
+    let span = (first - last).max(1) as f64;
+    let base = if two_passes { 0.5 } else { 0.0 };
     let mut out: Vec<Option<SkinnedMesh>> = vec![None; counts.len()];
     for &i in &order {
-        let span = (first - last).max(1) as f64;
-        out[i] = Some(
-            simplifier.simplify_to(Target::Triangles(counts[i]), &mut |live| {
-                progress(((first - live.min(first)) as f64 / span).clamp(0.0, 1.0));
-            }),
-        );
+        let target = if two_passes {
+            Target::Triangles(counts[i])
+        } else {
+            targets[i]
+        };
+        out[i] = Some(simplifier.simplify_to(target, &mut |live| {
+            let f = (first - live.min(first)) as f64 / span;
+            progress((base + f / passes).clamp(0.0, 1.0));
+        }));
     }
     progress(1.0);
     Ok(out.into_iter().map(|m| m.expect("every level")).collect())
@@ -216,7 +266,8 @@ pub fn simplify_chain_with_progress(
 /// each level: every call to [`Simplifier::simplify_to`] continues from the previous level.
 pub struct Simplifier {
     state: State,
-    input_triangles: usize,
+    /// Live input triangles of each part.
+    input_triangles: Vec<usize>,
 }
 
 impl Simplifier {
@@ -227,8 +278,20 @@ impl Simplifier {
         poses: &[Pose],
         options: &SimplifyOptions,
     ) -> Result<Self, Error> {
+        Simplifier::with_parts(mesh, poses, &[], options)
+    }
+
+    /// [`Simplifier::new`] for a mesh of parts that meet each target on their own (see
+    /// [`simplify_parts_chain`]; `parts` empty means one part).
+    pub fn with_parts(
+        mesh: &SkinnedMesh,
+        poses: &[Pose],
+        parts: &[Range<u32>],
+        options: &SimplifyOptions,
+    ) -> Result<Self, Error> {
         mesh.validate()?;
         check_options(mesh, poses, options)?;
+        let part_of_group = part_of_group(mesh, parts)?;
         let fit: Vec<Pose> = if options.method == Method::Static
             || poses.is_empty()
             || (options.reduce_rigid && is_rigidly_segmented(mesh, poses))
@@ -242,11 +305,42 @@ impl Simplifier {
             }
             fit
         };
-        let state = State::new(mesh, fit, options);
+        let state = State::new(mesh, fit, part_of_group, parts.len().max(1), options);
         Ok(Simplifier {
-            input_triangles: state.live_triangles,
+            input_triangles: state.part_live.clone(),
             state,
         })
+    }
+
+    /// The triangle count `target` asks of each part (one entry without parts): a ratio of
+    /// each part's input triangles, or a count spread in proportion to them (largest
+    /// remainders first, so the shares add up to the count).
+    pub fn goals(&self, target: Target) -> Vec<usize> {
+        let inputs = &self.input_triangles;
+        match target {
+            Target::Ratio(_) => inputs.iter().map(|&n| target.triangles(n)).collect(),
+            Target::Triangles(n) => {
+                let total: usize = inputs.iter().sum();
+                if inputs.len() == 1 || total == 0 {
+                    return inputs.iter().map(|_| n).collect();
+                }
+                let exact: Vec<f64> = inputs
+                    .iter()
+                    .map(|&m| n as f64 * m as f64 / total as f64)
+                    .collect();
+                let mut goals: Vec<usize> = exact.iter().map(|x| x.floor() as usize).collect();
+                let mut order: Vec<usize> = (0..goals.len()).collect();
+                order.sort_by(|&a, &b| {
+                    let (ra, rb) = (exact[a] - exact[a].floor(), exact[b] - exact[b].floor());
+                    rb.total_cmp(&ra).then(a.cmp(&b))
+                });
+                let short = n.saturating_sub(goals.iter().sum());
+                for &p in order.iter().take(short) {
+                    goals[p] += 1;
+                }
+                goals
+            }
+        }
     }
 
     /// Triangles left now.
@@ -268,13 +362,76 @@ impl Simplifier {
     }
 
     /// Collapses until `target` is met (a ratio refers to the input's non-degenerate
-    /// triangles) and
-    /// returns the mesh at that level. `progress` receives the live triangle count now and then.
+    /// triangles) and returns the mesh at that level; parts share the budget, each kept from
+    /// vanishing. `progress` receives the live triangle count now and then.
     pub fn simplify_to(&mut self, target: Target, progress: &mut dyn FnMut(usize)) -> SkinnedMesh {
-        let goal = target.triangles(self.input_triangles);
-        self.state.run(goal, progress);
+        let total = self.goals(target).iter().sum();
+        self.state.run(Goal::Total(total), progress);
         self.state.extract()
     }
+
+    /// Collapses until every part is at its own share of `target` ([`Simplifier::goals`]),
+    /// or held above it: collapses that would remove triangles of finished parts only are
+    /// passed over (they are considered again at the next level). Without parts, the same as
+    /// [`Simplifier::simplify_to`].
+    pub fn simplify_each_to(
+        &mut self,
+        target: Target,
+        progress: &mut dyn FnMut(usize),
+    ) -> SkinnedMesh {
+        let goals = self.goals(target);
+        self.state.run(Goal::PerPart(goals), progress);
+        self.state.extract()
+    }
+
+    /// Live triangles of each part (one entry without parts).
+    pub fn part_triangle_counts(&self) -> Vec<usize> {
+        self.state.part_live.clone()
+    }
+}
+
+/// How far one level goes: a triangle count for the whole mesh, or one for each part.
+enum Goal {
+    Total(usize),
+    PerPart(Vec<usize>),
+}
+
+/// The part of each triangle group (all 0 without parts), checking that the ranges are
+/// disjoint and cover every group the mesh uses.
+fn part_of_group(mesh: &SkinnedMesh, parts: &[Range<u32>]) -> Result<Vec<u32>, Error> {
+    let groups = mesh
+        .triangle_group
+        .iter()
+        .max()
+        .map_or(0, |&g| g as usize + 1);
+    if parts.is_empty() {
+        return Ok(vec![0; groups]);
+    }
+    let mut part = vec![u32::MAX; groups];
+    for (p, r) in parts.iter().enumerate() {
+        for g in r.clone() {
+            if let Some(slot) = part.get_mut(g as usize) {
+                if *slot != u32::MAX {
+                    return Err(Error::InvalidOptions(format!(
+                        "parts {} and {p} both claim triangle group {g}",
+                        *slot
+                    )));
+                }
+                *slot = p as u32;
+            }
+        }
+    }
+    if let Some(t) = mesh
+        .triangle_group
+        .iter()
+        .position(|&g| part[g as usize] == u32::MAX)
+    {
+        return Err(Error::InvalidOptions(format!(
+            "triangle {t} is in group {}, which no part claims",
+            mesh.triangle_group[t]
+        )));
+    }
+    Ok(part)
 }
 
 fn check_targets(targets: &[Target]) -> Result<(), Error> {
@@ -385,6 +542,17 @@ struct State {
     attributes: Vec<f32>,
     bone_count: usize,
     live_triangles: usize,
+    /// The part of each triangle group, the live triangles of each part, and the goal of
+    /// the current level (see [`simplify_parts_chain`]).
+    part_of_group: Vec<u32>,
+    part_live: Vec<usize>,
+    goal: Goal,
+    /// Whether this level passed over collapses because their part had met its goal: the
+    /// next level, with lower goals, must consider them again.
+    passed_over: bool,
+    /// Whether the error bound stopped the simplification (for good, unlike running out of
+    /// collapses while parts were passed over).
+    bound_reached: bool,
     heap: BinaryHeap<Entry>,
     scratch: SolveScratch,
     /// Squared error bound in the units of `cost / weight`, if any.
@@ -394,7 +562,13 @@ struct State {
 }
 
 impl State {
-    fn new(mesh: &SkinnedMesh, poses: Vec<Pose>, options: &SimplifyOptions) -> Self {
+    fn new(
+        mesh: &SkinnedMesh,
+        poses: Vec<Pose>,
+        part_of_group: Vec<u32>,
+        parts: usize,
+        options: &SimplifyOptions,
+    ) -> Self {
         let nv = mesh.vertex_count();
         let j = poses.len();
         let mut weights = mesh.influences.clone();
@@ -428,6 +602,12 @@ impl State {
             })
             .collect();
         let live = tri_alive.iter().filter(|&&a| a).count();
+        let mut part_live = vec![0usize; parts];
+        for (t, &alive) in tri_alive.iter().enumerate() {
+            if alive {
+                part_live[part_of_group[mesh.triangle_group[t] as usize] as usize] += 1;
+            }
+        }
         let diag = bbox_diagonal(&mesh.positions);
         let mut s = State {
             poses,
@@ -454,6 +634,11 @@ impl State {
             attributes: mesh.attributes.values.clone(),
             bone_count: mesh.bone_count,
             live_triangles: live,
+            part_of_group,
+            goal: Goal::Total(live),
+            part_live,
+            passed_over: false,
+            bound_reached: false,
             heap: BinaryHeap::new(),
             scratch: SolveScratch::default(),
             max_error2: options.max_error.map(|e| (e * diag) * (e * diag)),
@@ -781,10 +966,21 @@ impl State {
 
     /// Collapses until at most `goal` triangles remain, the error bound is reached, or no
     /// valid collapse is left.
-    fn run(&mut self, goal: usize, progress: &mut dyn FnMut(usize)) {
+    fn run(&mut self, goal: Goal, progress: &mut dyn FnMut(usize)) {
+        let several = matches!(&goal, Goal::PerPart(g) if g.len() > 1);
+        self.goal = goal;
+        if self.passed_over {
+            // The last level dropped the collapses of parts that had met their goals; with
+            // lower goals they may be wanted now.
+            self.passed_over = false;
+            self.exhausted = self.bound_reached;
+            if !self.exhausted {
+                self.fill_heap();
+            }
+        }
         let mut since_report = 0usize;
         let mut rebuilt_without_progress = false;
-        while self.live_triangles > goal && !self.exhausted {
+        while self.above_goal() && !self.exhausted {
             let Some(e) = self.heap.pop() else {
                 // Edges refused earlier may have become valid as their neighbourhood changed:
                 // one fresh pass over all edges before giving up.
@@ -820,12 +1016,17 @@ impl State {
                     .sum();
                 if w > 0.0 && plan.cand.cost / w > bound {
                     self.exhausted = true;
+                    self.bound_reached = true;
                     break;
                 }
             }
             let Some(map) = self.wedge_map(plan.a, plan.b) else {
                 continue;
             };
+            if several && self.removes_from_finished_part(&plan) {
+                self.passed_over = true;
+                continue;
+            }
             if !self.is_safe(&plan) {
                 continue;
             }
@@ -838,6 +1039,29 @@ impl State {
             }
         }
         progress(self.live_triangles);
+    }
+
+    /// Whether the mesh, or some part, has more triangles than its goal.
+    fn above_goal(&self) -> bool {
+        match &self.goal {
+            Goal::Total(n) => self.live_triangles > *n,
+            Goal::PerPart(goals) => self.part_live.iter().zip(goals).any(|(l, g)| l > g),
+        }
+    }
+
+    fn part_of_triangle(&self, t: u32) -> usize {
+        self.part_of_group[self.triangle_group[t as usize] as usize] as usize
+    }
+
+    /// Whether the collapse would remove triangles of parts that have met their goals only.
+    fn removes_from_finished_part(&self, plan: &Plan) -> bool {
+        let Goal::PerPart(goals) = &self.goal else {
+            return false;
+        };
+        self.edge_triangles(plan.a, plan.b).into_iter().all(|t| {
+            let p = self.part_of_triangle(t);
+            self.part_live[p] <= goals[p]
+        })
     }
 
     /// Maps each wedge of `a` to the wedge of `b` it becomes, through the triangles that share
@@ -887,10 +1111,18 @@ impl State {
             out.dedup();
         }
         let shared = self.edge_triangles(a, b);
-        // A mesh never vanishes: whatever the target, the last triangles stay (an empty mesh
-        // cannot be written, and a LOD that drops a whole part is not a LOD).
-        if shared.len() >= self.live_triangles {
-            return false;
+        // A mesh, and each of its parts, never vanishes: whatever the target, the last
+        // triangles stay (an empty mesh cannot be written, and a LOD that drops a whole part
+        // is not a LOD).
+        for &t in &shared {
+            let p = self.part_of_triangle(t);
+            let removed = shared
+                .iter()
+                .filter(|&&u| self.part_of_triangle(u) == p)
+                .count();
+            if removed >= self.part_live[p] {
+                return false;
+            }
         }
         let mut opposite: Vec<u32> = shared
             .into_iter()
@@ -969,6 +1201,8 @@ impl State {
             if tv.contains(&b) {
                 self.tri_alive[t as usize] = false;
                 self.live_triangles -= 1;
+                let p = self.part_of_triangle(t);
+                self.part_live[p] -= 1;
                 for &o in &tv {
                     if o != a {
                         self.vertex_tris[o as usize].retain(|&x| x != t);

@@ -22,6 +22,7 @@
 //! Modules, in pipeline order: [`mesh`] and [`pose`] (data), [`quadric`] (per-pose plane
 //! quadrics), [`weights`] (the simplex QP), [`solve`] (alternating minimisation),
 //! [`influence`] (the n-influence limit), [`collapse`] (queue, topology checks, seams),
+//! [`join`] (meshes that share a border, simplified as one),
 //! [`metric`] (pose-aware surface distance), [`models`] (built-in procedural characters).
 
 // `!(x > 0.0)` is how this crate says "not positive, or NaN": rewriting it as `x <= 0.0` would
@@ -32,6 +33,7 @@
 
 pub mod collapse;
 pub mod influence;
+pub mod join;
 pub mod mesh;
 pub mod metric;
 pub mod models;
@@ -43,8 +45,8 @@ pub mod topology;
 pub mod weights;
 
 pub use collapse::{
-    simplify, simplify_chain, simplify_chain_with_progress, Method, Simplifier, SimplifyOptions,
-    Target,
+    simplify, simplify_chain, simplify_chain_with_progress, simplify_parts_chain, Method,
+    Simplifier, SimplifyOptions, Target,
 };
 pub use mesh::{Attributes, Influences, SkinnedMesh};
 pub use pose::{Pose, PoseSet};

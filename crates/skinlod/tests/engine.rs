@@ -720,3 +720,293 @@ proptest! {
         prop_assert!((r.objective - brute).abs() <= 1e-9 * (scale + brute.abs()), "{} vs brute {}", r.objective, brute);
     }
 }
+
+/// `mesh` cut in two by the plane `x = cut`, each half a compact mesh of one group (0).
+fn halves(mesh: &SkinnedMesh, cut: f64) -> [SkinnedMesh; 2] {
+    let mut tagged = mesh.clone();
+    tagged.triangle_group = (0..mesh.triangle_count())
+        .map(|t| {
+            let c: DVec3 = mesh
+                .triangle_vertices(t)
+                .iter()
+                .map(|&v| mesh.positions[v as usize])
+                .sum();
+            u32::from(c.x / 3.0 >= cut)
+        })
+        .collect();
+    [0, 1].map(|g| {
+        let mut half = tagged.group(g);
+        half.triangle_group.fill(0);
+        half
+    })
+}
+
+/// Edges of the meshes together, keyed by their rest end points' bits, that fewer or more
+/// than two triangles use: none where the pieces make up a closed surface without cracks.
+fn open_edges(meshes: &[SkinnedMesh]) -> usize {
+    let mut count: std::collections::HashMap<[[u64; 3]; 2], usize> = Default::default();
+    for m in meshes {
+        for t in 0..m.triangle_count() {
+            let v = m.triangle_vertices(t);
+            for k in 0..3 {
+                let p = |i: u32| {
+                    let x = m.positions[i as usize];
+                    [x.x.to_bits(), x.y.to_bits(), x.z.to_bits()]
+                };
+                let (a, b) = (p(v[k]), p(v[(k + 1) % 3]));
+                *count.entry([a.min(b), a.max(b)]).or_default() += 1;
+            }
+        }
+    }
+    count.values().filter(|&&n| n != 2).count()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+
+    /// Joining welds the cut back (the original vertex count) and splitting the joined mesh
+    /// gives back exactly the pieces.
+    #[test]
+    fn joined_pieces_split_back_to_themselves(seed in 0u64..1000, cut in -0.6f64..0.6) {
+        let mesh = noisy_sphere(10, 20, 3, seed);
+        let pieces = halves(&mesh, cut);
+        let joined = skinlod::join::JoinedMesh::new(&[&pieces[0], &pieces[1]]).unwrap();
+        prop_assert_eq!(joined.mesh.vertex_count(), mesh.vertex_count());
+        prop_assert_eq!(joined.mesh.triangle_count(), mesh.triangle_count());
+        prop_assert_eq!(&joined.groups, &vec![0..1, 1..2]);
+        prop_assert_eq!(joined.split(&joined.mesh), pieces.to_vec());
+        prop_assert_eq!(skinlod::join::touching_pairs(&[&pieces[0], &pieces[1]]), vec![(0, 1)]);
+    }
+}
+
+/// Pieces of one surface simplified together still meet along their cut in the LOD, for
+/// every method; simplified one by one they do not (which shows the check can fail).
+#[test]
+fn joined_pieces_keep_their_shared_border() {
+    let (mesh, poses) = many_influence_blob(4, 6);
+    let pieces = halves(&mesh, 0.1);
+    assert_eq!(
+        open_edges(&pieces),
+        0,
+        "the pieces make up the closed sphere"
+    );
+    for method in [Method::Static, Method::Mohr, Method::Articulated] {
+        let joined = skinlod::join::JoinedMesh::new(&[&pieces[0], &pieces[1]]).unwrap();
+        let lod = simplify(&joined.mesh, &poses, Target::Ratio(0.1), &opts(method)).unwrap();
+        let split = joined.split(&lod);
+        assert_eq!(
+            split.iter().map(|m| m.triangle_count()).sum::<usize>(),
+            lod.triangle_count()
+        );
+        assert!(split.iter().all(|m| m.triangle_count() > 0), "{method:?}");
+        assert_eq!(
+            open_edges(&split),
+            0,
+            "{method:?}: the joined LOD has cracks"
+        );
+        let alone: Vec<SkinnedMesh> = pieces
+            .iter()
+            .map(|p| simplify(p, &poses, Target::Ratio(0.1), &opts(method)).unwrap())
+            .collect();
+        assert!(
+            open_edges(&alone) > 10,
+            "{method:?}: pieces simplified alone should crack"
+        );
+    }
+}
+
+/// Only meshes of one skeleton and layout are joined, and two coincident vertices of one mesh
+/// stay two vertices (the mesh had them apart), while another mesh welds to the first.
+#[test]
+fn join_refuses_other_skeletons_and_keeps_a_mesh_own_splits() {
+    let quad = |x: f64, bones: usize| {
+        SkinnedMesh::from_vertices(
+            vec![
+                DVec3::new(x, 0.0, 0.0),
+                DVec3::new(x + 1.0, 0.0, 0.0),
+                DVec3::new(x + 1.0, 1.0, 0.0),
+                DVec3::new(x, 1.0, 0.0),
+            ],
+            vec![Influences::rigid(0); 4],
+            bones,
+            vec![[0, 1, 2], [0, 2, 3]],
+        )
+    };
+    let err = skinlod::join::JoinedMesh::new(&[&quad(0.0, 1), &quad(1.0, 2)]).unwrap_err();
+    assert!(err.to_string().contains("one skeleton"), "{err}");
+    // A mesh with vertex 4 a copy of vertex 1 (a crease it keeps), and a neighbour on x = 1.
+    let mut split_mesh = quad(0.0, 1);
+    split_mesh.positions.push(split_mesh.positions[1]);
+    split_mesh.influences.push(Influences::rigid(0));
+    split_mesh.wedge_vertex.push(4);
+    split_mesh.triangles[1] = [4, 2, 3];
+    let joined = skinlod::join::JoinedMesh::new(&[&split_mesh, &quad(1.0, 1)]).unwrap();
+    // 5 of the first, 2 new of the second (its x = 1 vertices weld to vertices 1 and 2).
+    assert_eq!(joined.mesh.vertex_count(), 7);
+    assert_eq!(joined.mesh.triangle_vertices(2), [1, 5, 6]);
+    assert_eq!(joined.mesh.triangle_vertices(3), [1, 6, 2]);
+}
+
+/// `pieces` joined, with every triangle of the first given wedges of its own (distinct
+/// attributes), so that each of its vertices is a seam junction: only a vertex on the cut with
+/// a single triangle of the first piece can still move, along the cut.
+fn joined_with_a_frozen_first_piece(pieces: &[SkinnedMesh; 2]) -> skinlod::join::JoinedMesh {
+    let freeze = |m: &SkinnedMesh| {
+        let mut out = m.clone();
+        out.wedge_vertex.clear();
+        out.attributes = skinlod::Attributes {
+            dim: 1,
+            values: Vec::new(),
+        };
+        for (t, tri) in m.triangles.iter().enumerate() {
+            let w = tri.map(|w| m.wedge_vertex[w as usize]);
+            out.triangles[t] = [0, 1, 2].map(|k| {
+                out.wedge_vertex.push(w[k]);
+                out.attributes.values.push(t as f32);
+                (out.wedge_vertex.len() - 1) as u32
+            });
+        }
+        out
+    };
+    let with_attr = |m: &SkinnedMesh| {
+        let mut out = m.clone();
+        out.attributes = skinlod::Attributes {
+            dim: 1,
+            values: vec![0.0; m.wedge_vertex.len()],
+        };
+        out
+    };
+    skinlod::join::JoinedMesh::new(&[&freeze(&pieces[0]), &with_attr(&pieces[1])]).unwrap()
+}
+
+/// Parts share one budget, but a part that cannot be simplified does not push the others
+/// below their own share (with one budget for the whole mesh it does), and a single part is
+/// exactly the plain chain.
+#[test]
+fn a_held_up_part_keeps_the_others_at_their_share() {
+    let (mesh, poses) = many_influence_blob(4, 6);
+    let pieces = halves(&mesh, 0.3);
+    let joined = joined_with_a_frozen_first_piece(&pieces);
+    let (n0, n1) = (pieces[0].triangle_count(), pieces[1].triangle_count());
+    let targets = [Target::Ratio(0.5), Target::Ratio(0.3)];
+    for method in [Method::Static, Method::Articulated] {
+        let o = opts(method);
+        let chain = skinlod::simplify_parts_chain(
+            &joined.mesh,
+            &poses,
+            &joined.groups,
+            &targets,
+            &o,
+            &mut |_| {},
+        )
+        .unwrap();
+        let whole = skinlod::simplify_chain(&joined.mesh, &poses, &targets, &o).unwrap();
+        for (k, r) in [0.5, 0.3].into_iter().enumerate() {
+            let parts = joined.split(&chain[k]);
+            // Its cut vertices with one triangle of its own can still slide along the cut.
+            let frozen = parts[0].triangle_count();
+            assert!(
+                frozen * 100 >= n0 * 97,
+                "{method:?}: the frozen piece at {frozen}"
+            );
+            let share = (r * n1 as f64).round() as usize;
+            let got = parts[1].triangle_count();
+            assert!(
+                got * 10 >= share * 9 && got <= share + 2,
+                "{method:?} {r}: {got} for a share of {share}"
+            );
+            let alone = joined.split(&whole[k])[1].triangle_count();
+            assert!(
+                alone * 2 < share,
+                "{method:?} {r}: one budget gives {alone}"
+            );
+        }
+        let one_part = skinlod::simplify_parts_chain(
+            &mesh,
+            &poses,
+            &[std::ops::Range { start: 0, end: 1 }],
+            &targets,
+            &o,
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(
+            one_part,
+            skinlod::simplify_chain(&mesh, &poses, &targets, &o).unwrap()
+        );
+    }
+}
+
+/// No part vanishes, whatever the target, and parts must be disjoint and cover every group.
+#[test]
+fn parts_never_vanish_and_must_cover_the_groups() {
+    let (mesh, poses) = many_influence_blob(4, 3);
+    let pieces = halves(&mesh, 0.8);
+    let joined = skinlod::join::JoinedMesh::new(&[&pieces[0], &pieces[1]]).unwrap();
+    let o = opts(Method::Articulated);
+    let lod = skinlod::simplify_parts_chain(
+        &joined.mesh,
+        &poses,
+        &joined.groups,
+        &[Target::Triangles(0)],
+        &o,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert!(joined.split(&lod[0]).iter().all(|m| m.triangle_count() > 0));
+    let only_first = std::ops::Range { start: 0, end: 1 };
+    for bad in [vec![only_first], vec![0..2, 1..2]] {
+        let err = skinlod::simplify_parts_chain(
+            &joined.mesh,
+            &poses,
+            &bad,
+            &[Target::Ratio(0.5)],
+            &o,
+            &mut |_| {},
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("group"), "{bad:?}: {err}");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// A triangle count spread over parts adds up to the count, each share within one of
+    /// its proportional value.
+    #[test]
+    fn triangle_targets_are_spread_in_proportion(
+        sizes in proptest::collection::vec(1usize..40, 1..5),
+        n in 0usize..300,
+    ) {
+        let mut positions = Vec::new();
+        let mut triangles = Vec::new();
+        let mut groups = Vec::new();
+        for (g, &size) in sizes.iter().enumerate() {
+            for _ in 0..size {
+                let base = positions.len() as u32;
+                let x = base as f64;
+                positions.extend([DVec3::new(x, 0.0, 0.0), DVec3::new(x + 1.0, 0.0, 0.0), DVec3::new(x, 1.0, 0.0)]);
+                triangles.push([base, base + 1, base + 2]);
+                groups.push(g as u32);
+            }
+        }
+        let mut mesh = SkinnedMesh::from_vertices(
+            positions.clone(),
+            vec![Influences::rigid(0); positions.len()],
+            1,
+            triangles,
+        );
+        mesh.triangle_group = groups;
+        let parts: Vec<std::ops::Range<u32>> = (0..sizes.len() as u32).map(|g| g..g + 1).collect();
+        let s = Simplifier::with_parts(&mesh, &[], &parts, &opts(Method::Static)).unwrap();
+        let goals = s.goals(Target::Triangles(n));
+        let total: usize = sizes.iter().sum();
+        prop_assert_eq!(goals.iter().sum::<usize>(), n);
+        for (g, &size) in goals.iter().zip(&sizes) {
+            let exact = n as f64 * size as f64 / total as f64;
+            prop_assert!((*g as f64 - exact).abs() < 1.0, "{} vs {}", g, exact);
+        }
+        prop_assert_eq!(s.part_triangle_counts(), sizes);
+    }
+}

@@ -1,0 +1,158 @@
+//! Meshes that share a border, welded into one so that they are simplified together.
+//!
+//! Files often split one surface into several meshes, typically one per material (a hand in
+//! two colours, a head and its face plate). Simplified one by one, each mesh collapses its side
+//! of the shared border on its own: the two sides stop matching and the LOD opens cracks along
+//! every such border. Welded into one mesh, the shared border becomes a border between triangle
+//! groups, which the simplifier treats as a seam: its vertices stay shared and move only along
+//! it, so both sides keep meeting in every pose.
+//!
+//! Vertices are welded across meshes when their rest positions and skin weights are bitwise
+//! equal (the test the glTF importer uses within a mesh); a vertex whose weights differ from
+//! its neighbour's across the border is not the same point in motion and stays separate.
+
+use crate::mesh::{Attributes, MeshArrays, SkinnedMesh};
+use crate::Error;
+use std::collections::HashMap;
+use std::ops::Range;
+
+/// Several meshes of one skeleton welded into one, with the triangle groups of each.
+#[derive(Clone, Debug, PartialEq)]
+pub struct JoinedMesh {
+    /// The welded mesh. Mesh `i`'s group `g` is group `groups[i].start + g` here.
+    pub mesh: SkinnedMesh,
+    /// The range of groups of each input mesh, in input order.
+    pub groups: Vec<Range<u32>>,
+}
+
+/// Bit pattern of a rest position and its weights: equal keys are one vertex.
+type Key = ([u64; 3], Vec<(u32, u64)>);
+
+fn key(mesh: &SkinnedMesh, v: usize) -> Key {
+    let p = mesh.positions[v];
+    (
+        [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()],
+        mesh.influences[v]
+            .0
+            .iter()
+            .map(|&(b, w)| (b, w.to_bits()))
+            .collect(),
+    )
+}
+
+impl JoinedMesh {
+    /// Welds `meshes` into one. They must share the bone numbering (`bone_count`) and the
+    /// attribute layout (`attributes.dim`); each keeps its own wedges and triangle groups, so
+    /// attributes are never interpolated across meshes. Two vertices of the same input mesh are
+    /// never merged, even where they coincide: that mesh had them apart on purpose.
+    pub fn new(meshes: &[&SkinnedMesh]) -> Result<JoinedMesh, Error> {
+        let Some(first) = meshes.first() else {
+            return Err(Error::InvalidMesh("no meshes to join".into()));
+        };
+        let (bones, dim) = (first.bone_count, first.attributes.dim);
+        let mut out = SkinnedMesh {
+            bone_count: bones,
+            attributes: Attributes {
+                dim,
+                values: Vec::new(),
+            },
+            ..SkinnedMesh::default()
+        };
+        let mut groups = Vec::with_capacity(meshes.len());
+        // Joined vertex of each key, with the last input mesh that used it.
+        let mut welded: HashMap<Key, (u32, usize)> = HashMap::new();
+        for (i, m) in meshes.iter().enumerate() {
+            if m.bone_count != bones || m.attributes.dim != dim {
+                return Err(Error::InvalidMesh(format!(
+                    "mesh {i} has {} bones and {} attribute values per wedge, mesh 0 has {bones} and {dim}: only meshes of one skeleton and one layout are joined",
+                    m.bone_count, m.attributes.dim
+                )));
+            }
+            let vertex: Vec<u32> = (0..m.positions.len())
+                .map(|v| {
+                    let k = key(m, v);
+                    match welded.get_mut(&k) {
+                        Some(entry) if entry.1 != i => {
+                            entry.1 = i;
+                            entry.0
+                        }
+                        found => {
+                            let id = out.positions.len() as u32;
+                            out.positions.push(m.positions[v]);
+                            out.influences.push(m.influences[v].clone());
+                            // A coincident vertex of the same mesh stays apart; the key keeps
+                            // pointing at the first one, which later meshes weld to.
+                            if found.is_none() {
+                                welded.insert(k, (id, i));
+                            }
+                            id
+                        }
+                    }
+                })
+                .collect();
+            let wedge0 = out.wedge_vertex.len() as u32;
+            out.wedge_vertex
+                .extend(m.wedge_vertex.iter().map(|&v| vertex[v as usize]));
+            out.attributes
+                .values
+                .extend_from_slice(&m.attributes.values);
+            let group0 = groups.last().map_or(0, |r: &Range<u32>| r.end);
+            let count = m.triangle_group.iter().max().map_or(0, |&g| g + 1);
+            out.triangles
+                .extend(m.triangles.iter().map(|t| t.map(|w| w + wedge0)));
+            out.triangle_group
+                .extend(m.triangle_group.iter().map(|&g| g + group0));
+            groups.push(group0..group0 + count);
+        }
+        Ok(JoinedMesh { mesh: out, groups })
+    }
+
+    /// The triangles of each input mesh in `lod` (a simplification of [`JoinedMesh::mesh`],
+    /// which keeps triangle groups), as one compact mesh per input with its own group numbers.
+    pub fn split(&self, lod: &SkinnedMesh) -> Vec<SkinnedMesh> {
+        let arrays = MeshArrays {
+            positions: &lod.positions,
+            influences: &lod.influences,
+            wedge_vertex: &lod.wedge_vertex,
+            attribute_dim: lod.attributes.dim,
+            attributes: &lod.attributes.values,
+            triangles: &lod.triangles,
+            triangle_group: &lod.triangle_group,
+            bone_count: lod.bone_count,
+        };
+        self.groups
+            .iter()
+            .map(|r| {
+                let mut m = arrays.compact(|t| r.contains(&lod.triangle_group[t]));
+                m.triangle_group.iter_mut().for_each(|g| *g -= r.start);
+                m
+            })
+            .collect()
+    }
+}
+
+/// The pairs `(i, j)`, `i < j`, of meshes that have a vertex in common (bitwise equal rest
+/// position and weights), in increasing order: the candidates for [`JoinedMesh::new`]. Whether
+/// two touching meshes may be joined (one skeleton, one coordinate frame) is the caller's call.
+pub fn touching_pairs(meshes: &[&SkinnedMesh]) -> Vec<(usize, usize)> {
+    let mut owners: HashMap<Key, Vec<usize>> = HashMap::new();
+    for (j, m) in meshes.iter().enumerate() {
+        for v in 0..m.positions.len() {
+            let list = owners.entry(key(m, v)).or_default();
+            if list.last() != Some(&j) {
+                list.push(j);
+            }
+        }
+    }
+    let mut pairs: Vec<(usize, usize)> = owners
+        .values()
+        .flat_map(|list| {
+            list.iter()
+                .enumerate()
+                .flat_map(move |(k, &i)| list[k + 1..].iter().map(move |&j| (i, j)))
+        })
+        .collect();
+    pairs.sort_unstable();
+    pairs.dedup();
+    pairs
+}
