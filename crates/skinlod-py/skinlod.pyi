@@ -107,8 +107,36 @@ class Asset:
         all_frames: bool = False,
     ) -> Poses:
         """Part `part`'s poses sampled from the file's clips, as `skinlod simplify` does."""
+    def welded_groups(self) -> list[list[int]]:
+        """Meshes to simplify together because they share a border (most meshes alone)."""
+    def join(self, members: Sequence[int]) -> Joined:
+        """The meshes `members` welded into one, to simplify together."""
     def save(self, path: _Path, lods: dict[int, Mesh]) -> list[str]:
         """Writes a .glb with the meshes in `lods` (glTF mesh index -> Mesh) replaced."""
+
+class Joined:
+    """Meshes that share a border welded into one (`Asset.join`): simplify `mesh` with
+    `parts=parts` and `split` the LOD back into the members' meshes, so the border stays
+    closed."""
+    @property
+    def members(self) -> list[int]:
+        """The glTF mesh indices joined."""
+    @property
+    def mesh(self) -> Mesh:
+        """The welded mesh."""
+    @property
+    def parts(self) -> list[tuple[int, int]]:
+        """Each member's triangle groups `(start, end)`, for `simplify(parts=...)`."""
+    def poses(
+        self,
+        frames: int = 30,
+        fit_poses: int = 8,
+        clips: Optional[Sequence[str]] = None,
+        all_frames: bool = False,
+    ) -> Poses:
+        """The members' poses, sampled as `Asset.poses` does."""
+    def split(self, lod: Mesh) -> list[Mesh]:
+        """Each member's share of `lod`, in member order, for `Asset.save`."""
 
 class _Errors(TypedDict):
     rms: float
@@ -135,8 +163,10 @@ def simplify(
     method: _Method = "articulated",
     max_influences: int = 4,
     max_error: Optional[float] = None,
+    parts: Optional[Sequence[tuple[int, int]]] = None,
 ) -> Mesh:
-    """Simplifies `mesh` against the fit poses of `poses` to `ratio` or `triangles`."""
+    """Simplifies `mesh` against the fit poses of `poses` to `ratio` or `triangles`;
+    `parts` (e.g. `Joined.parts`) share the budget, each kept at its share where it can."""
 
 def simplify_chain(
     mesh: Mesh,
@@ -144,6 +174,7 @@ def simplify_chain(
     ratios: Sequence[float],
     method: _Method = "articulated",
     max_influences: int = 4,
+    parts: Optional[Sequence[tuple[int, int]]] = None,
 ) -> list[Mesh]:
     """A LOD chain in one pass: one mesh per ratio, each a further simplification."""
 

@@ -3,8 +3,10 @@
 //! Every glTF mesh is one part ([`skinlod_gltf::Part`]). Skinned parts are simplified with the
 //! chosen method against poses sampled from the file's animations; rigid parts (meshes without
 //! a skin, e.g. hanging under a joint node) always with `Method::Static`, since no pose deforms
-//! them. Errors are measured per part on the fit and on the held-out poses, relative to that
-//! part's posed bounding-box diagonal.
+//! them. Parts that share a border ([`skinlod_gltf::welded_groups`]) are simplified together,
+//! with one set of poses and one budget, so that the border stays closed. Errors are measured
+//! per part on the fit and on the held-out poses, relative to that part's posed bounding-box
+//! diagonal.
 
 use crate::progress;
 use anyhow::{bail, Context, Result};

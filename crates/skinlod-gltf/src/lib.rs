@@ -7,6 +7,10 @@
 //! * [`sample_poses`] samples the file's animations into a [`skinlod::PoseSet`]: fit poses
 //!   (the bind pose plus farthest-point-sampled frames) and held-out poses, or generated
 //!   poses when the file has no usable animation.
+//! * [`welded_groups`] finds the meshes that share a border (one surface written as a mesh
+//!   per material) and [`JoinedParts`] welds them into one part to simplify, with
+//!   [`sample_poses_of`] for its poses and [`JoinedParts::split`] back to each mesh, so that
+//!   the LOD does not crack open along the border.
 //! * [`ScenePoser`] poses the whole scene (every mesh node, skinned or rigid) in world space
 //!   at any time of any clip, as one triangle soup: what a viewer draws, independent of how
 //!   the file splits it into nodes, meshes and primitives (used by `skinlod compare`).

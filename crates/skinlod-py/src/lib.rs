@@ -12,6 +12,11 @@
 //! asset.save("Fox_lod.glb", {0: lod})
 //! ```
 //!
+//! Meshes that share a border (one surface written as a mesh per material) go through
+//! together, so that the border stays closed: `Asset.welded_groups()` lists them and
+//! `Asset.join(group)` welds them (`Joined.mesh`, `.poses()`, `.parts` for `simplify`,
+//! `.split(lod)` back to each mesh).
+//!
 //! Arrays come out as copies (`float64` positions and weights, `uint32` indices); meshes
 //! built from arrays (`skinlod.Mesh.from_arrays`) are validated like any input. Long calls
 //! release the GIL. Errors raise `ValueError` (bad input, with the place named) or `OSError`
@@ -395,26 +400,36 @@ impl PyAsset {
         clips: Option<Vec<String>>,
         all_frames: bool,
     ) -> PyResult<PyPoses> {
-        let options = PoseOptions {
-            frames_per_clip: frames,
-            clips: clips.map(|c| {
-                c.into_iter()
-                    .map(skinlod_gltf::ClipSelector::Name)
-                    .collect()
-            }),
-            fit_count: fit_poses,
-            all_frames_fit: all_frames,
-            ..PoseOptions::default()
-        };
+        let options = pose_options(frames, fit_poses, clips, all_frames);
         let asset = Arc::clone(&self.asset);
         let s = py
             .detach(move || skinlod_gltf::sample_poses(&asset, part, &options))
             .map_err(gltf_error)?;
-        Ok(PyPoses {
-            set: s.poses,
-            fit_labels: s.fit_labels,
-            heldout_labels: s.heldout_labels,
-            synthetic: s.synthetic,
+        Ok(py_poses(s))
+    }
+
+    /// The meshes to simplify together because they share a border (one surface written as
+    /// a mesh per material), as `skinlod simplify` groups them: lists of glTF mesh indices,
+    /// every mesh in exactly one (most alone).
+    fn welded_groups(&self) -> Vec<Vec<usize>> {
+        skinlod_gltf::welded_groups(&self.asset)
+    }
+
+    /// The meshes `members` (a group of `welded_groups`) welded into one, to simplify
+    /// together: `simplify(joined.mesh, joined.poses(), parts=joined.parts, ...)`, then
+    /// `joined.split(lod)` gives each member's LOD for `save`.
+    fn join(&self, py: Python<'_>, members: Vec<usize>) -> PyResult<PyJoined> {
+        let joined = skinlod_gltf::JoinedParts::new(&self.asset, &members).map_err(gltf_error)?;
+        let mesh = Py::new(
+            py,
+            PyMesh {
+                mesh: joined.part.mesh.clone(),
+            },
+        )?;
+        Ok(PyJoined {
+            asset: Arc::clone(&self.asset),
+            joined,
+            mesh,
         })
     }
 
@@ -450,6 +465,106 @@ impl PyAsset {
             self.asset.path.display(),
             self.asset.parts.len(),
             self.asset.triangle_count()
+        )
+    }
+}
+
+fn pose_options(
+    frames: usize,
+    fit_poses: usize,
+    clips: Option<Vec<String>>,
+    all_frames: bool,
+) -> PoseOptions {
+    PoseOptions {
+        frames_per_clip: frames,
+        clips: clips.map(|c| {
+            c.into_iter()
+                .map(skinlod_gltf::ClipSelector::Name)
+                .collect()
+        }),
+        fit_count: fit_poses,
+        all_frames_fit: all_frames,
+        ..PoseOptions::default()
+    }
+}
+
+fn py_poses(s: skinlod_gltf::SampledPoses) -> PyPoses {
+    PyPoses {
+        set: s.poses,
+        fit_labels: s.fit_labels,
+        heldout_labels: s.heldout_labels,
+        synthetic: s.synthetic,
+    }
+}
+
+/// Meshes of a file that share a border, welded into one mesh (`Asset.join`), so that
+/// simplifying them together keeps the border closed.
+#[pyclass(name = "Joined", module = "skinlod", frozen)]
+struct PyJoined {
+    asset: Arc<skinlod_gltf::Asset>,
+    joined: skinlod_gltf::JoinedParts,
+    mesh: Py<PyMesh>,
+}
+
+#[pymethods]
+impl PyJoined {
+    /// The glTF mesh indices joined, increasing.
+    #[getter]
+    fn members(&self) -> Vec<usize> {
+        self.joined.members.clone()
+    }
+
+    /// The welded mesh (each member's primitives are consecutive triangle groups).
+    #[getter]
+    fn mesh(&self, py: Python<'_>) -> Py<PyMesh> {
+        self.mesh.clone_ref(py)
+    }
+
+    /// Each member's triangle groups as `(start, end)`, for `simplify(parts=...)`: the
+    /// members then share one budget without one pushing another below its share. Empty
+    /// for a single member.
+    #[getter]
+    fn parts(&self) -> Vec<(u32, u32)> {
+        self.joined
+            .parts()
+            .iter()
+            .map(|r| (r.start, r.end))
+            .collect()
+    }
+
+    /// The members' poses, sampled as `Asset.poses` samples a mesh's.
+    #[pyo3(signature = (frames=30, fit_poses=8, clips=None, all_frames=false))]
+    fn poses(
+        &self,
+        py: Python<'_>,
+        frames: usize,
+        fit_poses: usize,
+        clips: Option<Vec<String>>,
+        all_frames: bool,
+    ) -> PyResult<PyPoses> {
+        let options = pose_options(frames, fit_poses, clips, all_frames);
+        let (asset, part) = (&self.asset, &self.joined.part);
+        let s = py
+            .detach(|| skinlod_gltf::sample_poses_of(asset, part, &options))
+            .map_err(gltf_error)?;
+        Ok(py_poses(s))
+    }
+
+    /// Each member's share of `lod` (a simplification of `mesh`), in member order, each
+    /// in its own primitives and attribute layout: the meshes to give `Asset.save`.
+    fn split(&self, lod: &PyMesh) -> Vec<PyMesh> {
+        self.joined
+            .split(&lod.mesh)
+            .into_iter()
+            .map(|mesh| PyMesh { mesh })
+            .collect()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Joined({:?}, {} triangles)",
+            self.joined.members,
+            self.joined.part.mesh.triangle_count()
         )
     }
 }
@@ -541,8 +656,12 @@ fn target(
 /// positions and weights per collapse, the paper's method), `"mohr"` or `"static"`, at most
 /// `max_influences` per vertex (0: unlimited). `max_error` stops early at that RMS error,
 /// a fraction of the bounding-box diagonal (alone, it simplifies as far as it allows).
+///
+/// `parts` (e.g. `Joined.parts`): ranges `(start, end)` of triangle groups that share the
+/// budget, each kept from vanishing and from being pushed below its own share by a part its
+/// seams hold up.
 #[pyfunction]
-#[pyo3(signature = (mesh, poses=None, ratio=None, triangles=None, method="articulated", max_influences=4, max_error=None))]
+#[pyo3(signature = (mesh, poses=None, ratio=None, triangles=None, method="articulated", max_influences=4, max_error=None, parts=None))]
 #[allow(clippy::too_many_arguments)]
 fn simplify(
     py: Python<'_>,
@@ -553,20 +672,33 @@ fn simplify(
     method: &str,
     max_influences: usize,
     max_error: Option<f64>,
+    parts: Option<Vec<(u32, u32)>>,
 ) -> PyResult<PyMesh> {
     let t = target(ratio, triangles, max_error)?;
     let o = options(method, max_influences, max_error)?;
     let fit: &[Pose] = poses.map_or(&[], |p| &p.set.fit);
     let m = &mesh.mesh;
-    let out = py
-        .detach(|| skinlod::simplify(m, fit, t, &o))
+    let parts = ranges(parts);
+    let mut out = py
+        .detach(|| skinlod::simplify_parts_chain(m, fit, &parts, &[t], &o, &mut |_| {}))
         .map_err(value_error)?;
-    Ok(PyMesh { mesh: out })
+    Ok(PyMesh {
+        mesh: out.remove(0),
+    })
 }
 
-/// A LOD chain in one pass: one mesh per ratio, each a further simplification of the last.
+fn ranges(parts: Option<Vec<(u32, u32)>>) -> Vec<std::ops::Range<u32>> {
+    parts
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(a, b)| a..b)
+        .collect()
+}
+
+/// A LOD chain in one pass: one mesh per ratio, each a further simplification of the last
+/// (`parts` as in `simplify`).
 #[pyfunction]
-#[pyo3(signature = (mesh, poses, ratios, method="articulated", max_influences=4))]
+#[pyo3(signature = (mesh, poses, ratios, method="articulated", max_influences=4, parts=None))]
 fn simplify_chain(
     py: Python<'_>,
     mesh: &PyMesh,
@@ -574,13 +706,15 @@ fn simplify_chain(
     ratios: Vec<f64>,
     method: &str,
     max_influences: usize,
+    parts: Option<Vec<(u32, u32)>>,
 ) -> PyResult<Vec<PyMesh>> {
     let o = options(method, max_influences, None)?;
     let fit: &[Pose] = poses.map_or(&[], |p| &p.set.fit);
     let targets: Vec<Target> = ratios.into_iter().map(Target::Ratio).collect();
     let m = &mesh.mesh;
+    let parts = ranges(parts);
     let out = py
-        .detach(|| skinlod::simplify_chain(m, fit, &targets, &o))
+        .detach(|| skinlod::simplify_parts_chain(m, fit, &parts, &targets, &o, &mut |_| {}))
         .map_err(value_error)?;
     Ok(out.into_iter().map(|mesh| PyMesh { mesh }).collect())
 }
@@ -668,6 +802,7 @@ fn skinlod_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPoses>()?;
     m.add_class::<PyPart>()?;
     m.add_class::<PyAsset>()?;
+    m.add_class::<PyJoined>()?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
     m.add_function(wrap_pyfunction!(simplify, m)?)?;
     m.add_function(wrap_pyfunction!(simplify_chain, m)?)?;

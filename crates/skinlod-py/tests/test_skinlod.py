@@ -122,6 +122,44 @@ def test_a_file_goes_through(tmp_path):
 
 
 
+def _open_edges(meshes):
+    """Edges of the meshes together, keyed by rest end points, not used by exactly two triangles."""
+    count = {}
+    for m in meshes:
+        p = m.positions
+        for t in m.triangles:
+            for k in range(3):
+                a, b = tuple(p[t[k]]), tuple(p[t[(k + 1) % 3]])
+                key = (min(a, b), max(a, b))
+                count[key] = count.get(key, 0) + 1
+    return sum(1 for n in count.values() if n != 2)
+
+
+@pytest.mark.skipif(not SHARED.is_dir() and os.environ.get("SKINLOD_REQUIRE_SHARED") != "1",
+                    reason=f"no shared models at {SHARED}")
+def test_meshes_that_share_a_border_are_simplified_together(tmp_path):
+    asset = skinlod.load(SHARED / "RobotExpressive.glb")
+    names = {p.name: p.index for p in asset.parts}
+    hand = [names["HandR_1"], names["HandR_2"]]
+    assert hand in asset.welded_groups()
+    joined = asset.join(hand)
+    assert joined.members == hand and len(joined.parts) == 2
+    assert _open_edges([asset.parts[i].mesh for i in hand]) == 0
+    poses = joined.poses()
+    lod = skinlod.simplify(joined.mesh, poses, ratio=0.1, parts=joined.parts)
+    pieces = joined.split(lod)
+    assert [m.triangle_count for m in pieces] and all(m.triangle_count > 0 for m in pieces)
+    assert sum(m.triangle_count for m in pieces) == lod.triangle_count
+    assert _open_edges(pieces) == 0
+    # One by one, the halves crack apart.
+    apart = [skinlod.simplify(asset.parts[i].mesh, asset.poses(i), ratio=0.1) for i in hand]
+    assert _open_edges(apart) > 0
+    out = tmp_path / "robot_lod.glb"
+    asset.save(out, dict(zip(hand, pieces)))
+    back = skinlod.load(out)
+    assert _open_edges([back.parts[i].mesh for i in hand]) == 0
+
+
 def _stub_params(fn):
     """(name, default) pairs of a stub function's parameters, `self` left out."""
     args = [a.arg for a in fn.args.args]
