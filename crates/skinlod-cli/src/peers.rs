@@ -259,7 +259,7 @@ struct TimeRecord {
 
 /// Runs `skinlod peer-time`: on every mesh of the file, the engine's methods (poses and
 /// options as `skinlod simplify` takes them: 30 frames per clip, 8 fit poses, at most 4
-/// influences, rigid meshes static) and meshoptimizer ([`meshoptimizer_wedges`], plain and with
+/// influences, rigid meshes static, meshes that share a border together) and meshoptimizer ([`meshoptimizer_wedges`], plain and with
 /// `Regularize`) timed in one process, simplification only.
 pub fn run_time(args: &TimeArgs) -> Result<()> {
     use skinlod::{Method, SimplifyOptions, Target};
@@ -269,15 +269,18 @@ pub fn run_time(args: &TimeArgs) -> Result<()> {
         bail!("{}: no triangles to simplify", args.input.display());
     }
     let start = Instant::now();
-    let mut fits = Vec::with_capacity(asset.parts.len());
-    for (i, part) in asset.parts.iter().enumerate() {
-        fits.push(if part.is_rigid() {
+    // As `simplify`: meshes that share a border go through together, with one set of poses.
+    let mut groups = Vec::new();
+    for members in skinlod_gltf::welded_groups(&asset) {
+        let joined = skinlod_gltf::JoinedParts::new(&asset, &members)?;
+        let fit = if joined.part.is_rigid() {
             Vec::new()
         } else {
-            skinlod_gltf::sample_poses(&asset, i, &skinlod_gltf::PoseOptions::default())?
+            skinlod_gltf::sample_poses_of(&asset, &joined.part, &Default::default())?
                 .poses
                 .fit
-        });
+        };
+        groups.push((joined, fit));
     }
     let pose_seconds = start.elapsed().as_secs_f64();
 
@@ -320,7 +323,8 @@ pub fn run_time(args: &TimeArgs) -> Result<()> {
         let mut tris = 0;
         for _ in 0..args.repeat.max(1) {
             let (mut secs, mut t) = (0.0, 0);
-            for (part, fit) in asset.parts.iter().zip(&fits) {
+            for (joined, fit) in &groups {
+                let part = &joined.part;
                 let options = SimplifyOptions {
                     method: if part.is_rigid() {
                         Method::Static
@@ -331,12 +335,17 @@ pub fn run_time(args: &TimeArgs) -> Result<()> {
                     ..Default::default()
                 };
                 let clock = Instant::now();
-                let lod = skinlod::simplify(&part.mesh, fit, Target::Ratio(args.ratio), &options)
-                    .with_context(|| {
-                    format!("simplifying mesh {} '{}'", part.mesh_index, part.name)
-                })?;
+                let lod = skinlod::simplify_parts_chain(
+                    &part.mesh,
+                    fit,
+                    joined.parts(),
+                    &[Target::Ratio(args.ratio)],
+                    &options,
+                    &mut |_| {},
+                )
+                .with_context(|| format!("simplifying mesh {} '{}'", part.mesh_index, part.name))?;
                 secs += clock.elapsed().as_secs_f64();
-                t += lod.triangle_count();
+                t += lod[0].triangle_count();
             }
             best = best.min(secs);
             tris = t;
