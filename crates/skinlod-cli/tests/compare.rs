@@ -1085,8 +1085,8 @@ fn open_edges_of(asset: &skinlod_gltf::Asset, parts: &[usize]) -> usize {
 /// A closed sphere written as two meshes that meet at the equator (skinned with one skin,
 /// with a copy of the skin each, or rigid under one node) stays closed in every LOD: the two
 /// meshes are simplified together, the JSON and a note say so, and the file keeps the
-/// budget. The same halves simplified as separate files open at the equator, which shows the
-/// check can fail.
+/// budget. A sphere and its double-sided copy are not joined. The same halves simplified as
+/// separate files open at the equator, which shows the check can fail.
 #[test]
 fn meshes_that_share_a_border_stay_welded() {
     let dir = Scratch::new("welded");
@@ -1151,6 +1151,25 @@ fn meshes_that_share_a_border_stay_welded() {
             let level = lods.join(format!("{name}_lod{i}.glb"));
             assert_eq!(open_edges(&level), 0, "{name} level {i} cracked");
         }
+    }
+    // A sphere and its double-sided copy (the same vertices, triangles reversed) overlap
+    // rather than meet: not joined (welded, every edge would have four triangles).
+    let mut back = whole(&g);
+    back.triangles.iter_mut().for_each(|t| t.swap(1, 2));
+    let input = dir.path("double-sided.glb");
+    write_glb(
+        &input,
+        &skinned(vec![vec![whole(&g)], vec![back]], Clips::SpinBend),
+    );
+    let v = run_json(
+        "simplify",
+        &input,
+        &dir.path("double-sided-lod.glb"),
+        &["--ratio", "0.1"],
+    );
+    for part in v["parts"].as_array().unwrap() {
+        assert_eq!(part["simplified_with"], json!([]), "{part}");
+        assert!(f(&part["triangles_out"]) <= 0.1 * n as f64 + 2.0, "{part}");
     }
     // The halves as separate files, simplified separately and put back together.
     let mut soup = Vec::new();

@@ -11,7 +11,7 @@ use crate::import::{AttributeColumn, AttributeLayout, Part, PartKind};
 use crate::Asset;
 use gltf::json::animation::Property;
 use gltf::json::validation::Checked;
-use skinlod::join::{touching_pairs, JoinedMesh};
+use skinlod::join::{contacts, JoinedMesh};
 use skinlod::SkinnedMesh;
 
 /// The coordinate frame a part's rest positions live in. Parts share a frame when the same
@@ -78,35 +78,30 @@ pub fn welded_groups(asset: &Asset) -> Vec<Vec<usize>> {
     let n = asset.parts.len();
     let frames: Vec<Option<Frame>> = asset.parts.iter().map(|p| frame(asset, p)).collect();
     let meshes: Vec<&SkinnedMesh> = asset.parts.iter().map(|p| &p.mesh).collect();
-    let mut leader: Vec<usize> = (0..n).collect();
-    fn find(leader: &mut [usize], mut i: usize) -> usize {
-        while leader[i] != i {
-            leader[i] = leader[leader[i]];
-            i = leader[i];
-        }
-        i
-    }
-    for (i, j) in touching_pairs(&meshes) {
-        let a = &asset.parts[i];
-        let b = &asset.parts[j];
-        let joinable =
-            frames[i].is_some() && frames[i] == frames[j] && a.mesh.bone_count == b.mesh.bone_count;
+    let contacts = contacts(&meshes);
+    // Each part's group, as a list of parts, merged pair by pair.
+    let mut group: Vec<usize> = (0..n).collect();
+    let mut members: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
+    for (i, j) in contacts.meeting {
+        let (gi, gj) = (group[i], group[j]);
+        let joinable = gi != gj
+            && frames[i].is_some()
+            && frames[i] == frames[j]
+            && asset.parts[i].mesh.bone_count == asset.parts[j].mesh.bone_count
+            && !contacts.overlapping.iter().any(|&(x, y)| {
+                (group[x] == gi && group[y] == gj) || (group[x] == gj && group[y] == gi)
+            });
         if joinable {
-            let (ri, rj) = (find(&mut leader, i), find(&mut leader, j));
-            leader[ri.max(rj)] = ri.min(rj);
+            let (keep, gone) = (gi.min(gj), gi.max(gj));
+            let moved = std::mem::take(&mut members[gone]);
+            for &m in &moved {
+                group[m] = keep;
+            }
+            members[keep].extend(moved);
+            members[keep].sort_unstable();
         }
     }
-    let mut groups: Vec<Vec<usize>> = Vec::new();
-    let mut slot = vec![usize::MAX; n];
-    for i in 0..n {
-        let r = find(&mut leader, i);
-        if slot[r] == usize::MAX {
-            slot[r] = groups.len();
-            groups.push(Vec::new());
-        }
-        groups[slot[r]].push(i);
-    }
-    groups
+    members.into_iter().filter(|m| !m.is_empty()).collect()
 }
 
 /// Parts welded into one for simplification, and the way back to each part.

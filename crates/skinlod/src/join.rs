@@ -131,21 +131,48 @@ impl JoinedMesh {
     }
 }
 
-/// The pairs `(i, j)`, `i < j`, of meshes that have a vertex in common (bitwise equal rest
-/// position and weights), in increasing order: the candidates for [`JoinedMesh::new`]. Whether
-/// two touching meshes may be joined (one skeleton, one coordinate frame) is the caller's call.
-pub fn touching_pairs(meshes: &[&SkinnedMesh]) -> Vec<(usize, usize)> {
-    let mut owners: HashMap<Key, Vec<usize>> = HashMap::new();
-    for (j, m) in meshes.iter().enumerate() {
-        for v in 0..m.positions.len() {
-            let list = owners.entry(key(m, v)).or_default();
-            if list.last() != Some(&j) {
-                list.push(j);
-            }
-        }
-    }
+/// Which meshes of a list have vertices in common (bitwise equal rest position and weights),
+/// as pairs `(i, j)`, `i < j`, in increasing order.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Contacts {
+    /// Pairs that meet: welded together they stay a manifold (no edge used by more than two
+    /// of their triangles), as two pieces of one surface do. The candidates for
+    /// [`JoinedMesh::new`]; whether two may be joined (one skeleton, one coordinate frame) is
+    /// the caller's call.
+    pub meeting: Vec<(usize, usize)>,
+    /// Pairs that overlap rather than meet, such as a surface and its double-sided copy:
+    /// welded, their common edges would have three or more triangles and no vertex there
+    /// could move. They are not to be joined, also not through a third mesh.
+    pub overlapping: Vec<(usize, usize)>,
+}
+
+/// The [`Contacts`] of `meshes`.
+pub fn contacts(meshes: &[&SkinnedMesh]) -> Contacts {
+    // Every distinct key gets an id; each mesh's vertices map to ids.
+    let mut ids: HashMap<Key, u32> = HashMap::new();
+    let mut owners: Vec<Vec<usize>> = Vec::new();
+    let vertex_ids: Vec<Vec<u32>> = meshes
+        .iter()
+        .enumerate()
+        .map(|(j, m)| {
+            (0..m.positions.len())
+                .map(|v| {
+                    let next = ids.len() as u32;
+                    let id = *ids.entry(key(m, v)).or_insert(next);
+                    if id == next {
+                        owners.push(Vec::new());
+                    }
+                    let list = &mut owners[id as usize];
+                    if list.last() != Some(&j) {
+                        list.push(j);
+                    }
+                    id
+                })
+                .collect()
+        })
+        .collect();
     let mut pairs: Vec<(usize, usize)> = owners
-        .values()
+        .iter()
         .flat_map(|list| {
             list.iter()
                 .enumerate()
@@ -154,5 +181,29 @@ pub fn touching_pairs(meshes: &[&SkinnedMesh]) -> Vec<(usize, usize)> {
         .collect();
     pairs.sort_unstable();
     pairs.dedup();
-    pairs
+    // Triangles per edge of each mesh, by vertex ids.
+    let edge_use: Vec<HashMap<(u32, u32), u32>> = meshes
+        .iter()
+        .zip(&vertex_ids)
+        .map(|(m, ids)| {
+            let mut count = HashMap::new();
+            for t in 0..m.triangle_count() {
+                let v = m.triangle_vertices(t).map(|x| ids[x as usize]);
+                for k in 0..3 {
+                    let (a, b) = (v[k], v[(k + 1) % 3]);
+                    *count.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+                }
+            }
+            count
+        })
+        .collect();
+    let (meeting, overlapping) = pairs.into_iter().partition(|&(i, j)| {
+        edge_use[j]
+            .iter()
+            .all(|(e, &n)| edge_use[i].get(e).is_none_or(|&m| m + n <= 2))
+    });
+    Contacts {
+        meeting,
+        overlapping,
+    }
 }

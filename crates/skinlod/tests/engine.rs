@@ -775,7 +775,9 @@ proptest! {
         prop_assert_eq!(joined.mesh.triangle_count(), mesh.triangle_count());
         prop_assert_eq!(&joined.groups, &vec![0..1, 1..2]);
         prop_assert_eq!(joined.split(&joined.mesh), pieces.to_vec());
-        prop_assert_eq!(skinlod::join::touching_pairs(&[&pieces[0], &pieces[1]]), vec![(0, 1)]);
+        let contacts = skinlod::join::contacts(&[&pieces[0], &pieces[1]]);
+        prop_assert_eq!(contacts.meeting, vec![(0, 1)]);
+        prop_assert!(contacts.overlapping.is_empty());
     }
 }
 
@@ -1009,4 +1011,18 @@ proptest! {
         }
         prop_assert_eq!(s.part_triangle_counts(), sizes);
     }
+}
+
+/// A surface and its double-sided copy (the same vertices, the triangles reversed) overlap
+/// rather than meet: welded, every edge would have four triangles. The copy still meets the
+/// other half of the surface along the cut.
+#[test]
+fn a_double_sided_copy_overlaps_rather_than_meets() {
+    let mesh = noisy_sphere(10, 20, 3, 5);
+    let [top, bottom] = halves(&mesh, 0.0);
+    let mut back = top.clone();
+    back.triangles.iter_mut().for_each(|t| t.swap(1, 2));
+    let c = skinlod::join::contacts(&[&top, &bottom, &back]);
+    assert_eq!(c.meeting, vec![(0, 1), (1, 2)]);
+    assert_eq!(c.overlapping, vec![(0, 2)]);
 }
