@@ -281,8 +281,10 @@ impl Simplifier {
         Simplifier::with_parts(mesh, poses, &[], options)
     }
 
-    /// [`Simplifier::new`] for a mesh of parts that meet each target on their own (see
-    /// [`simplify_parts_chain`]; `parts` empty means one part).
+    /// [`Simplifier::new`] for a mesh of parts, disjoint ranges of triangle groups covering
+    /// all of them (see [`simplify_parts_chain`]; empty means one part):
+    /// [`Simplifier::simplify_to`] then shares each level's budget among the parts,
+    /// [`Simplifier::simplify_each_to`] takes each part to its own share.
     pub fn with_parts(
         mesh: &SkinnedMesh,
         poses: &[Pose],
@@ -964,8 +966,8 @@ impl State {
         }
     }
 
-    /// Collapses until at most `goal` triangles remain, the error bound is reached, or no
-    /// valid collapse is left.
+    /// Collapses until the mesh (or, for [`Goal::PerPart`], every part) is at its goal, the
+    /// error bound is reached, or no valid collapse is left.
     fn run(&mut self, goal: Goal, progress: &mut dyn FnMut(usize)) {
         let several = matches!(&goal, Goal::PerPart(g) if g.len() > 1);
         self.goal = goal;
