@@ -246,6 +246,17 @@ struct PartRecord {
     heldout: Option<ErrorPair>,
 }
 
+/// Meshes simplified together (they share a border), measured as the one surface they make
+/// up, as a mesh of several primitives is measured as a whole.
+#[derive(Serialize, Clone, Debug)]
+struct GroupRecord {
+    meshes: Vec<usize>,
+    triangles_in: usize,
+    triangles_out: usize,
+    fit: Option<ErrorPair>,
+    heldout: Option<ErrorPair>,
+}
+
 #[derive(Serialize, Debug)]
 struct SimplifyRecord {
     input: String,
@@ -256,12 +267,14 @@ struct SimplifyRecord {
     method: &'static str,
     fit_poses: usize,
     heldout_poses: usize,
-    /// Means over parts weighted by input triangles (rms) and worst part (max); rigid parts
-    /// count with their bind-pose error in `heldout` too.
+    /// Means over meshes weighted by input triangles (rms) and worst mesh (max), each group
+    /// of meshes simplified together counting once, as one mesh (`groups`); rigid parts count
+    /// with their bind-pose error in `heldout` too.
     fit: Option<ErrorPair>,
     heldout: Option<ErrorPair>,
     seconds: f64,
     parts: Vec<PartRecord>,
+    groups: Vec<GroupRecord>,
     warnings: Vec<String>,
 }
 
@@ -274,6 +287,7 @@ struct LodRecord {
     fit: Option<ErrorPair>,
     heldout: Option<ErrorPair>,
     parts: Vec<PartRecord>,
+    groups: Vec<GroupRecord>,
 }
 
 #[derive(Serialize, Debug)]
@@ -573,28 +587,120 @@ fn note_short_stop(
     ));
 }
 
+/// A mesh, or a group of meshes simplified together, in the file-level means.
+struct Unit {
+    triangles_in: usize,
+    rigid: bool,
+    fit: Option<ErrorPair>,
+    heldout: Option<ErrorPair>,
+}
+
+/// The file-level means' units: every mesh alone, except that the meshes of a group count as
+/// one, with the group's error.
+fn units(parts: &[PartRecord], groups: &[GroupRecord]) -> Vec<Unit> {
+    let grouped = |m: usize| groups.iter().any(|g| g.meshes.contains(&m));
+    let alone = parts.iter().filter(|p| !grouped(p.mesh)).map(|p| Unit {
+        triangles_in: p.triangles_in,
+        rigid: p.kind == "rigid",
+        fit: p.fit,
+        heldout: p.heldout,
+    });
+    let together = groups.iter().map(|g| Unit {
+        triangles_in: g.triangles_in,
+        rigid: parts
+            .iter()
+            .any(|p| p.mesh == g.meshes[0] && p.kind == "rigid"),
+        fit: g.fit,
+        heldout: g.heldout,
+    });
+    alone.chain(together).collect()
+}
+
 /// A rigid part's relative error is the same in every pose (its poses are rigid motions), so
 /// its bind-pose error stands in for the held-out error in file-level numbers.
-fn heldout_or_rigid(p: &PartRecord) -> Option<ErrorPair> {
-    if p.kind == "rigid" {
-        p.heldout.or(p.fit)
+fn heldout_or_rigid(u: &Unit) -> Option<ErrorPair> {
+    if u.rigid {
+        u.heldout.or(u.fit)
     } else {
-        p.heldout
+        u.heldout
     }
 }
 
-/// Triangle-weighted mean RMS and worst maximum over the parts that have the summary.
-fn combine(parts: &[PartRecord], pick: fn(&PartRecord) -> Option<ErrorPair>) -> Option<ErrorPair> {
+/// Triangle-weighted mean RMS and worst maximum over the units that have the summary.
+fn combine(units: &[Unit], pick: fn(&Unit) -> Option<ErrorPair>) -> Option<ErrorPair> {
     let (mut w, mut rms, mut max) = (0.0, 0.0, 0.0f64);
-    for p in parts {
-        if let Some(e) = pick(p) {
-            let t = p.triangles_in.max(1) as f64;
+    for u in units {
+        if let Some(e) = pick(u) {
+            let t = u.triangles_in.max(1) as f64;
             w += t;
             rms += t * e.rms;
             max = max.max(e.max);
         }
     }
     (w > 0.0).then(|| ErrorPair { rms: rms / w, max })
+}
+
+/// A group's original, prepared once for measuring any number of its LODs as one surface.
+struct GroupReference {
+    members: Vec<usize>,
+    reference: Reference,
+    fit_poses: usize,
+    heldout_poses: usize,
+}
+
+impl GroupReference {
+    /// One per group of several meshes.
+    fn all(plan: &Plan, samples: usize) -> Vec<GroupReference> {
+        let options = MetricOptions {
+            samples,
+            ..MetricOptions::default()
+        };
+        plan.groups
+            .iter()
+            .filter(|g| g.members.len() > 1)
+            .map(|g| {
+                let poses = &plan.prepared[g.members[0]].poses.poses;
+                GroupReference {
+                    members: g.members.clone(),
+                    reference: Reference::new(&g.part.mesh, poses, &options),
+                    fit_poses: poses.fit.len(),
+                    heldout_poses: poses.heldout.len(),
+                }
+            })
+            .collect()
+    }
+
+    /// The group's LOD, given as its members' LODs (`lod_of(mesh)`), measured as one surface:
+    /// the members welded back together, geometry only.
+    fn record(&self, asset: &Asset, lod_of: impl Fn(usize) -> SkinnedMesh) -> Result<GroupRecord> {
+        let lods: Vec<SkinnedMesh> = self
+            .members
+            .iter()
+            .map(|&m| {
+                let mut g = lod_of(m);
+                g.attributes = Default::default();
+                g
+            })
+            .collect();
+        let joined = skinlod::join::JoinedMesh::new(&lods.iter().collect::<Vec<_>>())
+            .context("measuring meshes simplified together")?;
+        let e = self.reference.evaluate(&joined.mesh);
+        Ok(GroupRecord {
+            meshes: self
+                .members
+                .iter()
+                .map(|&m| asset.parts[m].mesh_index)
+                .collect(),
+            triangles_in: self
+                .members
+                .iter()
+                .map(|&m| asset.parts[m].mesh.triangle_count())
+                .sum(),
+            triangles_out: joined.mesh.triangle_count(),
+            fit: ErrorPair::of(&e.fit, self.fit_poses),
+            heldout: ErrorPair::of(&e.heldout, self.heldout_poses),
+        })
+    }
 }
 
 fn fmt_err(e: Option<ErrorPair>) -> String {
@@ -717,6 +823,10 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
         let reference = PartReference::new(part, prep, args.common.samples);
         parts.push(part_record(&asset, part, prep, out, &reference));
     }
+    let groups: Vec<GroupRecord> = GroupReference::all(&plan, args.common.samples)
+        .iter()
+        .map(|g| g.record(&asset, |m| outputs[m].clone()))
+        .collect::<Result<_>>()?;
     bar.finish_and_clear();
 
     let replacements: Vec<(usize, &SkinnedMesh)> = outputs.iter().enumerate().collect();
@@ -741,10 +851,11 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
         method: args.common.method.name(),
         fit_poses: parts.iter().map(|p| p.fit_poses).max().unwrap_or(0),
         heldout_poses: parts.iter().map(|p| p.heldout_poses).max().unwrap_or(0),
-        fit: combine(&parts, |p| p.fit),
-        heldout: combine(&parts, heldout_or_rigid),
+        fit: combine(&units(&parts, &groups), |u| u.fit),
+        heldout: combine(&units(&parts, &groups), heldout_or_rigid),
         seconds: start.elapsed().as_secs_f64(),
         parts,
+        groups,
         warnings,
     };
     if args.common.json {
@@ -804,6 +915,7 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
         .zip(prepared)
         .map(|(part, prep)| PartReference::new(part, prep, args.common.samples))
         .collect();
+    let group_references = GroupReference::all(&plan, args.common.samples);
     let mut lods = Vec::with_capacity(targets.len());
     for (l, path) in paths.iter().enumerate() {
         let mut parts = Vec::with_capacity(asset.parts.len());
@@ -816,14 +928,20 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
                 &references[p],
             ));
         }
+        let groups: Vec<GroupRecord> = group_references
+            .iter()
+            .map(|g| g.record(&asset, |m| levels[m][l].clone()))
+            .collect::<Result<_>>()?;
+        let units = units(&parts, &groups);
         lods.push(LodRecord {
             ratio: args.ratios[l],
             output: path.display().to_string(),
             triangles_out: parts.iter().map(|p| p.triangles_out).sum(),
             max_influences: parts.iter().map(|p| p.max_influences).max().unwrap_or(0),
-            fit: combine(&parts, |p| p.fit),
-            heldout: combine(&parts, heldout_or_rigid),
+            fit: combine(&units, |u| u.fit),
+            heldout: combine(&units, heldout_or_rigid),
             parts,
+            groups,
         });
     }
     bar.finish_and_clear();

@@ -1018,9 +1018,9 @@ fn lods_writes_each_level_as_simplify_would() {
 /// in the folder, found by `shared_model_files`), by skinlod's own metric, with the two
 /// exceptions the README explains: BrainStem, skinned rigidly (every triangle on one bone),
 /// where every method is the same QEM and the files are byte-identical, and RobotExpressive,
-/// decided by its hands (two meshes each, simplified together to 27 of 272 triangles, where
-/// a handful of collapses decide and articulated is behind), where articulated must stay
-/// within 5% of static.
+/// decided by its hands (two meshes each, simplified together to about 27 of 272 triangles,
+/// where a handful of collapses decide and articulated is behind), where articulated must
+/// stay within 2% of static.
 #[test]
 fn articulated_beats_static_on_the_animated_characters() {
     let Some(models) = models_dir() else {
@@ -1048,7 +1048,7 @@ fn articulated_beats_static_on_the_animated_characters() {
         let (a, a_bytes) = run(&input, "articulated");
         match name.as_str() {
             "BrainStem.glb" => assert!(a == s && a_bytes == s_bytes, "{name}: {a} vs {s}"),
-            "RobotExpressive.glb" => assert!(a < 1.05 * s, "{name}: {a} vs {s}"),
+            "RobotExpressive.glb" => assert!(a < 1.02 * s, "{name}: {a} vs {s}"),
             _ => assert!(a < s, "{name}: articulated {a} vs static {s}"),
         }
         animated.push(name);
@@ -1135,6 +1135,16 @@ fn meshes_that_share_a_border_stay_welded() {
                 out_tris <= 0.1 * n as f64 + 2.0,
                 "{name} {method}: {out_tris}"
             );
+            // The two meshes are measured together too, as one surface, and that is the
+            // file's error (they are its only unit).
+            let groups = v["groups"].as_array().unwrap();
+            assert_eq!(groups.len(), 1, "{name}");
+            assert_eq!(groups[0]["meshes"], json!([0, 1]), "{name}");
+            assert_eq!(f(&groups[0]["triangles_in"]), n as f64, "{name}");
+            assert_eq!(f(&groups[0]["triangles_out"]), out_tris, "{name}");
+            let set = if *name == "rigid" { "fit" } else { "heldout" };
+            assert_eq!(v["heldout"], groups[0][set], "{name} {method}");
+            assert_eq!(v["fit"], groups[0]["fit"], "{name} {method}");
             let warnings = v["warnings"].as_array().unwrap();
             assert!(
                 warnings.iter().any(|w| w
@@ -1167,6 +1177,7 @@ fn meshes_that_share_a_border_stay_welded() {
         &dir.path("double-sided-lod.glb"),
         &["--ratio", "0.1"],
     );
+    assert_eq!(v["groups"], json!([]));
     for part in v["parts"].as_array().unwrap() {
         assert_eq!(part["simplified_with"], json!([]), "{part}");
         assert!(f(&part["triangles_out"]) <= 0.1 * n as f64 + 2.0, "{part}");
