@@ -5,8 +5,8 @@
 //! a skin, e.g. hanging under a joint node) always with `Method::Static`, since no pose deforms
 //! them. Parts that share a border ([`skinlod_gltf::welded_groups`]) are simplified together,
 //! with one set of poses and one budget, so that the border stays closed. Errors are measured
-//! per part on the fit and on the held-out poses, relative to that part's posed bounding-box
-//! diagonal.
+//! per part (and per group, as the one surface it makes up) on the fit and on the held-out
+//! poses, relative to that part's (group's) posed bounding-box diagonal.
 
 use crate::progress;
 use anyhow::{bail, Context, Result};
