@@ -120,6 +120,11 @@ pub struct CommonArgs {
     pub crease_angle: Option<f64>,
     #[command(flatten)]
     pub poses: PoseArgs,
+    /// Simplify every mesh on its own, also meshes that share a border (one surface written
+    /// as a mesh per material). Their border may then open into cracks; by default such
+    /// meshes are simplified together so that it stays closed.
+    #[arg(long)]
+    pub separate_meshes: bool,
     /// Area-weighted samples per mesh and pose for the error report (the vertices are
     /// sampled too), as `compare --samples`. The report measures every fit and held-out pose
     /// of every mesh, so on a file of many small meshes it takes most of the run; fewer
@@ -331,7 +336,12 @@ fn prepare(asset: &Asset, common: &CommonArgs, warnings: &mut Vec<String>) -> Re
     };
     let mut groups = Vec::new();
     let mut prepared: Vec<Option<Prepared>> = (0..asset.parts.len()).map(|_| None).collect();
-    for members in skinlod_gltf::welded_groups(asset) {
+    let groups_of_parts = if common.separate_meshes {
+        (0..asset.parts.len()).map(|i| vec![i]).collect()
+    } else {
+        skinlod_gltf::welded_groups(asset)
+    };
+    for members in groups_of_parts {
         let joined = JoinedParts::new(asset, &members)?;
         let part = &joined.part;
         let poses = skinlod_gltf::sample_poses_of(asset, part, &pose_options)?;

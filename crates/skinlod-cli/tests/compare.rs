@@ -1085,8 +1085,8 @@ fn open_edges_of(asset: &skinlod_gltf::Asset, parts: &[usize]) -> usize {
 /// A closed sphere written as two meshes that meet at the equator (skinned with one skin,
 /// with a copy of the skin each, or rigid under one node) stays closed in every LOD: the two
 /// meshes are simplified together, the JSON and a note say so, and the file keeps the
-/// budget. A sphere and its double-sided copy are not joined. The same halves simplified as
-/// separate files open at the equator, which shows the check can fail.
+/// budget. With `--separate-meshes`, and as separate files, the halves open at the equator,
+/// which shows the check can fail. A sphere and its double-sided copy are not joined.
 #[test]
 fn meshes_that_share_a_border_stay_welded() {
     let dir = Scratch::new("welded");
@@ -1154,6 +1154,19 @@ fn meshes_that_share_a_border_stay_welded() {
                 "{name}: {warnings:?}"
             );
         }
+        // Asked to keep them apart, the meshes go one by one and the equator opens.
+        let apart = dir.path(&format!("{name}-apart.glb"));
+        let v = run_json(
+            "simplify",
+            &input,
+            &apart,
+            &["--ratio", "0.1", "--separate-meshes"],
+        );
+        assert_eq!(v["groups"], json!([]), "{name}");
+        assert!(
+            open_edges(&apart) > 10,
+            "{name}: simplified apart, it should crack"
+        );
         // A LOD chain: every level closed.
         let lods = dir.path(&format!("{name}-lods"));
         run_json("lods", &input, &lods, &["--ratios", "0.5,0.2,0.05"]);
