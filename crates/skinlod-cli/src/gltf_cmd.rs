@@ -309,18 +309,27 @@ struct LodsRecord {
     warnings: Vec<String>,
 }
 
-/// What every part needs: its poses and its simplifier options, and the parts of its group.
-struct Prepared {
+/// Parts simplified together (most parts alone): the welded part, its poses and its
+/// simplifier options.
+struct Group {
+    joined: JoinedParts,
     poses: SampledPoses,
     options: SimplifyOptions,
-    members: Vec<usize>,
 }
 
-/// The parts to simplify together ([`skinlod_gltf::welded_groups`]: meshes that share a
-/// border), with `prepared[part]` for every part; the parts of one group share its poses.
+/// The parts in groups to simplify together ([`skinlod_gltf::welded_groups`]: meshes that
+/// share a border).
 struct Plan {
-    groups: Vec<JoinedParts>,
-    prepared: Vec<Prepared>,
+    groups: Vec<Group>,
+    /// The group of each part.
+    group_of: Vec<usize>,
+}
+
+impl Plan {
+    /// The group of part `part`.
+    fn group(&self, part: usize) -> &Group {
+        &self.groups[self.group_of[part]]
+    }
 }
 
 /// Groups the parts, samples every group's poses and sets its options; prints the notes
@@ -335,7 +344,7 @@ fn prepare(asset: &Asset, common: &CommonArgs, warnings: &mut Vec<String>) -> Re
         common.max_influences
     };
     let mut groups = Vec::new();
-    let mut prepared: Vec<Option<Prepared>> = (0..asset.parts.len()).map(|_| None).collect();
+    let mut group_of = vec![0; asset.parts.len()];
     let groups_of_parts = if common.separate_meshes {
         (0..asset.parts.len()).map(|i| vec![i]).collect()
     } else {
@@ -367,22 +376,16 @@ fn prepare(asset: &Asset, common: &CommonArgs, warnings: &mut Vec<String>) -> Re
             ));
         }
         for &m in &members {
-            prepared[m] = Some(Prepared {
-                poses: poses.clone(),
-                options: options.clone(),
-                members: members.clone(),
-            });
+            group_of[m] = groups.len();
         }
-        groups.push(joined);
+        groups.push(Group {
+            joined,
+            poses,
+            options,
+        });
     }
     print_notes(common.quiet, warnings, n_warn);
-    Ok(Plan {
-        groups,
-        prepared: prepared
-            .into_iter()
-            .map(|p| p.expect("welded_groups lists every part"))
-            .collect(),
-    })
+    Ok(Plan { groups, group_of })
 }
 
 /// `mesh 3 'Hand'`, or for meshes simplified together `meshes 3 'Hand' and 4 'Palm'`.
@@ -409,8 +412,8 @@ struct PartReference {
 }
 
 impl PartReference {
-    fn new(part: &Part, prep: &Prepared, samples: usize) -> PartReference {
-        let p = &prep.poses.poses;
+    fn new(part: &Part, group: &Group, samples: usize) -> PartReference {
+        let p = &group.poses.poses;
         let defaults = MetricOptions {
             samples,
             ..MetricOptions::default()
@@ -445,11 +448,11 @@ impl PartReference {
 fn part_record(
     asset: &Asset,
     part: &Part,
-    prep: &Prepared,
+    group: &Group,
     out: &SkinnedMesh,
     reference: &PartReference,
 ) -> PartRecord {
-    let p = &prep.poses.poses;
+    let p = &group.poses.poses;
     let errors = |r: &Reference, lod: &SkinnedMesh| {
         let e = r.evaluate(lod);
         (
@@ -493,8 +496,9 @@ fn part_record(
         mesh: part.mesh_index,
         name: part.name.clone(),
         kind: if part.is_rigid() { "rigid" } else { "skinned" },
-        method: prep.options.method.name(),
-        simplified_with: prep
+        method: group.options.method.name(),
+        simplified_with: group
+            .joined
             .members
             .iter()
             .map(|&m| asset.parts[m].mesh_index)
@@ -506,7 +510,7 @@ fn part_record(
         max_influences: out.max_influences(),
         fit_poses: p.fit.len(),
         heldout_poses: p.heldout.len(),
-        synthetic_poses: prep.poses.synthetic,
+        synthetic_poses: group.poses.synthetic,
         fit,
         heldout,
     }
@@ -515,7 +519,6 @@ fn part_record(
 /// Simplifies every group of parts through `targets` in one pass per group, each part to its
 /// own share of each target (rigid parts against the bind pose alone, with the static method
 /// `prepare` chose), advancing `bar`, and notes the parts that stopped above their share.
-/// Returns `levels[part][level]`.
 fn simplify_parts(
     asset: &Asset,
     plan: &Plan,
@@ -523,26 +526,33 @@ fn simplify_parts(
     common: &CommonArgs,
     bar: &indicatif::ProgressBar,
     warnings: &mut Vec<String>,
-) -> Result<Vec<Vec<SkinnedMesh>>> {
+) -> Result<Levels> {
     let n_short = warnings.len();
     let total = asset.triangle_count().max(1);
     let mut done = 0usize;
-    let mut levels: Vec<Vec<SkinnedMesh>> = vec![Vec::new(); asset.parts.len()];
-    for group in &plan.groups {
+    let mut levels = Levels {
+        parts: vec![Vec::new(); asset.parts.len()],
+        groups: Vec::with_capacity(plan.groups.len()),
+    };
+    for Group {
+        joined: group,
+        poses,
+        options,
+    } in &plan.groups
+    {
         let part = &group.part;
-        let prep = &plan.prepared[group.members[0]];
         let tris = part.mesh.triangle_count();
         let fit: &[skinlod::Pose] = if part.is_rigid() {
             &[]
         } else {
-            &prep.poses.poses.fit
+            &poses.poses.fit
         };
         let chain = skinlod::simplify_parts_chain(
             &part.mesh,
             fit,
             group.parts(),
             targets,
-            &prep.options,
+            options,
             &mut |f| {
                 let at = (done as f64 + f * tris as f64) / total as f64;
                 bar.set_position((at * progress::SCALE as f64) as u64);
@@ -553,12 +563,25 @@ fn simplify_parts(
         for (lod, &t) in chain.iter().zip(targets) {
             note_short_stop(asset, &group.members, lod, t, common, warnings);
             for (&m, share) in group.members.iter().zip(group.split(lod)) {
-                levels[m].push(share);
+                levels.parts[m].push(share);
             }
         }
+        // The welded LOD is kept for measuring the group as one surface.
+        levels.groups.push(if group.members.len() > 1 {
+            chain
+        } else {
+            Vec::new()
+        });
     }
     bar.suspend(|| print_notes(common.quiet, warnings, n_short));
     Ok(levels)
+}
+
+/// What [`simplify_parts`] made: `parts[part][level]`, and for each group of several parts
+/// `groups[group][level]`, the welded LOD it split them from (empty for parts alone).
+struct Levels {
+    parts: Vec<Vec<SkinnedMesh>>,
+    groups: Vec<Vec<SkinnedMesh>>,
 }
 
 /// Says so when a mesh, or a group of meshes simplified together, stopped well above its
@@ -652,10 +675,9 @@ fn combine(units: &[Unit], pick: fn(&Unit) -> Option<ErrorPair>) -> Option<Error
 
 /// A group's original, prepared once for measuring any number of its LODs as one surface.
 struct GroupReference {
-    members: Vec<usize>,
+    /// Index into [`Plan::groups`].
+    group: usize,
     reference: Reference,
-    fit_poses: usize,
-    heldout_poses: usize,
 }
 
 impl GroupReference {
@@ -665,51 +687,40 @@ impl GroupReference {
             samples,
             ..MetricOptions::default()
         };
-        plan.groups
-            .iter()
-            .filter(|g| g.members.len() > 1)
+        (0..plan.groups.len())
+            .filter(|&g| plan.groups[g].joined.members.len() > 1)
             .map(|g| {
-                let poses = &plan.prepared[g.members[0]].poses.poses;
+                let group = &plan.groups[g];
                 GroupReference {
-                    members: g.members.clone(),
-                    reference: Reference::new(&g.part.mesh, poses, &options),
-                    fit_poses: poses.fit.len(),
-                    heldout_poses: poses.heldout.len(),
+                    group: g,
+                    reference: Reference::new(
+                        &group.joined.part.mesh,
+                        &group.poses.poses,
+                        &options,
+                    ),
                 }
             })
             .collect()
     }
 
-    /// The group's LOD, given as its members' LODs (`lod_of(mesh)`), measured as one surface:
-    /// the members welded back together, geometry only.
-    fn record(&self, asset: &Asset, lod_of: impl Fn(usize) -> SkinnedMesh) -> Result<GroupRecord> {
-        let lods: Vec<SkinnedMesh> = self
-            .members
-            .iter()
-            .map(|&m| {
-                let mut g = lod_of(m);
-                g.attributes = Default::default();
-                g
-            })
-            .collect();
-        let joined = skinlod::join::JoinedMesh::new(&lods.iter().collect::<Vec<_>>())
-            .context("measuring meshes simplified together")?;
-        let e = self.reference.evaluate(&joined.mesh);
-        Ok(GroupRecord {
-            meshes: self
+    /// The group's welded LOD at `level`, measured as one surface.
+    fn record(&self, asset: &Asset, plan: &Plan, levels: &Levels, level: usize) -> GroupRecord {
+        let group = &plan.groups[self.group];
+        let lod = &levels.groups[self.group][level];
+        let e = self.reference.evaluate(lod);
+        let poses = &group.poses.poses;
+        GroupRecord {
+            meshes: group
+                .joined
                 .members
                 .iter()
                 .map(|&m| asset.parts[m].mesh_index)
                 .collect(),
-            triangles_in: self
-                .members
-                .iter()
-                .map(|&m| asset.parts[m].mesh.triangle_count())
-                .sum(),
-            triangles_out: joined.mesh.triangle_count(),
-            fit: ErrorPair::of(&e.fit, self.fit_poses),
-            heldout: ErrorPair::of(&e.heldout, self.heldout_poses),
-        })
+            triangles_in: group.joined.part.mesh.triangle_count(),
+            triangles_out: lod.triangle_count(),
+            fit: ErrorPair::of(&e.fit, poses.fit.len()),
+            heldout: ErrorPair::of(&e.heldout, poses.heldout.len()),
+        }
     }
 }
 
@@ -813,33 +824,31 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
         (None, None) => 0.5,
     };
     let plan = prepare(&asset, &args.common, &mut warnings)?;
-    let prepared = &plan.prepared;
 
     let bar = progress::bar(args.common.quiet, "simplifying");
-    let outputs: Vec<SkinnedMesh> = simplify_parts(
+    let levels = simplify_parts(
         &asset,
         &plan,
         &[Target::Ratio(ratio)],
         &args.common,
         &bar,
         &mut warnings,
-    )?
-    .into_iter()
-    .map(|mut levels| levels.remove(0))
-    .collect();
+    )?;
+    let outputs: Vec<&SkinnedMesh> = levels.parts.iter().map(|l| &l[0]).collect();
     bar.set_message("measuring");
     let mut parts = Vec::with_capacity(outputs.len());
-    for ((part, prep), out) in asset.parts.iter().zip(prepared).zip(&outputs) {
-        let reference = PartReference::new(part, prep, args.common.samples);
-        parts.push(part_record(&asset, part, prep, out, &reference));
+    for (i, (part, out)) in asset.parts.iter().zip(&outputs).enumerate() {
+        let group = plan.group(i);
+        let reference = PartReference::new(part, group, args.common.samples);
+        parts.push(part_record(&asset, part, group, out, &reference));
     }
     let groups: Vec<GroupRecord> = GroupReference::all(&plan, args.common.samples)
         .iter()
-        .map(|g| g.record(&asset, |m| outputs[m].clone()))
-        .collect::<Result<_>>()?;
+        .map(|g| g.record(&asset, &plan, &levels, 0))
+        .collect();
     bar.finish_and_clear();
 
-    let replacements: Vec<(usize, &SkinnedMesh)> = outputs.iter().enumerate().collect();
+    let replacements: Vec<(usize, &SkinnedMesh)> = outputs.iter().copied().enumerate().collect();
     let report = skinlod_gltf::save(&asset, &replacements, &args.output)?;
     warnings.extend(report.warnings.iter().cloned());
     print_notes(
@@ -852,10 +861,10 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
         input: args.input.display().to_string(),
         output: args.output.display().to_string(),
         triangles_in: total,
-        triangles_out: outputs.iter().map(SkinnedMesh::triangle_count).sum(),
+        triangles_out: outputs.iter().map(|m| m.triangle_count()).sum(),
         max_influences: outputs
             .iter()
-            .map(SkinnedMesh::max_influences)
+            .map(|m| m.max_influences())
             .max()
             .unwrap_or(0),
         method: args.common.method.name(),
@@ -901,7 +910,6 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
         bail!("{}: no triangles to simplify", args.input.display());
     }
     let plan = prepare(&asset, &args.common, &mut warnings)?;
-    let prepared = &plan.prepared;
     let stem = args
         .input
         .file_stem()
@@ -916,32 +924,31 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
     let targets: Vec<Target> = args.ratios.iter().map(|&r| Target::Ratio(r)).collect();
 
     let bar = progress::bar(args.common.quiet, "simplifying");
-    // levels[part][lod]
     let levels = simplify_parts(&asset, &plan, &targets, &args.common, &bar, &mut warnings)?;
     bar.set_message("measuring");
     let references: Vec<PartReference> = asset
         .parts
         .iter()
-        .zip(prepared)
-        .map(|(part, prep)| PartReference::new(part, prep, args.common.samples))
+        .enumerate()
+        .map(|(i, part)| PartReference::new(part, plan.group(i), args.common.samples))
         .collect();
     let group_references = GroupReference::all(&plan, args.common.samples);
     let mut lods = Vec::with_capacity(targets.len());
     for (l, path) in paths.iter().enumerate() {
         let mut parts = Vec::with_capacity(asset.parts.len());
-        for (p, (part, prep)) in asset.parts.iter().zip(prepared).enumerate() {
+        for (p, part) in asset.parts.iter().enumerate() {
             parts.push(part_record(
                 &asset,
                 part,
-                prep,
-                &levels[p][l],
+                plan.group(p),
+                &levels.parts[p][l],
                 &references[p],
             ));
         }
         let groups: Vec<GroupRecord> = group_references
             .iter()
-            .map(|g| g.record(&asset, |m| levels[m][l].clone()))
-            .collect::<Result<_>>()?;
+            .map(|g| g.record(&asset, &plan, &levels, l))
+            .collect();
         let units = units(&parts, &groups);
         lods.push(LodRecord {
             ratio: args.ratios[l],
@@ -960,6 +967,7 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
         .with_context(|| format!("cannot create {}", args.output.display()))?;
     for (l, path) in paths.iter().enumerate() {
         let replacements: Vec<(usize, &SkinnedMesh)> = levels
+            .parts
             .iter()
             .enumerate()
             .map(|(p, chain)| (p, &chain[l]))

@@ -8,6 +8,7 @@ use gltf::json;
 use json::accessor::ComponentType;
 use json::mesh::{Mode, Semantic};
 use json::validation::Checked;
+use skinlod::join::{vertex_key, VertexKey};
 use skinlod::{Attributes, Influences, SkinnedMesh};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -400,9 +401,6 @@ fn check_comps(kind: &AttributeKind, comps: usize, ctx: &str) -> KResult<()> {
     }
 }
 
-/// Bit patterns of a position and of its influences: equal keys are welded.
-type VertexKey = (Vec<u64>, Vec<(u32, u64)>);
-
 struct PrimData {
     positions: AccessorData,
     columns: Vec<(usize, AccessorData)>,
@@ -534,13 +532,7 @@ fn build_part(
                             Influences::rigid(0)
                         }
                     };
-                    let key = (
-                        vec![pos.x.to_bits(), pos.y.to_bits(), pos.z.to_bits()],
-                        inf.0
-                            .iter()
-                            .map(|&(b, w)| (b, w.to_bits()))
-                            .collect::<Vec<_>>(),
-                    );
+                    let key = vertex_key(pos, &inf);
                     let vid = *vertex_of.entry(key).or_insert_with(|| {
                         positions.push(pos);
                         influences.push(inf);

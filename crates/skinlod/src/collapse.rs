@@ -347,7 +347,7 @@ impl Simplifier {
 
     /// Triangles left now.
     pub fn triangle_count(&self) -> usize {
-        self.state.live_triangles
+        self.state.live_triangles()
     }
 
     /// True when the last call stopped short of its target: the error bound was reached or no
@@ -543,7 +543,6 @@ struct State {
     attr_dim: usize,
     attributes: Vec<f32>,
     bone_count: usize,
-    live_triangles: usize,
     /// The part of each triangle group, the live triangles of each part, and the goal of
     /// the current level (see [`simplify_parts_chain`]).
     part_of_group: Vec<u32>,
@@ -635,7 +634,6 @@ impl State {
             attr_dim: mesh.attributes.dim,
             attributes: mesh.attributes.values.clone(),
             bone_count: mesh.bone_count,
-            live_triangles: live,
             part_of_group,
             goal: Goal::Total(live),
             part_live,
@@ -927,7 +925,7 @@ impl State {
 
     /// All live edges, each once, in a deterministic order.
     fn all_edges(&self) -> Vec<(u32, u32)> {
-        let mut edges: Vec<(u32, u32)> = Vec::with_capacity(self.live_triangles * 3 / 2);
+        let mut edges: Vec<(u32, u32)> = Vec::with_capacity(self.live_triangles() * 3 / 2);
         for t in 0..self.triangles.len() {
             if !self.tri_alive[t] {
                 continue;
@@ -1037,16 +1035,21 @@ impl State {
             since_report += 1;
             if since_report >= 1024 {
                 since_report = 0;
-                progress(self.live_triangles);
+                progress(self.live_triangles());
             }
         }
-        progress(self.live_triangles);
+        progress(self.live_triangles());
+    }
+
+    /// Live triangles of the whole mesh.
+    fn live_triangles(&self) -> usize {
+        self.part_live.iter().sum()
     }
 
     /// Whether the mesh, or some part, has more triangles than its goal.
     fn above_goal(&self) -> bool {
         match &self.goal {
-            Goal::Total(n) => self.live_triangles > *n,
+            Goal::Total(n) => self.live_triangles() > *n,
             Goal::PerPart(goals) => self.part_live.iter().zip(goals).any(|(l, g)| l > g),
         }
     }
@@ -1202,7 +1205,6 @@ impl State {
             let tv = self.tri_vertices(t);
             if tv.contains(&b) {
                 self.tri_alive[t as usize] = false;
-                self.live_triangles -= 1;
                 let p = self.part_of_triangle(t);
                 self.part_live[p] -= 1;
                 for &o in &tv {

@@ -11,8 +11,9 @@
 //! equal (the test the glTF importer uses within a mesh); a vertex whose weights differ from
 //! its neighbour's across the border is not the same point in motion and stays separate.
 
-use crate::mesh::{Attributes, MeshArrays, SkinnedMesh};
+use crate::mesh::{Attributes, Influences, SkinnedMesh};
 use crate::Error;
+use glam::DVec3;
 use std::collections::HashMap;
 use std::ops::Range;
 
@@ -25,19 +26,24 @@ pub struct JoinedMesh {
     pub groups: Vec<Range<u32>>,
 }
 
-/// Bit pattern of a rest position and its weights: equal keys are one vertex.
-type Key = ([u64; 3], Vec<(u32, u64)>);
+/// Bit pattern of a rest position and its weights: equal keys are one vertex, here and in
+/// the glTF importer's welding within a mesh.
+pub type VertexKey = ([u64; 3], Vec<(u32, u64)>);
 
-fn key(mesh: &SkinnedMesh, v: usize) -> Key {
-    let p = mesh.positions[v];
+/// The [`VertexKey`] of a vertex at `position` with `influences`.
+pub fn vertex_key(position: DVec3, influences: &Influences) -> VertexKey {
     (
-        [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()],
-        mesh.influences[v]
+        position.to_array().map(f64::to_bits),
+        influences
             .0
             .iter()
             .map(|&(b, w)| (b, w.to_bits()))
             .collect(),
     )
+}
+
+fn key(mesh: &SkinnedMesh, v: usize) -> VertexKey {
+    vertex_key(mesh.positions[v], &mesh.influences[v])
 }
 
 impl JoinedMesh {
@@ -60,7 +66,7 @@ impl JoinedMesh {
         };
         let mut groups = Vec::with_capacity(meshes.len());
         // Joined vertex of each key, with the last input mesh that used it.
-        let mut welded: HashMap<Key, (u32, usize)> = HashMap::new();
+        let mut welded: HashMap<VertexKey, (u32, usize)> = HashMap::new();
         for (i, m) in meshes.iter().enumerate() {
             if m.bone_count != bones || m.attributes.dim != dim {
                 return Err(Error::InvalidMesh(format!(
@@ -110,16 +116,7 @@ impl JoinedMesh {
     /// The triangles of each input mesh in `lod` (a simplification of [`JoinedMesh::mesh`],
     /// which keeps triangle groups), as one compact mesh per input with its own group numbers.
     pub fn split(&self, lod: &SkinnedMesh) -> Vec<SkinnedMesh> {
-        let arrays = MeshArrays {
-            positions: &lod.positions,
-            influences: &lod.influences,
-            wedge_vertex: &lod.wedge_vertex,
-            attribute_dim: lod.attributes.dim,
-            attributes: &lod.attributes.values,
-            triangles: &lod.triangles,
-            triangle_group: &lod.triangle_group,
-            bone_count: lod.bone_count,
-        };
+        let arrays = lod.arrays();
         self.groups
             .iter()
             .map(|r| {
@@ -149,7 +146,7 @@ pub struct Contacts {
 /// The [`Contacts`] of `meshes`.
 pub fn contacts(meshes: &[&SkinnedMesh]) -> Contacts {
     // Every distinct key gets an id; each mesh's vertices map to ids.
-    let mut ids: HashMap<Key, u32> = HashMap::new();
+    let mut ids: HashMap<VertexKey, u32> = HashMap::new();
     let mut owners: Vec<Vec<usize>> = Vec::new();
     let vertex_ids: Vec<Vec<u32>> = meshes
         .iter()

@@ -194,6 +194,11 @@ impl SkinnedMesh {
     /// use dropped, the group kept): per-material or per-primitive reports measure a group
     /// of the original against the same group of its LOD.
     pub fn group(&self, g: u32) -> SkinnedMesh {
+        self.arrays().compact(|t| self.triangle_group[t] == g)
+    }
+
+    /// The mesh's arrays as the borrowed view compaction works on.
+    pub(crate) fn arrays(&self) -> MeshArrays<'_> {
         MeshArrays {
             positions: &self.positions,
             influences: &self.influences,
@@ -204,7 +209,6 @@ impl SkinnedMesh {
             triangle_group: &self.triangle_group,
             bone_count: self.bone_count,
         }
-        .compact(|t| self.triangle_group[t] == g)
     }
 
     /// Triangles as vertex triples (wedges resolved), e.g. for posing and distance queries.
