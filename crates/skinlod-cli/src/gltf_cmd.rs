@@ -587,7 +587,9 @@ struct Levels {
 /// Says so when a mesh, or a group of meshes simplified together, stopped well above its
 /// share of the target: the file is then larger than asked, and the user should know which
 /// mesh holds it up and why. (Within a group the meshes share one budget, so one may keep
-/// more than its own share while another keeps less; only the group's total is a promise.)
+/// more than its own share while another keeps less; only the group's total is a promise.
+/// Where one of them is held up, the others stop where they would be no worse than simplified
+/// alone: `skinlod::simplify_parts_chain`.)
 fn note_short_stop(
     asset: &Asset,
     members: &[usize],
@@ -608,13 +610,16 @@ fn note_short_stop(
     if common.max_error.is_some() || out.triangle_count() <= want + 2 {
         return;
     }
-    let together = if members.len() > 1 {
-        " (simplified together: they share a border)"
+    let (together, or_worse) = if members.len() > 1 {
+        (
+            " (simplified together: they share a border)",
+            ", or make one of them worse than it would be simplified on its own",
+        )
     } else {
-        ""
+        ("", "")
     };
     warnings.push(format!(
-        "{}{together}: stopped at {} triangles of {n} (asked for {want}): every collapse left would tear a border, a UV or normal seam or a material border, or fold a triangle over",
+        "{}{together}: stopped at {} triangles of {n} (asked for {want}): every collapse left would tear a border, a UV or normal seam or a material border, or fold a triangle over{or_worse}",
         group_label(asset, members),
         out.triangle_count()
     ));

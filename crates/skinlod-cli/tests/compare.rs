@@ -1015,12 +1015,9 @@ fn lods_writes_each_level_as_simplify_would() {
 
 /// Issue 3's acceptance table (README "Real characters"): at ratio 0.1, articulated has a
 /// lower held-out RMS than static on every shared model that has an animation (every file
-/// in the folder, found by `shared_model_files`), by skinlod's own metric, with the two
-/// exceptions the README explains: BrainStem, skinned rigidly (every triangle on one bone),
-/// where every method is the same QEM and the files are byte-identical, and RobotExpressive,
-/// decided by its hands (two meshes each, simplified together to about 27 of 272 triangles,
-/// where a handful of collapses decide and articulated is behind), where articulated must
-/// stay within 2% of static.
+/// in the folder, found by `shared_model_files`), by skinlod's own metric, with the one
+/// exception the README explains: BrainStem, skinned rigidly (every triangle on one bone),
+/// where every method is the same QEM and the files are byte-identical.
 #[test]
 fn articulated_beats_static_on_the_animated_characters() {
     let Some(models) = models_dir() else {
@@ -1048,7 +1045,6 @@ fn articulated_beats_static_on_the_animated_characters() {
         let (a, a_bytes) = run(&input, "articulated");
         match name.as_str() {
             "BrainStem.glb" => assert!(a == s && a_bytes == s_bytes, "{name}: {a} vs {s}"),
-            "RobotExpressive.glb" => assert!(a < 1.02 * s, "{name}: {a} vs {s}"),
             _ => assert!(a < s, "{name}: articulated {a} vs static {s}"),
         }
         animated.push(name);

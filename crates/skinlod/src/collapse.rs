@@ -206,6 +206,14 @@ pub fn simplify_chain_with_progress(
 /// parts' sizes) does not push the others below theirs: a first pass simplifies every part to
 /// its own share to find out how far each can go, and the budget grows by what the parts are
 /// held up. That costs a second simplification, for meshes of several parts only.
+///
+/// Nor does a held-up part crush its neighbours: where they meet, the border keeps the held
+/// part's vertices, so a neighbour brought down to its share must spend its triangles on that
+/// border and loses its inside (a face welded to a head its UV seams hold). At a level where
+/// some part is held up, every part is also simplified alone, as if cut from the others, to
+/// its share, and in the shared pass no collapse of a part costs more than the costliest one
+/// it needed alone: the part then stops above its share rather than end up worse than it
+/// would as a separate mesh (the level is short of its target, as it is for the held part).
 pub fn simplify_parts_chain(
     mesh: &SkinnedMesh,
     poses: &[Pose],
@@ -226,20 +234,28 @@ pub fn simplify_parts_chain(
     order.sort_by_key(|&i| std::cmp::Reverse(counts[i]));
     let two_passes = parts.len() > 1;
     let passes = if two_passes { 2.0 } else { 1.0 };
+    let mut caps: Vec<Option<Vec<f64>>> = vec![None; targets.len()];
     if two_passes {
         let last = counts.iter().copied().min().unwrap_or(first).min(first);
         let span = (first - last).max(1) as f64;
+        let mut held = vec![false; targets.len()];
         for &i in &order {
             let goals = simplifier.goals(targets[i]);
             simplifier.simplify_each_to(targets[i], &mut |live| {
                 progress(((first - live.min(first)) as f64 / span / passes).clamp(0.0, 0.5));
             });
-            counts[i] = simplifier
-                .part_triangle_counts()
-                .iter()
-                .zip(&goals)
-                .map(|(&live, &goal)| live.max(goal))
-                .sum();
+            let live = simplifier.part_triangle_counts();
+            // A collapse removes one or two triangles: that far above its goal, a part is
+            // on target, not held up.
+            held[i] = live.iter().zip(&goals).any(|(&l, &g)| l > g + 2);
+            counts[i] = live.iter().zip(&goals).map(|(&l, &g)| l.max(g)).sum();
+        }
+        if held.iter().any(|&h| h) {
+            caps = alone_costs(mesh, &simplifier, parts, targets, &order, options)?
+                .into_iter()
+                .zip(&held)
+                .map(|(c, &h)| h.then_some(c))
+                .collect();
         }
         simplifier = Simplifier::with_parts(mesh, poses, parts, options)?;
     }
@@ -253,6 +269,7 @@ pub fn simplify_parts_chain(
         } else {
             targets[i]
         };
+        simplifier.state.caps = caps[i].take();
         out[i] = Some(simplifier.simplify_to(target, &mut |live| {
             let f = (first - live.min(first)) as f64 / span;
             progress((base + f / passes).clamp(0.0, 1.0));
@@ -260,6 +277,38 @@ pub fn simplify_parts_chain(
     }
     progress(1.0);
     Ok(out.into_iter().map(|m| m.expect("every level")).collect())
+}
+
+/// For every level (indexed as `targets`), the costliest collapse each part needs to reach its
+/// own share when simplified alone: the part's triangles cut from the mesh, so that its
+/// borders with the other parts are open borders, with the fit poses `first` used (the same
+/// cost units, even where a part alone would be rigid and the whole not).
+fn alone_costs(
+    mesh: &SkinnedMesh,
+    first: &Simplifier,
+    parts: &[Range<u32>],
+    targets: &[Target],
+    order: &[usize],
+    options: &SimplifyOptions,
+) -> Result<Vec<Vec<f64>>, Error> {
+    let alone_options = SimplifyOptions {
+        include_bind_pose: false,
+        reduce_rigid: false,
+        ..options.clone()
+    };
+    let mut costs = vec![vec![0.0; parts.len()]; targets.len()];
+    for (p, range) in parts.iter().enumerate() {
+        let part = mesh
+            .arrays()
+            .compact(|t| range.contains(&mesh.triangle_group[t]));
+        let mut alone = Simplifier::new(&part, &first.state.poses, &alone_options)?;
+        for &i in order {
+            let goal = first.goals(targets[i])[p];
+            alone.simplify_to(Target::Triangles(goal), &mut |_| {});
+            costs[i][p] = alone.state.reached;
+        }
+    }
+    Ok(costs)
 }
 
 /// A simplification in progress, for LOD chains and for callers that want to time or inspect
@@ -554,6 +603,11 @@ struct State {
     /// Whether the error bound stopped the simplification (for good, unlike running out of
     /// collapses while parts were passed over).
     bound_reached: bool,
+    /// The current level's cost cap of each part, if any (see [`simplify_parts_chain`]):
+    /// collapses that remove a triangle of a part and cost more than its cap are passed over.
+    caps: Option<Vec<f64>>,
+    /// The largest cost of any collapse applied so far.
+    reached: f64,
     heap: BinaryHeap<Entry>,
     scratch: SolveScratch,
     /// Squared error bound in the units of `cost / weight`, if any.
@@ -639,6 +693,8 @@ impl State {
             part_live,
             passed_over: false,
             bound_reached: false,
+            caps: None,
+            reached: 0.0,
             heap: BinaryHeap::new(),
             scratch: SolveScratch::default(),
             max_error2: options.max_error.map(|e| (e * diag) * (e * diag)),
@@ -970,8 +1026,8 @@ impl State {
         let several = matches!(&goal, Goal::PerPart(g) if g.len() > 1);
         self.goal = goal;
         if self.passed_over {
-            // The last level dropped the collapses of parts that had met their goals; with
-            // lower goals they may be wanted now.
+            // The last level dropped the collapses of parts that had met their goals or their
+            // cost caps; with lower goals and higher caps they may be wanted now.
             self.passed_over = false;
             self.exhausted = self.bound_reached;
             if !self.exhausted {
@@ -1023,13 +1079,14 @@ impl State {
             let Some(map) = self.wedge_map(plan.a, plan.b) else {
                 continue;
             };
-            if several && self.removes_from_finished_part(&plan) {
+            if (several && self.removes_from_finished_part(&plan)) || self.over_cap(&plan) {
                 self.passed_over = true;
                 continue;
             }
             if !self.is_safe(&plan) {
                 continue;
             }
+            self.reached = self.reached.max(plan.cand.cost);
             self.apply(&plan, &map);
             rebuilt_without_progress = false;
             since_report += 1;
@@ -1067,6 +1124,16 @@ impl State {
             let p = self.part_of_triangle(t);
             self.part_live[p] <= goals[p]
         })
+    }
+
+    /// Whether the collapse removes a triangle of a part whose cost cap it exceeds.
+    fn over_cap(&self, plan: &Plan) -> bool {
+        let Some(caps) = &self.caps else {
+            return false;
+        };
+        self.edge_triangles(plan.a, plan.b)
+            .into_iter()
+            .any(|t| plan.cand.cost > caps[self.part_of_triangle(t)])
     }
 
     /// Maps each wedge of `a` to the wedge of `b` it becomes, through the triangles that share

@@ -882,15 +882,26 @@ fn joined_with_a_frozen_first_piece(pieces: &[SkinnedMesh; 2]) -> skinlod::join:
 }
 
 /// Parts share one budget, but a part that cannot be simplified does not push the others
-/// below their own share (with one budget for the whole mesh it does), and a single part is
-/// exactly the plain chain.
+/// below their own share, nor crush them against the border it holds: each stops where it is
+/// no worse than simplified alone (with one budget for the whole mesh it is crushed), and a
+/// single part is exactly the plain chain.
 #[test]
-fn a_held_up_part_keeps_the_others_at_their_share() {
+fn a_held_up_part_neither_pushes_nor_crushes_the_others() {
     let (mesh, poses) = many_influence_blob(4, 6);
     let pieces = halves(&mesh, 0.3);
     let joined = joined_with_a_frozen_first_piece(&pieces);
     let (n0, n1) = (pieces[0].triangle_count(), pieces[1].triangle_count());
-    let targets = [Target::Ratio(0.5), Target::Ratio(0.3)];
+    let ratios = [0.5, 0.3, 0.1];
+    let targets = ratios.map(Target::Ratio);
+    let set = skinlod::PoseSet {
+        fit: poses.clone(),
+        heldout: vec![],
+    };
+    let error = |m: &SkinnedMesh| {
+        skinlod::metric::evaluate(&pieces[1], m, &set, &Default::default())
+            .fit
+            .rms
+    };
     for method in [Method::Static, Method::Articulated] {
         let o = opts(method);
         let chain = skinlod::simplify_parts_chain(
@@ -903,7 +914,8 @@ fn a_held_up_part_keeps_the_others_at_their_share() {
         )
         .unwrap();
         let whole = skinlod::simplify_chain(&joined.mesh, &poses, &targets, &o).unwrap();
-        for (k, r) in [0.5, 0.3].into_iter().enumerate() {
+        let alone = skinlod::simplify_chain(&pieces[1], &poses, &targets, &o).unwrap();
+        for (k, r) in ratios.into_iter().enumerate() {
             let parts = joined.split(&chain[k]);
             // Its cut vertices with one triangle of its own can still slide along the cut.
             let frozen = parts[0].triangle_count();
@@ -914,15 +926,40 @@ fn a_held_up_part_keeps_the_others_at_their_share() {
             let share = (r * n1 as f64).round() as usize;
             let got = parts[1].triangle_count();
             assert!(
-                got * 10 >= share * 9 && got <= share + 2,
+                got * 10 >= share * 9,
                 "{method:?} {r}: {got} for a share of {share}"
             );
-            let alone = joined.split(&whole[k])[1].triangle_count();
+            let (e, e_alone) = (error(&parts[1]), error(&alone[k]));
             assert!(
-                alone * 2 < share,
-                "{method:?} {r}: one budget gives {alone}"
+                e <= e_alone * 1.02,
+                "{method:?} {r}: {got} triangles at {e}, alone {e_alone}"
             );
+            // One budget for the whole mesh takes the frozen piece's excess from this one
+            // (at 0.1 that is all it has: it ends where its pinned border stops it).
+            let one_budget = joined.split(&whole[k])[1].triangle_count();
+            if r >= 0.3 {
+                assert!(
+                    one_budget * 2 < share,
+                    "{method:?} {r}: one budget gives {one_budget}"
+                );
+            }
         }
+        // What the cost caps prevent: the free piece brought down to its share against the
+        // frozen border (one shared budget of the same total) is crushed.
+        let mut shared =
+            skinlod::Simplifier::with_parts(&joined.mesh, &poses, &joined.groups, &o).unwrap();
+        let share = (0.1 * n1 as f64).round() as usize;
+        let crushed = joined.split(&shared.simplify_to(
+            Target::Triangles(joined.split(&chain[2])[0].triangle_count() + share),
+            &mut |_| {},
+        ))[1]
+            .clone();
+        assert!(
+            error(&crushed) > 2.0 * error(&alone[2]),
+            "{method:?}: at its share against the frozen border, {} vs alone {}",
+            error(&crushed),
+            error(&alone[2])
+        );
         let one_part = skinlod::simplify_parts_chain(
             &mesh,
             &poses,
