@@ -166,7 +166,8 @@ def simplify(
     parts: Optional[Sequence[tuple[int, int]]] = None,
 ) -> Mesh:
     """Simplifies `mesh` against the fit poses of `poses` to `ratio` or `triangles`;
-    `parts` (e.g. `Joined.parts`) share the budget, each kept at its share where it can."""
+    `parts` (e.g. `Joined.parts`) share the budget, each kept at its share where it can,
+    and where one is held up the others stop where they are no worse than simplified alone."""
 
 def simplify_chain(
     mesh: Mesh,

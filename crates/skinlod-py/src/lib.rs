@@ -658,8 +658,9 @@ fn target(
 /// a fraction of the bounding-box diagonal (alone, it simplifies as far as it allows).
 ///
 /// `parts` (e.g. `Joined.parts`): ranges `(start, end)` of triangle groups that share the
-/// budget, each kept from vanishing and from being pushed below its own share by a part its
-/// seams hold up.
+/// budget, each kept from vanishing, and from being pushed below its own share, or crushed
+/// against their border, by a part its seams hold up (it then stops where it is no worse
+/// than simplified alone).
 #[pyfunction]
 #[pyo3(signature = (mesh, poses=None, ratio=None, triangles=None, method="articulated", max_influences=4, max_error=None, parts=None))]
 #[allow(clippy::too_many_arguments)]
