@@ -1076,14 +1076,18 @@ impl State {
                     break;
                 }
             }
-            let Some(map) = self.wedge_map(plan.a, plan.b) else {
+            // The triangles the collapse removes, listed once for the checks that follow.
+            let shared = self.edge_triangles(plan.a, plan.b);
+            let Some(map) = self.wedge_map(plan.a, plan.b, &shared) else {
                 continue;
             };
-            if (several && self.removes_from_finished_part(&plan)) || self.over_cap(&plan) {
+            if (several && self.removes_from_finished_part(&shared))
+                || self.over_cap(&shared, plan.cand.cost)
+            {
                 self.passed_over = true;
                 continue;
             }
-            if !self.is_safe(&plan) {
+            if !self.is_safe(&plan, &shared) {
                 continue;
             }
             self.reached = self.reached.max(plan.cand.cost);
@@ -1115,37 +1119,38 @@ impl State {
         self.part_of_group[self.triangle_group[t as usize] as usize] as usize
     }
 
-    /// Whether the collapse would remove triangles of parts that have met their goals only.
-    fn removes_from_finished_part(&self, plan: &Plan) -> bool {
+    /// Whether a collapse removing the triangles `shared` would remove triangles of parts
+    /// that have met their goals only.
+    fn removes_from_finished_part(&self, shared: &[u32]) -> bool {
         let Goal::PerPart(goals) = &self.goal else {
             return false;
         };
-        self.edge_triangles(plan.a, plan.b).into_iter().all(|t| {
+        shared.iter().all(|&t| {
             let p = self.part_of_triangle(t);
             self.part_live[p] <= goals[p]
         })
     }
 
-    /// Whether the collapse removes a triangle of a part whose cost cap it exceeds.
-    fn over_cap(&self, plan: &Plan) -> bool {
+    /// Whether a collapse of this cost, removing the triangles `shared`, removes a triangle of
+    /// a part whose cost cap it exceeds.
+    fn over_cap(&self, shared: &[u32], cost: f64) -> bool {
         let Some(caps) = &self.caps else {
             return false;
         };
-        self.edge_triangles(plan.a, plan.b)
-            .into_iter()
-            .any(|t| plan.cand.cost > caps[self.part_of_triangle(t)])
+        shared
+            .iter()
+            .any(|&t| cost > caps[self.part_of_triangle(t)])
     }
 
-    /// Maps each wedge of `a` to the wedge of `b` it becomes, through the triangles that share
-    /// the edge. `None` when that map is not a total function (the collapse would cross a
-    /// seam), or when the edge has no triangle.
-    fn wedge_map(&self, a: u32, b: u32) -> Option<Vec<(u32, u32)>> {
-        let shared = self.edge_triangles(a, b);
+    /// Maps each wedge of `a` to the wedge of `b` it becomes, through `shared`, the triangles
+    /// that share the edge. `None` when that map is not a total function (the collapse would
+    /// cross a seam), or when the edge has no triangle.
+    fn wedge_map(&self, a: u32, b: u32, shared: &[u32]) -> Option<Vec<(u32, u32)>> {
         if shared.is_empty() {
             return None;
         }
         let mut map: Vec<(u32, u32)> = Vec::with_capacity(2);
-        for &t in &shared {
+        for &t in shared {
             let w = self.triangles[t as usize];
             let wa = w.iter().copied().find(|&x| self.vertex_of(x) == a)?;
             let wb = w.iter().copied().find(|&x| self.vertex_of(x) == b)?;
@@ -1166,8 +1171,8 @@ impl State {
     }
 
     /// Link condition, a mesh that would vanish, duplicate faces, and flips or degeneracies
-    /// in every checked pose.
-    fn is_safe(&self, plan: &Plan) -> bool {
+    /// in every checked pose; `shared` are the triangles of the edge.
+    fn is_safe(&self, plan: &Plan, shared: &[u32]) -> bool {
         let (a, b) = (plan.a, plan.b);
         let mut na: Vec<u32> = Vec::with_capacity(16);
         let mut nb: Vec<u32> = Vec::with_capacity(16);
@@ -1182,11 +1187,10 @@ impl State {
             out.sort_unstable();
             out.dedup();
         }
-        let shared = self.edge_triangles(a, b);
         // A mesh, and each of its parts, never vanishes: whatever the target, the last
         // triangles stay (an empty mesh cannot be written, and a LOD that drops a whole part
         // is not a LOD).
-        for &t in &shared {
+        for &t in shared {
             let p = self.part_of_triangle(t);
             let removed = shared
                 .iter()
@@ -1197,8 +1201,8 @@ impl State {
             }
         }
         let mut opposite: Vec<u32> = shared
-            .into_iter()
-            .flat_map(|t| self.tri_vertices(t))
+            .iter()
+            .flat_map(|&t| self.tri_vertices(t))
             .filter(|&o| o != a && o != b)
             .collect();
         opposite.sort_unstable();

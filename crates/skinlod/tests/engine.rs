@@ -960,6 +960,17 @@ fn a_held_up_part_neither_pushes_nor_crushes_the_others() {
             error(&crushed),
             error(&alone[2])
         );
+        // A part without triangles changes nothing (and is never simplified alone).
+        let with_empty = skinlod::simplify_parts_chain(
+            &joined.mesh,
+            &poses,
+            &[0..1, 1..2, 2..3],
+            &targets,
+            &o,
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(with_empty, chain, "{method:?}");
         let one_part = skinlod::simplify_parts_chain(
             &mesh,
             &poses,
