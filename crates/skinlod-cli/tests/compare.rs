@@ -779,7 +779,9 @@ fn extreme_targets_keep_every_mesh() {
 /// A mesh, or a group of meshes simplified together, that cannot reach its share of the
 /// target is named, with where it stopped, in the JSON's warnings and on stderr, and no other
 /// is: at `--ratio 0.1` most of KayKit's meshes stop at their seam floor (a fifth of their
-/// vertices are UV-seam junctions), its head and face among them, which share a border.
+/// vertices are UV-seam junctions), its head and face among them, which share a border. The
+/// face, welded to the held-up head, is not crushed against it: it stops where it is no worse
+/// than simplified on its own (`--separate-meshes`).
 #[test]
 fn meshes_held_up_above_their_target_are_named() {
     let Some(models) = models_dir() else {
@@ -839,6 +841,28 @@ fn meshes_held_up_above_their_target_are_named() {
     for w in warnings.iter().filter(|w| w.contains("stopped at")) {
         assert!(r.stderr.contains(&format!("note: {w}")), "{}", r.stderr);
     }
+    let separate = run_json(
+        "simplify",
+        &input,
+        &out,
+        &[&options[..], &["--separate-meshes"]].concat(),
+    );
+    let face = |v: &Value| {
+        let parts = v["parts"].as_array().unwrap();
+        let face = parts
+            .iter()
+            .find(|p| p["name"] == "Mannequin_Medium_Head.006")
+            .unwrap();
+        (
+            f(&face["fit"]["rms"]),
+            face["triangles_out"].as_u64().unwrap(),
+        )
+    };
+    let ((joined, n_joined), (alone, n_alone)) = (face(&v), face(&separate));
+    assert!(
+        joined <= alone,
+        "the face: {n_joined} triangles at {joined} welded, {n_alone} at {alone} alone"
+    );
 }
 
 /// RobotExpressive's hands are two meshes each, with a copy of the skin each, that make up a

@@ -925,8 +925,9 @@ fn a_held_up_part_neither_pushes_nor_crushes_the_others() {
             );
             let share = (r * n1 as f64).round() as usize;
             let got = parts[1].triangle_count();
+            // Near its share, and never far above it: no worse than alone is not "kept".
             assert!(
-                got * 10 >= share * 9,
+                got * 10 >= share * 9 && got <= 2 * share,
                 "{method:?} {r}: {got} for a share of {share}"
             );
             let (e, e_alone) = (error(&parts[1]), error(&alone[k]));
