@@ -562,16 +562,19 @@ fn simplify_parts(
         done += tris;
         for (lod, &t) in chain.iter().zip(targets) {
             note_short_stop(asset, &group.members, lod, t, common, warnings);
-            for (&m, share) in group.members.iter().zip(group.split(lod)) {
-                levels.parts[m].push(share);
-            }
         }
-        // The welded LOD is kept for measuring the group as one surface.
-        levels.groups.push(if group.members.len() > 1 {
-            chain
+        if let [alone] = group.members[..] {
+            levels.parts[alone] = chain;
+            levels.groups.push(Vec::new());
         } else {
-            Vec::new()
-        });
+            for lod in &chain {
+                for (&m, share) in group.members.iter().zip(group.split(lod)) {
+                    levels.parts[m].push(share);
+                }
+            }
+            // The welded LOD is kept for measuring the group as one surface.
+            levels.groups.push(chain);
+        }
     }
     bar.suspend(|| print_notes(common.quiet, warnings, n_short));
     Ok(levels)
@@ -851,6 +854,7 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
         .iter()
         .map(|g| g.record(&asset, &plan, &levels, 0))
         .collect();
+    let units = units(&parts, &groups);
     bar.finish_and_clear();
 
     let replacements: Vec<(usize, &SkinnedMesh)> = outputs.iter().copied().enumerate().collect();
@@ -875,8 +879,8 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
         method: args.common.method.name(),
         fit_poses: parts.iter().map(|p| p.fit_poses).max().unwrap_or(0),
         heldout_poses: parts.iter().map(|p| p.heldout_poses).max().unwrap_or(0),
-        fit: combine(&units(&parts, &groups), |u| u.fit),
-        heldout: combine(&units(&parts, &groups), heldout_or_rigid),
+        fit: combine(&units, |u| u.fit),
+        heldout: combine(&units, heldout_or_rigid),
         seconds: start.elapsed().as_secs_f64(),
         parts,
         groups,

@@ -259,8 +259,9 @@ struct TimeRecord {
 
 /// Runs `skinlod peer-time`: on every mesh of the file, the engine's methods (poses and
 /// options as `skinlod simplify` takes them: 30 frames per clip, 8 fit poses, at most 4
-/// influences, rigid meshes static, meshes that share a border together) and meshoptimizer ([`meshoptimizer_wedges`], plain and with
-/// `Regularize`) timed in one process, simplification only.
+/// influences, rigid meshes static, meshes that share a border together) and meshoptimizer
+/// ([`meshoptimizer_wedges`], plain and with `Regularize`) timed in one process,
+/// simplification only.
 pub fn run_time(args: &TimeArgs) -> Result<()> {
     use skinlod::{Method, SimplifyOptions, Target};
     let asset = skinlod_gltf::load(&args.input)?;

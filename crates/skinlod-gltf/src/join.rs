@@ -116,7 +116,8 @@ pub struct JoinedParts {
     /// member's primitives are consecutive triangle groups), the union of their attribute
     /// layouts, their primitives in member order. For a single member, that part itself.
     pub part: Part,
-    joined: JoinedMesh,
+    /// The welding, for splitting a LOD back; `None` for a single member (nothing welded).
+    joined: Option<JoinedMesh>,
     /// Each member's layout, to write its share of a LOD back in its own columns.
     layouts: Vec<AttributeLayout>,
 }
@@ -139,6 +140,14 @@ impl JoinedParts {
         let Some(first) = parts.first() else {
             return Err(error("no parts to join".into()));
         };
+        if parts.len() == 1 {
+            return Ok(JoinedParts {
+                members: members.to_vec(),
+                part: (*first).clone(),
+                joined: None,
+                layouts: vec![first.layout.clone()],
+            });
+        }
         let layout = union_layout(parts.iter().map(|p| &p.layout));
         let meshes: Vec<SkinnedMesh> = parts
             .iter()
@@ -177,12 +186,8 @@ impl JoinedParts {
         };
         Ok(JoinedParts {
             members: members.to_vec(),
-            part: if parts.len() == 1 {
-                (*first).clone()
-            } else {
-                part
-            },
-            joined,
+            part,
+            joined: Some(joined),
             layouts: parts.iter().map(|p| p.layout.clone()).collect(),
         })
     }
@@ -191,20 +196,16 @@ impl JoinedParts {
     /// [`skinlod::simplify_parts_chain`], so that each member keeps its own share of a target;
     /// empty for a single member (the whole mesh is its part).
     pub fn parts(&self) -> &[std::ops::Range<u32>] {
-        if self.members.len() == 1 {
-            &[]
-        } else {
-            &self.joined.groups
-        }
+        self.joined.as_ref().map_or(&[], |j| &j.groups)
     }
 
     /// Each member's share of `lod` (a simplification of [`JoinedParts::part`]'s mesh), in the
     /// member's own primitives and attribute layout, in member order.
     pub fn split(&self, lod: &SkinnedMesh) -> Vec<SkinnedMesh> {
-        if self.members.len() == 1 {
+        let Some(joined) = &self.joined else {
             return vec![lod.clone()];
-        }
-        self.joined
+        };
+        joined
             .split(lod)
             .iter()
             .zip(&self.layouts)

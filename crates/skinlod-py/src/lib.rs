@@ -521,8 +521,8 @@ impl PyJoined {
     }
 
     /// Each member's triangle groups as `(start, end)`, for `simplify(parts=...)`: the
-    /// members then share one budget without one pushing another below its share. Empty
-    /// for a single member.
+    /// members then share one budget without one pushing another below its share or
+    /// crushing it against their border. Empty for a single member.
     #[getter]
     fn parts(&self) -> Vec<(u32, u32)> {
         self.joined

@@ -238,20 +238,21 @@ pub fn simplify_parts_chain(
     if two_passes {
         let last = counts.iter().copied().min().unwrap_or(first).min(first);
         let span = (first - last).max(1) as f64;
+        let goals: Vec<Vec<usize>> = targets.iter().map(|&t| simplifier.goals(t)).collect();
         let mut held = vec![false; targets.len()];
         for &i in &order {
-            let goals = simplifier.goals(targets[i]);
             simplifier.simplify_each_to(targets[i], &mut |live| {
                 progress(((first - live.min(first)) as f64 / span / passes).clamp(0.0, 0.5));
             });
             let live = simplifier.part_triangle_counts();
             // A collapse removes one or two triangles: that far above its goal, a part is
             // on target, not held up.
-            held[i] = live.iter().zip(&goals).any(|(&l, &g)| l > g + 2);
-            counts[i] = live.iter().zip(&goals).map(|(&l, &g)| l.max(g)).sum();
+            held[i] = live.iter().zip(&goals[i]).any(|(&l, &g)| l > g + 2);
+            counts[i] = live.iter().zip(&goals[i]).map(|(&l, &g)| l.max(g)).sum();
         }
         if held.iter().any(|&h| h) {
-            caps = alone_costs(mesh, &simplifier, parts, targets, &order, options)?
+            let fit = &simplifier.state.poses;
+            caps = alone_costs(mesh, fit, parts, &goals, &order, options)?
                 .into_iter()
                 .zip(&held)
                 .map(|(c, &h)| h.then_some(c))
@@ -279,15 +280,16 @@ pub fn simplify_parts_chain(
     Ok(out.into_iter().map(|m| m.expect("every level")).collect())
 }
 
-/// For every level (indexed as `targets`), the costliest collapse each part needs to reach its
-/// own share when simplified alone: the part's triangles cut from the mesh, so that its
-/// borders with the other parts are open borders, with the fit poses `first` used (the same
-/// cost units, even where a part alone would be rigid and the whole not).
+/// For every level (indexed as `goals`, each part's share of it), the costliest collapse each
+/// part needs to reach its share when simplified alone: the part's triangles cut from the
+/// mesh, so that its borders with the other parts are open borders, with the poses `fit` the
+/// whole mesh's simplifier uses (the same cost units, even where a part alone would be rigid
+/// and the whole not). Levels run in `order`, coarsening.
 fn alone_costs(
     mesh: &SkinnedMesh,
-    first: &Simplifier,
+    fit: &[Pose],
     parts: &[Range<u32>],
-    targets: &[Target],
+    goals: &[Vec<usize>],
     order: &[usize],
     options: &SimplifyOptions,
 ) -> Result<Vec<Vec<f64>>, Error> {
@@ -296,15 +298,11 @@ fn alone_costs(
         reduce_rigid: false,
         ..options.clone()
     };
-    let mut costs = vec![vec![0.0; parts.len()]; targets.len()];
+    let mut costs = vec![vec![0.0; parts.len()]; goals.len()];
     for (p, range) in parts.iter().enumerate() {
-        let part = mesh
-            .arrays()
-            .compact(|t| range.contains(&mesh.triangle_group[t]));
-        let mut alone = Simplifier::new(&part, &first.state.poses, &alone_options)?;
+        let mut alone = Simplifier::new(&mesh.groups(range.clone()), fit, &alone_options)?;
         for &i in order {
-            let goal = first.goals(targets[i])[p];
-            alone.simplify_to(Target::Triangles(goal), &mut |_| {});
+            alone.simplify_to(Target::Triangles(goals[i][p]), &mut |_| {});
             costs[i][p] = alone.state.reached;
         }
     }

@@ -116,11 +116,10 @@ impl JoinedMesh {
     /// The triangles of each input mesh in `lod` (a simplification of [`JoinedMesh::mesh`],
     /// which keeps triangle groups), as one compact mesh per input with its own group numbers.
     pub fn split(&self, lod: &SkinnedMesh) -> Vec<SkinnedMesh> {
-        let arrays = lod.arrays();
         self.groups
             .iter()
             .map(|r| {
-                let mut m = arrays.compact(|t| r.contains(&lod.triangle_group[t]));
+                let mut m = lod.groups(r.clone());
                 m.triangle_group.iter_mut().for_each(|g| *g -= r.start);
                 m
             })

@@ -194,7 +194,14 @@ impl SkinnedMesh {
     /// use dropped, the group kept): per-material or per-primitive reports measure a group
     /// of the original against the same group of its LOD.
     pub fn group(&self, g: u32) -> SkinnedMesh {
-        self.arrays().compact(|t| self.triangle_group[t] == g)
+        self.groups(g..g + 1)
+    }
+
+    /// [`SkinnedMesh::group`] for the groups in `range` together (group numbers kept): one
+    /// mesh of a [`crate::join::JoinedMesh`], or one part of a mesh simplified in parts.
+    pub fn groups(&self, range: std::ops::Range<u32>) -> SkinnedMesh {
+        self.arrays()
+            .compact(|t| range.contains(&self.triangle_group[t]))
     }
 
     /// The mesh's arrays as the borrowed view compaction works on.
