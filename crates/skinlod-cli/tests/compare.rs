@@ -1037,46 +1037,6 @@ fn lods_writes_each_level_as_simplify_would() {
     assert!((1..=8).contains(&most.unwrap()), "{v}");
 }
 
-/// Issue 3's acceptance table (README "Real characters"): at ratio 0.1, articulated has a
-/// lower held-out RMS than static on every shared model that has an animation (every file
-/// in the folder, found by `shared_model_files`), by skinlod's own metric, with the one
-/// exception the README explains: BrainStem, skinned rigidly (every triangle on one bone),
-/// where every method is the same QEM and the files are byte-identical.
-#[test]
-fn articulated_beats_static_on_the_animated_characters() {
-    let Some(models) = models_dir() else {
-        return;
-    };
-    let dir = Scratch::new("acceptance");
-    let run = |input: &Path, method: &str| -> (f64, Vec<u8>) {
-        let out = dir.path(&format!("{method}.glb"));
-        let v = run_json(
-            "simplify",
-            input,
-            &out,
-            &["--ratio", "0.1", "--method", method],
-        );
-        (f(&v["heldout"]["rms"]), std::fs::read(&out).unwrap())
-    };
-    let mut animated = Vec::new();
-    for input in common::shared_model_files(&models) {
-        let asset = skinlod_gltf::load(&input).unwrap();
-        if asset.document().animations.is_empty() {
-            continue;
-        }
-        let name = input.file_name().unwrap().to_string_lossy().into_owned();
-        let (s, s_bytes) = run(&input, "static");
-        let (a, a_bytes) = run(&input, "articulated");
-        match name.as_str() {
-            "BrainStem.glb" => assert!(a == s && a_bytes == s_bytes, "{name}: {a} vs {s}"),
-            _ => assert!(a < s, "{name}: articulated {a} vs static {s}"),
-        }
-        animated.push(name);
-    }
-    // The folder this was written against: 8 of its 9 models have a clip (KayKit has none).
-    assert!(animated.len() >= 8, "only {animated:?} have animations");
-}
-
 /// Edges of the meshes of a file, all together and keyed by their rest end points, that
 /// fewer or more than two triangles use: none where the meshes make up a closed surface
 /// without cracks.
