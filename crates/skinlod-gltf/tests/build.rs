@@ -95,27 +95,44 @@ fn assert_poses_eq(got: &[Pose], want: &[Pose], tol: f64, what: &str) {
     }
 }
 
-/// Runs the Khronos validator when tests/external/setup.sh has been run; prints a skip
-/// message otherwise.
+/// Runs the Khronos validator (tests/external/validate.mjs) on `files`: no error, warning,
+/// info or hint. Without it (tests/external/setup.sh not run, or no node) the test skips
+/// with a visible notice, or fails when `SKINLOD_REQUIRE_VALIDATOR=1`.
 fn validate_if_available(files: &[PathBuf]) {
     let ext = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/external");
+    // `.ci/run` installs the validator before the tests and sets SKINLOD_REQUIRE_VALIDATOR=1,
+    // so there a missing validator or node fails instead of passing unchecked.
+    let required = std::env::var_os("SKINLOD_REQUIRE_VALIDATOR").is_some_and(|v| v == "1");
+    let unavailable = |why: String| {
+        assert!(!required, "SKINLOD_REQUIRE_VALIDATOR=1 but {why}");
+        common::skip(&format!("Khronos validator not run: {why}"));
+    };
     if !ext.join(".node/node_modules/gltf-validator").is_dir() {
-        println!("SKIPPED validator: run tests/external/setup.sh to enable it");
-        return;
+        return unavailable("it is not installed (run tests/external/setup.sh)".into());
     }
     let out = std::process::Command::new("node")
         .arg(ext.join("validate.mjs"))
         .args(files)
         .output();
     match out {
-        Err(e) => println!("SKIPPED validator: cannot run node ({e})"),
+        Err(e) => unavailable(format!("cannot run node ({e})")),
         Ok(o) => {
             let text = String::from_utf8_lossy(&o.stdout);
             println!("{text}");
-            assert!(o.status.success(), "validator failed:\n{text}");
+            assert!(
+                o.status.success(),
+                "validator failed:\n{text}{}",
+                String::from_utf8_lossy(&o.stderr)
+            );
             for line in text.lines() {
                 assert!(line.contains("errors=0 warnings=0"), "{line}");
             }
+            // One line per file, so a validator that printed nothing cannot pass the loop.
+            assert_eq!(
+                text.lines().count(),
+                files.len(),
+                "validator output:\n{text}"
+            );
         }
     }
 }

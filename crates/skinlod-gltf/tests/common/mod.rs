@@ -6,18 +6,17 @@ use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// `/work/shared/models`, found as `$SKINLOD_SHARED/models` or `../../../shared/models`
-/// relative to this crate; `None` (with a printed reason) when absent. With
-/// `SKINLOD_REQUIRE_SHARED=1` (set by `.ci/run` when the models exist) absence is a failure
-/// instead, so that a test whose lookup broke cannot pass by skipping.
+/// `/work/shared/models`, found as `$SKINLOD_SHARED/models` when that is set, else as
+/// `../../../shared/models` relative to this crate (the folder beside the clone); `None`
+/// (with a [`skip`] notice) when absent. A set `SKINLOD_SHARED` is the only place looked
+/// in, so a wrong one is reported rather than papered over by the default. With
+/// `SKINLOD_REQUIRE_SHARED=1` (always set by `.ci/run`) absence is a failure instead, so
+/// that neither a runner without the models nor a test whose lookup broke passes by skipping.
 pub fn models_dir() -> Option<PathBuf> {
-    let candidates: Vec<PathBuf> = std::env::var_os("SKINLOD_SHARED")
-        .map(PathBuf::from)
-        .into_iter()
-        .chain(std::iter::once(
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"),
-        ))
-        .collect();
+    let candidates: Vec<PathBuf> = match std::env::var_os("SKINLOD_SHARED") {
+        Some(dir) => vec![PathBuf::from(dir)],
+        None => vec![Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared")],
+    };
     for c in &candidates {
         let m = c.join("models");
         if m.join("MANIFEST.md").is_file() {
@@ -31,8 +30,27 @@ pub fn models_dir() -> Option<PathBuf> {
         !require_shared(),
         "SKINLOD_REQUIRE_SHARED is set but there is {reason}"
     );
-    println!("SKIPPED: {reason}");
+    skip(&reason);
     None
+}
+
+static SKIPS: AtomicUsize = AtomicUsize::new(0);
+
+/// Tells the user that the calling test skipped, and why. Written to the stderr handle
+/// itself: libtest captures `println!`/`eprintln!` of passing tests, which would hide the
+/// skip, but not direct writes to the handle. libtest names each test's thread after the
+/// test, so the line says which test skipped; the number counts the skips so far in this
+/// test binary (the last one printed is the binary's total).
+pub fn skip(reason: &str) {
+    use std::io::Write;
+    let n = SKIPS.fetch_add(1, Ordering::SeqCst) + 1;
+    let current = std::thread::current();
+    let test = current.name().unwrap_or("(unnamed test)");
+    let _ = writeln!(
+        std::io::stderr(),
+        "SKIPPED {test} (skip #{n} in test binary `{}`): {reason}",
+        env!("CARGO_CRATE_NAME")
+    );
 }
 
 /// Whether tests must find the shared models rather than skip (`SKINLOD_REQUIRE_SHARED=1`).
@@ -276,8 +294,17 @@ pub fn write_gltf_embedded(path: &Path, doc: &Value, bin: &[u8]) {
 }
 
 /// The skinlod binary to run: `$SKINLOD_CLI` if set, else the workspace's built binary when
-/// the CLI has the glTF commands wired in (`mod gltf_cmd` in skinlod-cli's main.rs).
+/// the CLI has the glTF commands wired in (`mod gltf_cmd` in skinlod-cli's main.rs). `None`
+/// comes with a [`skip`] notice, since its callers skip then and would otherwise do so unseen.
 pub fn cli_binary() -> Option<PathBuf> {
+    let found = find_cli_binary();
+    if found.is_none() {
+        skip("the skinlod CLI is not wired in or not built (run `cargo build --release -p skinlod-cli`)");
+    }
+    found
+}
+
+fn find_cli_binary() -> Option<PathBuf> {
     if let Some(p) = std::env::var_os("SKINLOD_CLI") {
         return Some(PathBuf::from(p));
     }
