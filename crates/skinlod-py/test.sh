@@ -20,4 +20,5 @@ fi
 echo "== maturin develop --release"
 VIRTUAL_ENV="$VENV" PATH="$VENV/bin:$PATH" maturin develop --release --quiet -m "$HERE/Cargo.toml"
 echo "== pytest crates/skinlod-py/tests"
-"$VENV/bin/python" -m pytest -q "$HERE/tests"
+# -rs lists each skipped test with its reason under the "N skipped" count.
+"$VENV/bin/python" -m pytest -q -rs "$HERE/tests"

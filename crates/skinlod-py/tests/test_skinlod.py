@@ -12,6 +12,19 @@ import skinlod
 SHARED = pathlib.Path(os.environ.get("SKINLOD_SHARED", pathlib.Path(__file__).resolve().parents[4] / "shared")) / "models"
 
 
+@pytest.fixture
+def shared():
+    """The shared model folder. Without it the test skips (pytest counts and, with -rs as in
+    test.sh, lists the skips), or fails under SKINLOD_REQUIRE_SHARED=1, which .ci/run sets:
+    there a runner without the models must not go green by skipping."""
+    if (SHARED / "MANIFEST.md").is_file():
+        return SHARED
+    why = f"no shared models at {SHARED} (set SKINLOD_SHARED to the folder that holds models/)"
+    if os.environ.get("SKINLOD_REQUIRE_SHARED") == "1":
+        pytest.fail(f"SKINLOD_REQUIRE_SHARED=1 but {why}")
+    pytest.skip(why)
+
+
 @pytest.fixture(scope="module")
 def column():
     return skinlod.column(0.25, 3)
@@ -98,10 +111,8 @@ def test_bad_input_raises_clear_errors(column, tmp_path):
         skinlod.Poses.from_arrays(np.zeros((2, 7, 4, 4)))
 
 
-@pytest.mark.skipif(not SHARED.is_dir() and os.environ.get("SKINLOD_REQUIRE_SHARED") != "1",
-                    reason=f"no shared models at {SHARED}")
-def test_a_file_goes_through(tmp_path):
-    src = SHARED / "Fox.glb"
+def test_a_file_goes_through(tmp_path, shared):
+    src = shared / "Fox.glb"
     asset = skinlod.load(src)
     assert [p.kind for p in asset.parts] == ["skinned"]
     assert asset.clip_names == ["Survey", "Walk", "Run"]
@@ -135,10 +146,8 @@ def _open_edges(meshes):
     return sum(1 for n in count.values() if n != 2)
 
 
-@pytest.mark.skipif(not SHARED.is_dir() and os.environ.get("SKINLOD_REQUIRE_SHARED") != "1",
-                    reason=f"no shared models at {SHARED}")
-def test_meshes_that_share_a_border_are_simplified_together(tmp_path):
-    asset = skinlod.load(SHARED / "RobotExpressive.glb")
+def test_meshes_that_share_a_border_are_simplified_together(tmp_path, shared):
+    asset = skinlod.load(shared / "RobotExpressive.glb")
     names = {p.name: p.index for p in asset.parts}
     hand = [names["HandR_1"], names["HandR_2"]]
     assert hand in asset.welded_groups()
