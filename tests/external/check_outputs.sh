@@ -8,8 +8,12 @@
 #   1. validate.mjs --compare ORIG OUT   Khronos glTF-Validator: OUT has no error and no warning
 #                                        code that ORIG lacks
 #   2. three_load.mjs OUT                three.js GLTFLoader in headless Chromium: loads, >=1
-#                                        SkinnedMesh, first clip plays + renders without throwing
+#                                        SkinnedMesh, first clip plays + renders without throwing,
+#                                        draws some pixel, no console warning or error
 #   3. blender_load.py OUT               Blender's importer: imports, >=1 armature, deforms finitely
+#   4. (summary.mjs, when OUT is not ORIG) OUT has fewer triangles than ORIG, every node that
+#                                        draws a skinned mesh in ORIG still does, same number
+#                                        of animations
 # Exit 0 if every check passed, 1 if any failed, 2 on usage / setup problems.
 # Keep the raw outputs with KEEP_WORK=DIR (otherwise a temp dir is removed at exit).
 set -uo pipefail

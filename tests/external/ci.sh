@@ -2,7 +2,8 @@
 # The glTF conformance suite CI runs: every shared model simplified at ratios 0.25 and 0.1,
 # each output checked by the Khronos validator (no error, no warning the input lacks), three.js
 # (loads as skinned meshes and plays) and Blender (imports with its armature and animations).
-# Skips with a message when ../shared/models is absent, so a user's clone still passes.
+# Without ../shared/models (or $SKINLOD_MODELS) it fails under SKINLOD_REQUIRE_SHARED=1, as
+# .ci/run sets it, and elsewhere skips with a message, so a user's clone still passes.
 set -euo pipefail
 HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 REPO="$(cd "$HERE/../.." && pwd)"

@@ -47,7 +47,7 @@ pairs.forEach(([orig, out], i) => {
     details.push(`[${i}] three.js produced no result for ${out}:\n      ${tail('three.err')}`);
   } else {
     tok = !!t.ok;
-    tcol = tok ? `skin=${t.skinnedMeshes} tri=${t.skinnedTriangles} bones=${t.bones} anim=${t.animations}` : 'FAIL';
+    tcol = tok ? `skin=${t.skinnedMeshes} tri=${t.skinnedTriangles} bones=${t.bones} anim=${t.animations} cov=${t.coverage}` : 'FAIL';
     if (!tok) details.push(`[${i}] three.js: ${t.error}`);
   }
   // --- blender
@@ -61,15 +61,35 @@ pairs.forEach(([orig, out], i) => {
     bcol = bok ? `arm=${b.armatures} skin=${b.skinnedMeshes} tri=${b.skinnedTriangles} act=${b.actions}` : 'FAIL';
     if (!bok) details.push(`[${i}] blender: ${b.error}`);
   }
-  // --- cross-checks between ORIG and OUT (reported, not failing)
-  if (v?.baselineStats && v?.stats && orig !== out && v.errors === 0) {
-    const a = v.baselineStats, o = v.stats;
-    if (a.totalTriangleCount && o.totalTriangleCount != null)
-      details.push(`[${i}] triangles ${a.totalTriangleCount} -> ${o.totalTriangleCount} (${(100 * o.totalTriangleCount / a.totalTriangleCount).toFixed(1)}%)`);
+  // --- cross-checks between ORIG and OUT, from the validator's reading of both files: the
+  // output is a simplification (fewer triangles), keeps every skinned mesh skinned and keeps
+  // every animation. Skipped for an original checked against itself (--self).
+  let xok = true, xcol = '-';
+  if (orig !== out) {
+    const a = v?.baselineStats, o = v?.stats;
+    const bad = [];
+    if (!a || !o) bad.push('no validator statistics to compare');
+    else {
+      const ta = a.totalTriangleCount, to = o.totalTriangleCount;
+      if (!(ta > 0) || to == null) bad.push(`triangle counts unknown (${ta} -> ${to})`);
+      else if (!(to < ta)) bad.push(`not simplified: triangles ${ta} -> ${to}`);
+      if (a.hasSkins && !o.hasSkins) bad.push('the original has skins, the output none');
+      if (a.skinnedNodes == null || o.skinnedNodes == null) bad.push('skinned nodes unknown');
+      else {
+        const kept = new Set(o.skinnedNodes.map(([n]) => n));
+        const lost = a.skinnedNodes.filter(([n]) => !kept.has(n));
+        if (lost.length) bad.push(`skin lost on node(s) ${lost.map(([n, name]) => `${n} ${JSON.stringify(name)}`).join(', ')}`);
+      }
+      if (a.animationCount !== o.animationCount) bad.push(`animation count ${a.animationCount} -> ${o.animationCount}`);
+      xcol = ta > 0 && to != null ? `tri ${ta}->${to} (${(100 * to / ta).toFixed(1)}%)` : '?';
+    }
+    xok = bad.length === 0;
+    if (!xok) { xcol = 'FAIL'; details.push(`[${i}] vs original: ${bad.join('; ')}`); }
   }
-  const ok = vok && tok && bok;
+  const ok = vok && tok && bok && xok;
   if (!ok) failed = true;
-  rows.push([String(i), short(out), (vok ? 'ok ' : 'BAD ') + vcol, (tok ? 'ok ' : 'BAD ') + tcol, (bok ? 'ok ' : 'BAD ') + bcol, ok ? 'PASS' : 'FAIL']);
+  rows.push([String(i), short(out), (vok ? 'ok ' : 'BAD ') + vcol, (tok ? 'ok ' : 'BAD ') + tcol, (bok ? 'ok ' : 'BAD ') + bcol,
+    (xok ? 'ok ' : 'BAD ') + xcol, ok ? 'PASS' : 'FAIL']);
 });
 if (three.length > pairs.length || blender.length > pairs.length) details.push('warning: more result lines than inputs');
 if (rc('validate.rc') === 2) { failed = true; details.push(`validate.mjs setup/usage error:\n      ${tail('validate.err')}`); }
@@ -78,14 +98,14 @@ if (blenderRc === 2) { failed = true; details.push(`blender_load.py setup/usage 
 const blockedMsg = read('three.err').split('\n').find((l) => l.includes('blocked'));
 if (blockedMsg) { failed = true; details.push(blockedMsg); }
 
-const head = ['#', 'output', 'gltf-validator (vs orig)', 'three.js (skinned)', 'blender (skinned)', 'result'];
+const head = ['#', 'output', 'gltf-validator (vs orig)', 'three.js (skinned)', 'blender (skinned)', 'vs orig', 'result'];
 const w = head.map((h, c) => Math.max(h.length, ...rows.map((r) => r[c].length)));
 const line = (r) => r.map((x, c) => x.padEnd(w[c])).join(' | ');
 console.log(line(head));
 console.log(w.map((n) => '-'.repeat(n)).join('-|-'));
 for (const r of rows) console.log(line(r));
 if (details.length) { console.log(''); for (const d of details) console.log(d); }
-const nFail = rows.filter((r) => r[5] === 'FAIL').length;
+const nFail = rows.filter((r) => r[6] === 'FAIL').length;
 console.log(`\ntimes: validator ${secs('validate.time')}s, three.js ${secs('three.time')}s, blender ${secs('blender.time')}s (parallel), total ${totalS}s`);
 console.log(`external-checks: ${rows.length - nFail} passed, ${nFail} failed`);
 process.exit(failed ? 1 : 0);

@@ -9,8 +9,10 @@
 // bones / animations, play the first animation for N frames with an AnimationMixer and
 // render each frame with WebGLRenderer (SwiftShader; no GPU). Prints ONE JSON LINE per file.
 //
-// Exit 1 if any file fails to load, has 0 SkinnedMesh, or throws while animating/rendering
-// (page errors, WebGL errors, non-finite bone matrices). Exit 2 on usage/setup problems.
+// Exit 1 if any file fails to load, has 0 SkinnedMesh, throws while animating/rendering
+// (page errors, WebGL errors, non-finite bone matrices), draws no pixel in the last frame
+// (coverage 0), or makes three.js print a console warning or error. Exit 2 on usage/setup
+// problems.
 //
 // Chromium gets no network: flags turn off its background services, a host-resolver rule
 // makes every name except 127.0.0.1 unresolvable, a proxy that does not exist catches
@@ -198,6 +200,10 @@ try {
 const blocked = await allowOnlyLocal(context, ORIGIN);
 if (shotDir) mkdirSync(shotDir, { recursive: true });
 
+// The console's warnings and errors that are about the model: the page's own noise (the
+// favicon request, Chromium's note that reading pixels back stalls the GPU) is dropped.
+const loaderConsole = (msgs) => msgs.filter((m) => !/favicon|GPU stall due to ReadPixels/.test(m));
+
 let failed = false;
 for (let i = 0; i < files.length; i++) {
   const file = files[i];
@@ -222,14 +228,20 @@ for (let i = 0; i < files.length; i++) {
     const problems = [];
     if (rec.skinnedMeshes === 0) problems.push('no SkinnedMesh in the loaded scene');
     if (pageErrors.length) problems.push(`page error(s): ${pageErrors.join(' | ')}`);
+    // A model can load and animate yet draw nothing (geometry lost, skinning collapsed to
+    // a point, every material transparent): the frame stays black.
+    if (!(rec.coverage > 0)) problems.push(`nothing drawn: coverage ${rec.coverage} of the frame`);
+    // Loader and renderer warnings (unsupported extension, bad accessor, shader trouble)
+    // fail: none of the shared originals prints one, so any is news about our output.
+    const warned = loaderConsole(consoleMsgs);
+    if (warned.length) problems.push(`${warned.length} console warning(s)/error(s): ${warned.slice(0, 3).join(' | ')}`);
     rec.ok = problems.length === 0;
     if (problems.length) rec.error = problems.join('; ');
   } catch (e) {
     rec.error = String(e && e.message ? e.message : e).split('\n')[0];
     if (pageErrors.length) rec.error += ` | page error(s): ${pageErrors.join(' | ')}`;
   }
-  // Keep loader warnings (unsupported extensions, ...) but drop the page's own noise.
-  rec.console = consoleMsgs.filter((m) => !/favicon|GPU stall due to ReadPixels/.test(m)).slice(0, 20);
+  rec.console = loaderConsole(consoleMsgs).slice(0, 20);
   rec.ms = Date.now() - t0;
   if (!rec.ok) failed = true;
   console.log(JSON.stringify(rec));

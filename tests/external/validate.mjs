@@ -122,9 +122,36 @@ async function validate(file) {
     maxInfluences: info.maxInfluences ?? null,
     extensionsUsed: info.extensionsUsed ?? [],
   };
+  res.stats.skinnedNodes = skinnedNodes(bytes, ext);
   res.validatorVersion = report.validatorVersion;
   res.ok = res.errors === 0;
   return res;
+}
+
+// The nodes that draw a skinned mesh: a skin, and a mesh whose every primitive has JOINTS_0
+// and WEIGHTS_0 ([index, name] each). The validator's report only says whether the document
+// has a skin anywhere, which cannot tell that one of several skinned meshes lost its skin.
+// null when the JSON cannot be read (the validator reports that as an error).
+function skinnedNodes(bytes, ext) {
+  let doc;
+  try {
+    let text;
+    if (ext === '.glb') {
+      const dv = new DataView(bytes.buffer, bytes.byteOffset, bytes.byteLength);
+      const len = dv.getUint32(12, true); // first chunk: JSON, right after the 12-byte header
+      text = new TextDecoder().decode(bytes.subarray(20, 20 + len));
+    } else {
+      text = new TextDecoder().decode(bytes);
+    }
+    doc = JSON.parse(text);
+  } catch {
+    return null;
+  }
+  const meshes = doc.meshes ?? [];
+  const skinned = (m) => m?.primitives?.length
+    && m.primitives.every((p) => p.attributes?.JOINTS_0 !== undefined && p.attributes?.WEIGHTS_0 !== undefined);
+  return (doc.nodes ?? []).flatMap((n, i) => (
+    n.skin !== undefined && n.mesh !== undefined && skinned(meshes[n.mesh]) ? [[i, n.name ?? '']] : []));
 }
 
 function fmtCodes(codes) {
