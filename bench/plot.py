@@ -160,10 +160,13 @@ def main():
             vals = []
             for m in anim:
                 row = next(x for x in m["rows"] if x["ratio"] == r)
-                e, s = report.error_of(row["methods"].get(k)), report.error_of(row["methods"].get("static"))
-                t, ts = report.triangles_of(row["methods"].get(k)), report.triangles_of(row["methods"].get("static"))
-                # same budget only: a LOD that stopped far above the target is not comparable
-                if e and s and e[0] and s[0] and t and ts and abs(t / ts - 1) <= 0.10:
+                # equal counts only: every method at articulated's triangle count
+                ta = report.triangles_of(row["methods"].get("articulated"))
+                if not ta:
+                    continue
+                e = report.error_of(report.at_count(row, k, ta))
+                s = report.error_of(report.at_count(row, "static", ta))
+                if e and s and e[0] and s[0]:
                     vals.append(e[0] / s[0])
             ys.append(report.gmean(vals))
         pts = [(r, y) for r, y in zip(ratios, ys) if y]
@@ -179,7 +182,7 @@ def main():
     a.set_xlabel("ratio of triangles kept")
     a.set_ylabel("held-out mean RMS / skinlod static's (geo. mean)")
     a.set_title(f"(a) error relative to skinlod static, over the {len(anim)} animated models\n"
-                "(cells where the LOD is within 10% of static's triangle count)", fontsize=10)
+                "(every method at articulated's triangle count)", fontsize=10)
     a.grid(True, which="both", alpha=0.25)
     a.legend(fontsize=7.5, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=3)
     peers = [k for k in methods if k in report.PEER_METHODS]
@@ -192,9 +195,9 @@ def main():
             ea = report.error_of(row["methods"].get("articulated"))
             ta = report.triangles_of(row["methods"].get("articulated"))
             ep = []
-            for k in peers:  # equal budget only: peers within 10% of articulated's triangles
-                e, t = report.error_of(row["methods"].get(k)), report.triangles_of(row["methods"].get(k))
-                if e and e[0] and t and ta and abs(t / ta - 1) <= 0.10:
+            for k in peers:  # equal counts only: peers at articulated's triangle count
+                e = report.error_of(report.at_count(row, k, ta)) if ta else None
+                if e and e[0]:
                     ep.append(e[0])
             if ea and ea[0] and ep:
                 xs.append(i + (j - (len(ratios) - 1) / 2) * width)
@@ -206,10 +209,10 @@ def main():
     b.set_xticks(range(len(anim)))
     b.set_xticklabels([m["name"] for m in anim], rotation=30, ha="right", fontsize=9)
     b.set_ylabel("best peer's error / articulated's (log)")
-    b.text(0.01, 0.98, "no bar: no peer LOD within 10% of articulated's triangle count",
+    b.text(0.01, 0.98, "no bar: no peer could be brought to articulated's triangle count",
            transform=b.transAxes, fontsize=7.5, color="0.35", va="top")
     b.set_title("(b) how many times more accurate articulated is than the best rest-pose tool\n"
-                "(meshoptimizer, +Regularize, gltfpack, Blender within 10% of its triangles; > 1: articulated wins)",
+                "(meshoptimizer, +Regularize, gltfpack, Blender at its triangle count; > 1: articulated wins)",
                 fontsize=10)
     b.grid(True, axis="y", which="both", alpha=0.25)
     b.legend(fontsize=8)

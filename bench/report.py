@@ -35,6 +35,25 @@ def triangles_of(rec):
     return ((rec or {}).get("make") or {}).get("triangles_out")
 
 
+def equal_count(a, b):
+    """Whether triangle counts a and b are one budget: within two triangles (a collapse
+    removes one or two) or 1.5% of b, whichever is larger (run.py and the Rust accuracy
+    tests use the same rule)."""
+    return abs(a - b) <= max(2, math.ceil(0.015 * b))
+
+
+def at_count(row, method, count):
+    """The LOD of `method` at `count` triangles: the one made at the row's ratio if it landed
+    there, else the one phase 3 of run.py made again at that count, if it got there; None
+    when the method could not be brought to it (a floor)."""
+    rec = row["methods"].get(method) or {}
+    for r in (rec, rec.get("equal") or {}):
+        t = triangles_of(r)
+        if error_of(r) and t and equal_count(t, count):
+            return r
+    return None
+
+
 def time_of(row, method):
     """(seconds, ratio to meshoptimizer, what was timed)."""
     timing = row.get("timing") or {}
@@ -154,57 +173,82 @@ def model_table(model, row, methods):
     tin = original_triangles(model)
     target = round(tin * row["ratio"]) if tin else None
     errs = {k: error_of(row["methods"].get(k)) for k in methods}
-    valid = [e[0] for e in errs.values() if e and e[0] is not None]
-    best = min(valid) if valid else None
-    st = errs.get("static")
     kind = next((e[2] for e in errs.values() if e), "heldout")
     head_rms = "held-out mean RMS %" if kind == "heldout" else "rest-pose RMS % (no clips)"
     head_max = "worst-pose max %" if kind == "heldout" else "rest-pose max %"
     lines.append(f"**ratio {row['ratio']:g}** (target {fmt_int(target)} of {fmt_int(tin)} triangles)\n")
-    lines.append(f"| method | triangles | {head_rms} | vs static | {head_max} | rest RMS % | infl. | "
-                 "time s | x meshopt | notes |")
+    ta = triangles_of(row["methods"].get("articulated"))
+    lines.append(f"| method | triangles | {head_rms} | articulated / this, equal count | {head_max} | "
+                 "rest RMS % | infl. | time s | x meshopt | notes |")
     lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    ea = errs.get("articulated")
+    entries = []
     for k in methods:
         rec = row["methods"].get(k) or {}
+        entries.append((k, rec, LABEL[k]))
+        eq = rec.get("equal")
+        if eq:
+            entries.append((k, eq, f"{LABEL[k]}, again at articulated's count"))
+    # Bold: the lowest error among the LODs at articulated's triangle count (a ranking at
+    # one budget; LODs of other sizes are shown, not ranked).
+    at_ta = [error_of(rec)[0] for _, rec, _ in entries
+             if error_of(rec) and error_of(rec)[0] is not None and ta and triangles_of(rec)
+             and equal_count(triangles_of(rec), ta)]
+    best = min(at_ta) if at_ta else None
+    for k, rec, label in entries:
         status = rec.get("status")
         if status != "ok":
             why = rec.get("reason", status or "not run")
-            lines.append(f"| {LABEL[k]} | - | - | - | - | - | - | - | - | **{status}**: {why} |")
+            lines.append(f"| {label} | - | - | - | - | - | - | - | - | **{status}**: {why} |")
             continue
         c = rec.get("compare") or {}
         if c.get("status") != "ok":
-            lines.append(f"| {LABEL[k]} | {fmt_int(triangles_of(rec))} | - | - | - | - | - | - | - | "
+            lines.append(f"| {label} | {fmt_int(triangles_of(rec))} | - | - | - | - | - | - | - | "
                          f"**compare failed**: {c.get('reason', '?')} |")
             continue
-        e = errs[k]
+        e = error_of(rec)
         rms = pct(e[0])
         if e[0] is None and c["triangles"][1] == 0:
             rms = "inf (empty LOD)"
         if best is not None and e[0] == best:
             rms = f"**{rms}**"
-        vs = (f"{e[0] / st[0]:.2f}" if st and st[0] and e[0] is not None else "n/a")
-        s, ratio, _ = time_of(row, k)
+        t = c["triangles"][1]
+        if k == "articulated":
+            vs = "1"
+        elif ea and ea[0] and e[0] and ta and equal_count(t, ta):
+            vs = f"{ea[0] / e[0]:.2f}"
+        else:
+            vs = "not equal"
+        again = rec is not row["methods"].get(k)
+        s, ratio, _ = time_of(row, k) if not again else (None, None, "")
         rest = pct((c.get("rest") or {}).get("rms"))
-        lines.append(f"| {LABEL[k]} | {fmt_int(c['triangles'][1])} | {rms} | {vs} | {pct(e[1])} | {rest} | "
-                     f"{c['max_influences'][1]} | {secs(s)} | {times(ratio)} | {cell_notes(model, row, k, target)} |")
+        notes = (f"asked {rec.get('asked'):.4g}" + (" (ratio)" if k not in ("articulated", "mohr", "static")
+                                                   else " triangles")) if again else cell_notes(model, row, k, target)
+        lines.append(f"| {label} | {fmt_int(t)} | {rms} | {vs} | {pct(e[1])} | {rest} | "
+                     f"{c['max_influences'][1]} | {secs(s)} | {times(ratio)} | {notes} |")
     return "\n".join(lines) + "\n"
 
 
 # ------------------------------------------------------------------------------ summary
-def comparisons(record, a, b, tolerance=0.10):
-    """Per (model, ratio) on animated models: RMS(a) / RMS(b), and whether the triangle
-    counts are within tolerance (an equal-budget comparison)."""
+def comparisons(record, a, b):
+    """Per (model, ratio) on animated models: RMS(a) / RMS(b) with b at a's triangle count,
+    or `None` for r where b could not be brought there (its triangles then in tb)."""
     out = []
     for m in record["models"]:
         if not animated(m):
             continue
         for row in m["rows"]:
-            ea, eb = error_of(row["methods"].get(a)), error_of(row["methods"].get(b))
-            ta, tb = triangles_of(row["methods"].get(a)), triangles_of(row["methods"].get(b))
-            if not (ea and eb and ea[0] and eb[0] and ta and tb):
+            ra = row["methods"].get(a)
+            ea, ta = error_of(ra), triangles_of(ra)
+            if not (ea and ea[0] and ta):
                 continue
-            out.append({"model": m["name"], "ratio": row["ratio"], "r": ea[0] / eb[0],
-                        "same_budget": abs(ta / tb - 1) <= tolerance, "ta": ta, "tb": tb})
+            rb = at_count(row, b, ta)
+            eb = error_of(rb)
+            if not (row["methods"].get(b) or {}).get("status") == "ok":
+                continue
+            out.append({"model": m["name"], "ratio": row["ratio"], "ta": ta,
+                        "r": ea[0] / eb[0] if eb and eb[0] else None,
+                        "tb": triangles_of(rb) if rb else triangles_of(row["methods"].get(b))})
     return out
 
 
@@ -220,36 +264,37 @@ def summary(record):
                     f"a single frame) and {'is' if one else 'are'} left out here (see their tables). ")
     lines.append(f"Computed over the {len(anim)} models with animation ({', '.join(anim)}). "
                  + left_out
-                 + "Ratios are of held-out mean RMS: below 1 means articulated is more accurate. "
-                 "\"Same budget\" keeps only the cells where the two LODs have triangle counts within 10%.\n")
-    lines.append("| articulated vs | cells | geo. mean RMS ratio | articulated better | "
-                 "same budget: cells | geo. mean | better | best same-budget cell | worst same-budget cell |")
-    lines.append("|---|---:|---:|---:|---:|---:|---:|---|---|")
+                 + "Ratios are of held-out mean RMS at **equal triangle counts**: every other "
+                 "method's LOD is taken at articulated's count (within 2 triangles or 1.5%), made "
+                 "again at that count where its run at the ratio missed it (phase 3 of "
+                 "`bench/run.py`); a method that could not be brought there (it stops at a floor "
+                 "above it) is not ranked in that cell. Below 1 means articulated is more "
+                 "accurate.\n")
+    lines.append("| articulated vs | cells at equal count | geo. mean RMS ratio | articulated better "
+                 "| best cell | worst cell | not matched |")
+    lines.append("|---|---:|---:|---:|---|---|---:|")
     for b in [k for k in methods if k != "articulated"]:
         cs = comparisons(record, "articulated", b)
-        if not cs:
-            lines.append(f"| {LABEL[b]} | 0 | n/a | | | | | | |")
+        eq = [c for c in cs if c["r"] is not None]
+        if not eq:
+            lines.append(f"| {LABEL[b]} | 0 | n/a | | | | {len(cs)} |")
             continue
-        sb = [c for c in cs if c["same_budget"]]
-        pool = sb or cs
-        lo = min(pool, key=lambda c: c["r"])
-        hi = max(pool, key=lambda c: c["r"])
-        g_all = gmean([c["r"] for c in cs])
-        g_sb = f"{gmean([c['r'] for c in sb]):.2f}" if sb else "n/a"
+        lo = min(eq, key=lambda c: c["r"])
+        hi = max(eq, key=lambda c: c["r"])
         lines.append(
-            f"| {LABEL[b]} | {len(cs)} | {g_all:.2f} | "
-            f"{sum(c['r'] < 1 for c in cs)}/{len(cs)} | {len(sb)} | {g_sb} | "
-            f"{sum(c['r'] < 1 for c in sb)}/{len(sb)} | "
-            f"{lo['model']} {lo['ratio']:g}: {lo['r']:.2f} | {hi['model']} {hi['ratio']:g}: {hi['r']:.2f} |")
+            f"| {LABEL[b]} | {len(eq)} | {gmean([c['r'] for c in eq]):.2f} | "
+            f"{sum(c['r'] < 1 for c in eq)}/{len(eq)} | "
+            f"{lo['model']} {lo['ratio']:g}: {lo['r']:.2f} | {hi['model']} {hi['ratio']:g}: {hi['r']:.2f} | "
+            f"{len(cs) - len(eq)} |")
     lines.append("")
-    # per model: articulated / best other
+    # per model: articulated / best other, at articulated's count
     lines.append("Per model and ratio: articulated's error, and articulated's error divided by that "
-                 "of skinlod static, of the best peer (meshoptimizer, +Regularize, gltfpack, Blender) "
-                 "whose LOD has a triangle count within 10% of articulated's (same budget), and of the "
-                 "best peer at any triangle count (with its triangles / articulated's). Below 1: "
-                 "articulated is more accurate.\n")
-    lines.append("| model | ratio | articulated tris | RMS % | / static | / best peer, same budget | "
-                 "/ best peer, any budget |")
+                 "of skinlod static and of the best peer (meshoptimizer, +Regularize, gltfpack, "
+                 "Blender), each at articulated's triangle count; peers that could not be brought "
+                 "to it are listed with the count they stopped at. Below 1: articulated is more "
+                 "accurate.\n")
+    lines.append("| model | ratio | articulated tris | RMS % | / static | / best peer | "
+                 "not matched (stopped at) |")
     lines.append("|---|---:|---:|---:|---:|---|---|")
     for m in record["models"]:
         tag = "" if animated(m) else " (no clip)"
@@ -259,25 +304,29 @@ def summary(record):
             if not (ea and ea[0] and ta):
                 lines.append(f"| {m['name']}{tag} | {row['ratio']:g} | n/a | | | | |")
                 continue
-            es = error_of(row["methods"].get("static"))
+            es = error_of(at_count(row, "static", ta))
             vs = f"{ea[0] / es[0]:.2f}" if es and es[0] else "n/a"
-            peers = []
+            peers, missed = [], []
             for k in PEER_METHODS:
-                e, t = error_of(row["methods"].get(k)), triangles_of(row["methods"].get(k))
-                if e and e[0] and t:
-                    peers.append((e[0], k, t))
-
-            def fmt(pool, show_budget):
-                if not pool:
-                    return "n/a"
-                e, k, t = min(pool)
+                rec = row["methods"].get(k) or {}
+                if rec.get("status") != "ok":
+                    continue
+                e = error_of(at_count(row, k, ta))
+                if e and e[0]:
+                    peers.append((e[0], k))
+                else:
+                    t = [triangles_of(r) for r in (rec, rec.get("equal") or {}) if triangles_of(r)]
+                    near = min(t, key=lambda x: abs(x - ta)) if t else None
+                    missed.append(f"{LABEL[k]} {fmt_int(near)}")
+            best = "n/a"
+            if peers:
+                e, k = min(peers)
                 r = ea[0] / e
-                txt = f"{r:.2f} ({LABEL[k]}" + (f", {t / ta:.2f}x tris)" if show_budget else ")")
-                return f"**{txt}**" if r < 1 else txt
-            same = [p for p in peers if abs(p[2] / ta - 1) <= 0.10]
+                best = f"{r:.2f} ({LABEL[k]})"
+                best = f"**{best}**" if r < 1 else best
             lines.append(f"| {m['name']}{tag} | {row['ratio']:g} | {ta:,} | {pct(ea[0])} | {vs} | "
-                         f"{fmt(same, False)} | {fmt(peers, True)} |")
-    lines.append("\nBold: articulated is more accurate than every such peer.\n")
+                         f"{best} | {', '.join(missed)} |")
+    lines.append("\nBold: articulated is more accurate than every peer ranked in that cell.\n")
     # time
     big = [m for m in record["models"] if (original_triangles(m) or 0) >= TIME_MIN_TRIANGLES]
     lines.append("Time as a multiple of meshoptimizer on the same mesh (geometric mean over the "

@@ -17,6 +17,11 @@ Steps:
   phase 2  (--jobs at a time, default 2; not timed)
            per model, ratio and engine method: skinlod simplify --json; then
            skinlod compare ORIG LOD --json for every LOD made (peers included).
+  phase 3  (--jobs at a time; not timed) equal counts: every other method whose LOD is not
+           within EQUAL_TOLERANCE of articulated's triangle count is made again at that
+           count (skinlod: --triangles; the peers: their ratio scaled by how far they
+           missed, a few tries) and compared, so that every ranking in the report is at
+           one budget. A method that cannot be brought there (a floor) is not ranked.
   report   docs/results.json, docs/results.md, docs/img/*.png.
 
 Ordering is deterministic (models by triangle count, built-ins first; ratios as given;
@@ -28,6 +33,7 @@ import concurrent.futures
 import datetime
 import glob
 import json
+import math
 import os
 import platform
 import re
@@ -366,6 +372,79 @@ def compare(work, model, ratio, method, lod):
                                for f in d["per_frame"] if f["set"] == "heldout"]}
 
 
+# ------------------------------------------------------------------------------ equal counts
+def equal_count(a, b):
+    """Whether triangle counts a and b are one budget: within two triangles (a collapse
+    removes one or two) or 1.5% of b, whichever is larger (the same rule as the Rust
+    accuracy tests)."""
+    return abs(a - b) <= max(2, math.ceil(0.015 * b))
+
+
+def make_at(work, model, ratio, method, knob, unavailable, bpy_py):
+    """A LOD of `method` asked for `knob`: a triangle count for the engine, a ratio for the
+    peers. Returns (record, triangles reached) with the LOD in an `equal` sub-folder."""
+    tag = f"{method}.equal"
+    if method in ENGINE:
+        out = lod_path(work, model, ratio, tag)
+        os.makedirs(os.path.dirname(out), exist_ok=True)
+        lf = log_path(work, model, ratio, tag, "make")
+        rc, so, err, _ = run([BIN, "simplify", model["file"], "-o", out, "--triangles",
+                              str(int(knob)), "--method", method, "-q", "--json"], lf)
+        if rc != 0:
+            return {"status": "failed", "reason": reason_of(rc, err, lf)}, None
+        d = parse_json(so)
+        return {"status": "ok", "lod": out, "asked": int(knob),
+                "make": {"triangles_out": d["triangles_out"]}}, d["triangles_out"]
+    work_tag = os.path.join(work, "equal")
+    if method.startswith("meshoptimizer"):
+        rec = make_meshopt(work_tag, model, knob, regularize=method.endswith("regularize"))
+    elif method == "gltfpack":
+        rec = make_gltfpack(work_tag, model, knob, unavailable.get("gltfpack"))
+    else:
+        rec = make_blender(work_tag, model, knob, unavailable.get("blender"), bpy_py)
+    if rec.get("status") != "ok":
+        return rec, None
+    rec["asked"] = knob
+    t = rec["make"].get("triangles_out") or rec["make"].get("triangles_out_blender")
+    return rec, t
+
+
+def make_equal(work, model, row, method, count, unavailable, bpy_py, tries=3):
+    """`method` re-made at articulated's `count`: up to `tries` runs, each knob corrected by
+    how far the last one missed; the closest is measured with compare."""
+    rec0 = row["methods"][method]
+    have = triangles_of_rec(rec0)
+    knob = count if method in ENGINE else row["ratio"] * count / max(have, 1)
+    best = None
+    for _ in range(tries):
+        if method not in ENGINE:
+            knob = min(1.0, max(1e-4, knob))
+        rec, t = make_at(work, model, row["ratio"], method, knob, unavailable, bpy_py)
+        if rec.get("status") != "ok" or not t:
+            best = best or rec
+            break
+        if best is None or best.get("status") != "ok" or abs(t - count) < abs(best["_t"] - count):
+            rec["_t"] = t
+            best = rec
+        if equal_count(t, count):
+            break
+        knob = knob + (count - t) if method in ENGINE else knob * count / t
+        if method in ENGINE:
+            knob = max(1, knob)
+    if best.get("status") == "ok":
+        best.pop("_t", None)
+        best["compare"] = compare(work, model, row["ratio"], method + ".equal", best["lod"])
+        best["lod"] = rel(best["lod"])
+    return best
+
+
+def triangles_of_rec(rec):
+    c = (rec or {}).get("compare")
+    if c and c.get("status") == "ok":
+        return c["triangles"][1]
+    return ((rec or {}).get("make") or {}).get("triangles_out")
+
+
 # ------------------------------------------------------------------------------ versions
 def versions(results):
     v = {}
@@ -533,6 +612,34 @@ def main():
             log(f"phase 2 [{done}/{len(tasks)}] {m['name']} ratio {row['ratio']} {k}: {st}")
     t_phase2 = time.perf_counter() - t2
 
+    # phase 3: every other method again at articulated's triangle count, where it missed it
+    t3 = time.perf_counter()
+    tasks = []
+    for m, res in zip(models, results):
+        for row in res["rows"]:
+            ta = triangles_of_rec(row["methods"].get("articulated"))
+            if not ta:
+                continue
+            for k in METHODS[1:]:
+                rec = row["methods"].get(k) or {}
+                t = triangles_of_rec(rec)
+                if rec.get("status") == "ok" and t and not equal_count(t, ta):
+                    tasks.append((m, row, k, ta))
+
+    def equal_job(task):
+        m, row, k, ta = task
+        return task, make_equal(work, m, row, k, ta, unavailable, bpy_py)
+
+    done = 0
+    with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        for (m, row, k, ta), rec in pool.map(equal_job, tasks):
+            row["methods"][k]["equal"] = rec
+            done += 1
+            t = triangles_of_rec(rec) if rec.get("status") == "ok" else None
+            log(f"phase 3 [{done}/{len(tasks)}] {m['name']} ratio {row['ratio']} {k} at {ta}: "
+                f"{rec.get('status')}, {t} triangles")
+    t_phase3 = time.perf_counter() - t3
+
     record = {
         "generated": started.isoformat(timespec="seconds"),
         "command": "bench/run.sh " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
@@ -544,7 +651,8 @@ def main():
         "setup": setup_info, "peers_unavailable": {k: v for k, v in unavailable.items() if v},
         "skipped": skipped, "methods": METHODS,
         "seconds": {"setup": round(t_setup, 1), "timed_phase": round(t_phase1, 1),
-                    "lods_and_compare": round(t_phase2, 1)},
+                    "lods_and_compare": round(t_phase2, 1),
+                    "equal_counts": round(t_phase3, 1)},
         "models": results,
     }
     os.makedirs(out_dir, exist_ok=True)

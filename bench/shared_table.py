@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
 """Runs `skinlod simplify --json` on every shared model with each method at the given ratios and
-prints a Markdown table of held-out error (skinlod's own metric). Used for the README's
+prints a Markdown table of held-out error (skinlod's own metric), every method at the triangle
+count articulated reaches at the ratio (the baselines re-run with `--triangles` where their run
+at the ratio missed it), so that the table ranks at equal budgets. Used for the README's
 shared-model table:  python3 bench/shared_table.py [RATIO ...]"""
-import glob, json, os, subprocess, sys, tempfile
+import glob, json, math, os, subprocess, sys, tempfile
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MODELS = os.environ.get("SKINLOD_MODELS", os.path.join(REPO, "..", "shared", "models"))
@@ -17,12 +19,30 @@ def model_files(models):
 
 METHODS = ["static", "mohr", "articulated"]
 
-def run(path, ratio, method, out):
-    r = subprocess.run([BIN, "simplify", path, "-o", out, "--ratio", str(ratio), "--method", method,
+def equal_count(a, b):
+    """One budget: within two triangles or 1.5% (crates/skinlod-cli/tests/accuracy.rs)."""
+    return abs(a - b) <= max(2, math.ceil(0.015 * b))
+
+def run(path, target, method, out):
+    r = subprocess.run([BIN, "simplify", path, "-o", out, *target, "--method", method,
                         "--json", "-q"], capture_output=True, text=True)
     if r.returncode != 0:
         raise SystemExit(f"skinlod failed on {path}: {r.stderr.strip()}")
     return json.loads(r.stdout)
+
+def at_count(path, ratio, method, count, out):
+    """`method` at `count` triangles: its run at the ratio if it lands there, else up to three
+    `--triangles` runs, each corrected by how far the last one missed; the closest."""
+    best = run(path, ["--ratio", str(ratio)], method, out)
+    ask = count
+    for _ in range(3):
+        if equal_count(best["triangles_out"], count):
+            break
+        d = run(path, ["--triangles", str(max(1, ask))], method, out)
+        ask += count - d["triangles_out"]
+        if abs(d["triangles_out"] - count) < abs(best["triangles_out"] - count):
+            best = d
+    return best
 
 def main():
     ratios = [float(x) for x in sys.argv[1:]] or [0.25, 0.1]
@@ -34,13 +54,22 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         for f in model_files(MODELS):
             for ratio in ratios:
-                cells, tin = [], 0
+                path, out = os.path.join(MODELS, f), os.path.join(tmp, "out.glb")
+                a = run(path, ["--ratio", str(ratio)], "articulated", out)
+                n = a["triangles_out"]
+                runs = {m: at_count(path, ratio, m, n, out) for m in METHODS if m != "articulated"}
+                runs["articulated"] = a
+                ranked = [m for m in METHODS if equal_count(runs[m]["triangles_out"], n)]
+                best = min(ranked, key=lambda m: runs[m]["heldout"]["rms"])
+                cells = []
                 for m in METHODS:
-                    d = run(os.path.join(MODELS, f), ratio, m, os.path.join(tmp, "out.glb"))
-                    tin = d["triangles_in"]
+                    d = runs[m]
                     note = " (synthetic poses)" if any(p.get("synthetic_poses") for p in d["parts"]) else ""
-                    cells.append(f"{d['triangles_out']} / {100 * d['heldout']['rms']:.4f}{note}")
-                print(f"| {os.path.basename(f)} | {ratio} | {tin} | " + " | ".join(cells) + " |")
+                    note += "" if m in ranked else " (not matched)"
+                    rms = f"{100 * d['heldout']['rms']:.4f}"
+                    rms = f"**{rms}**" if m == best and len(ranked) > 1 else rms
+                    cells.append(f"{d['triangles_out']} / {rms}{note}")
+                print(f"| {os.path.basename(f)} | {ratio} | {a['triangles_in']} | " + " | ".join(cells) + " |")
 
 if __name__ == "__main__":
     main()

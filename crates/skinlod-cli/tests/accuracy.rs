@@ -12,6 +12,9 @@
 //! figures are exact and the margin is for legitimate changes of the algorithm, not noise. A
 //! change that moves a figure past its ceiling must say why in its commit, and re-pin.
 
+// `!(x <= ceiling)` is "over the ceiling, or NaN": `x > ceiling` would let NaN through.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 #[path = "../../skinlod-gltf/tests/common/mod.rs"]
 mod common;
 
