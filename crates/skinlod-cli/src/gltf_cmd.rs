@@ -798,6 +798,7 @@ fn print_table(parts: &[PartRecord]) {
 fn load(path: &Path, common: &CommonArgs, warnings: &mut Vec<String>) -> Result<Asset> {
     let quiet = common.quiet;
     let asset = skinlod_gltf::load_with(path, &common.load_options())?;
+    check_one_skin_per_mesh(path, &asset)?;
     warnings.extend(asset.warnings.iter().cloned());
     if !quiet {
         for w in &asset.warnings {
@@ -805,6 +806,51 @@ fn load(path: &Path, common: &CommonArgs, warnings: &mut Vec<String>) -> Result<
         }
     }
     Ok(asset)
+}
+
+/// Fails when a mesh is drawn by two nodes whose skins differ (other joints, or other
+/// inverse bind matrices): the mesh is one part, simplified once, against the poses of the
+/// first node's skin and with weights optimised for that skeleton, so the other node would
+/// draw a LOD made for a skeleton it does not have. (Two skins with the same joints and the
+/// same inverse-bind-matrix accessor are the same skin.)
+fn check_one_skin_per_mesh(path: &Path, asset: &Asset) -> Result<()> {
+    let root = asset.document();
+    let node_label = |i: usize| match &root.nodes[i].name {
+        Some(n) => format!("node {i} '{n}'"),
+        None => format!("node {i}"),
+    };
+    let same_skin = |a: usize, b: usize| {
+        let (sa, sb) = (root.skins.get(a), root.skins.get(b));
+        a == b
+            || sa.zip(sb).is_some_and(|(x, y)| {
+                x.joints == y.joints && x.inverse_bind_matrices == y.inverse_bind_matrices
+            })
+    };
+    for part in &asset.parts {
+        let m = part.mesh_index;
+        let mut first: Option<(usize, usize)> = None;
+        for (i, node) in root.nodes.iter().enumerate() {
+            let (Some(mesh), Some(skin)) = (node.mesh, node.skin) else {
+                continue;
+            };
+            if mesh.value() != m {
+                continue;
+            }
+            let skin = skin.value();
+            match first {
+                None => first = Some((i, skin)),
+                Some((n0, s0)) if !same_skin(s0, skin) => bail!(
+                    "{}: mesh {m} '{}' is drawn by {} with skin {s0} and by {} with skin {skin}, which binds other joints or other inverse bind matrices: a mesh is simplified once, for one skeleton, so it cannot be a LOD for both; give each of these nodes its own copy of the mesh",
+                    path.display(),
+                    part.name,
+                    node_label(n0),
+                    node_label(i)
+                ),
+                Some(_) => {}
+            }
+        }
+    }
+    Ok(())
 }
 
 fn print_notes(quiet: bool, warnings: &[String], from: usize) {
@@ -974,6 +1020,9 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
 
     std::fs::create_dir_all(&args.output)
         .with_context(|| format!("cannot create {}", args.output.display()))?;
+    // The chain is written all or nothing: every level to a temporary file first, then all
+    // are renamed (a failure at any level leaves the folder as it was).
+    let mut staged = crate::output::Staged::default();
     for (l, path) in paths.iter().enumerate() {
         let replacements: Vec<(usize, &SkinnedMesh)> = levels
             .parts
@@ -981,11 +1030,19 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
             .enumerate()
             .map(|(p, chain)| (p, &chain[l]))
             .collect();
-        let report = skinlod_gltf::save(&asset, &replacements, path)?;
+        let tmp = staged.temp_for(path)?;
+        let report = skinlod_gltf::save(&asset, &replacements, &tmp).with_context(|| {
+            format!(
+                "cannot write level {} ({}); no level was written",
+                l + 1,
+                path.display()
+            )
+        })?;
         let from = warnings.len();
         warnings.extend(report.warnings.iter().cloned());
         print_notes(args.common.quiet, &warnings, from);
     }
+    staged.commit()?;
 
     let fit_poses = lods
         .first()
