@@ -19,18 +19,29 @@
 //! differ from the world-space ones. For several meshes they differ on purpose: simplify
 //! scores each mesh against its own diagonal, this command the whole scene against the
 //! scene's. Simplify's fit set starts with the bind pose; here the rest pose is its own frame
-//! (set `rest`), counted in the overall summary only. Morph targets are not applied. A
-//! non-finite distance (an empty SIMP gives infinity, broken transforms NaN) is `null` in JSON.
+//! (set `rest`), counted in the overall summary only. A non-finite distance (an empty SIMP
+//! gives infinity, broken transforms NaN) is `null` in JSON.
+//!
+//! Morph targets are not applied: both scenes are posed from their base shapes (morph
+//! weight 0 everywhere; the meshes' default `weights` and the clips' `weights` channels are
+//! ignored), so a LOD whose morph targets are wrong or missing scores as well as one whose
+//! morph targets are right. When either file has morph targets a note says so (in `notes`
+//! of the JSON too); for files without morph targets the output is unchanged.
 
 use crate::progress;
 use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
 use serde::Serialize;
 use skinlod::metric::{two_sided, DistanceStats, MetricOptions, Summary, Surface};
-use skinlod_gltf::{Asset, ClipSelector, PoseOptions, PoseSource, ScenePoser};
+use skinlod_gltf::{Asset, AttributeKind, ClipSelector, PoseOptions, PoseSource, ScenePoser};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
+
+/// What `compare --help` says about morph targets, after the options.
+const MORPH_HELP: &str = "Morph targets are not measured: both files are posed from their base shapes (morph weight 0; \
+default mesh weights and the clips' weights channels are ignored), so wrong or missing morph targets in SIMP do not \
+change the distances. A note says so when either file has morph targets.";
 
 /// Frames sampled per clip when `--frames all` is given (for the fit frames), as `simplify`.
 const DEFAULT_FRAMES: usize = 30;
@@ -58,8 +69,10 @@ fn parse_frames(s: &str) -> Result<Frames, String> {
 
 /// Options of `skinlod compare`.
 #[derive(clap::Args, Debug)]
+#[command(after_help = MORPH_HELP)]
 pub struct CompareArgs {
-    /// The original .glb or .gltf: its animation frames are the ones compared.
+    /// The original .glb or .gltf: its animation frames are the ones compared (node
+    /// animation only: morph targets are not applied, see below).
     #[arg(value_name = "ORIG")]
     pub original: PathBuf,
     /// The simplified version, made by any tool; posed with its own skins and clips.
@@ -210,6 +223,34 @@ fn load(path: &Path, what: &str, quiet: bool) -> Result<Asset> {
         }
     }
     Ok(asset)
+}
+
+/// Number of primitives of the asset that have morph targets.
+fn morph_primitives(asset: &Asset) -> usize {
+    asset
+        .parts
+        .iter()
+        .map(|part| {
+            part.primitives
+                .iter()
+                .filter(|p| {
+                    part.layout
+                        .columns
+                        .iter()
+                        .zip(&p.present)
+                        .any(|(c, &present)| {
+                            present
+                                && matches!(
+                                    c.kind,
+                                    AttributeKind::MorphPosition(_)
+                                        | AttributeKind::MorphNormal(_)
+                                        | AttributeKind::MorphTangent(_)
+                                )
+                        })
+                })
+                .count()
+        })
+        .sum()
 }
 
 /// The skinned part with the most triangles (the first of equals): its fit / held-out split
@@ -420,6 +461,14 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     }
     let mut notes = Vec::new();
     let (frames, selection) = select_frames(&orig, &orig_poser, args, &mut notes)?;
+    for (what, asset) in [("ORIG", &orig), ("SIMP", &simp)] {
+        let n = morph_primitives(asset);
+        if n > 0 {
+            notes.push(format!(
+                "{what} has morph targets on {n} primitive(s); they are not applied (every frame is measured on the base shapes, morph weight 0), so their accuracy is not measured"
+            ));
+        }
+    }
 
     // ORIG clip index -> SIMP clip index.
     let mut clip_map: Vec<Option<usize>> = vec![None; orig_poser.clip_count()];

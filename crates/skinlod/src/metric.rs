@@ -20,6 +20,18 @@
 //!   the many simplified meshes of a run (one per face count, per method) are cheap to score.
 //! * [`evaluate`]: the one-call convenience for a single comparison.
 //!
+//! # Morph targets are not measured
+//!
+//! A [`SkinnedMesh`] is posed by its skin alone: its positions are the base shape, and morph
+//! target deltas (which skinlod-gltf carries as attribute columns, like UVs) never move a
+//! surface here. Every distance is therefore the distance between the base shapes at morph
+//! weight 0, and a LOD whose morph deltas are wrong or missing scores as well as one whose
+//! deltas are right. The same holds for everything built on this module: `skinlod
+//! simplify`'s report and `skinlod compare` (which ignores the meshes' default weights and
+//! the clips' `weights` channels too, and notes when a file has morph targets). That the
+//! deltas survive simplification is tested separately, on a hand-built morphed mesh, in
+//! skinlod-gltf's `tests/attributes.rs`.
+//!
 //! # Determinism
 //!
 //! Sampling uses a hand-written SplitMix64 stream seeded from [`MetricOptions::seed`], never a
