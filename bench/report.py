@@ -473,6 +473,49 @@ def render(record, out_dir):
     return "\n".join(L) + "\n"
 
 
+README_BEGIN = "<!-- results table: written by bench/report.py from docs/results.json; do not edit -->"
+README_END = "<!-- end of results table -->"
+
+
+def readme_table(record):
+    """The README's results table: articulated against every other method at equal triangle
+    counts over the animated models (the summary of docs/results.md, shortened)."""
+    anim = [m["name"] for m in record["models"] if animated(m)]
+    lines = [f"Held-out RMS of skinlod's articulated LODs divided by each other method's, at "
+             f"equal triangle counts (geometric mean over the cells of the {len(anim)} animated "
+             f"models x ratios {', '.join(f'{r:g}' for r in record['options']['ratios'])} where "
+             f"the other method could be brought to articulated's count; below 1: articulated "
+             f"is more accurate). From [`docs/results.md`](docs/results.md), "
+             f"`{record['command'].strip()}` at git {record['versions'].get('git')}.\n",
+             "| articulated vs | cells | geo. mean RMS ratio | articulated better | worst cell |",
+             "|---|---:|---:|---:|---|"]
+    for b in [k for k in record["methods"] if k != "articulated"]:
+        eq = [c for c in comparisons(record, "articulated", b) if c["r"] is not None]
+        if not eq:
+            continue
+        hi = max(eq, key=lambda c: c["r"])
+        lines.append(f"| {LABEL[b]} | {len(eq)} | {gmean([c['r'] for c in eq]):.2f} | "
+                     f"{sum(c['r'] < 1 for c in eq)}/{len(eq)} | {hi['model']} {hi['ratio']:g}: "
+                     f"{hi['r']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def update_readme(record, readme):
+    """Rewrites the block between README_BEGIN and README_END of `readme` with
+    readme_table(record); returns whether the README has the markers."""
+    if not os.path.isfile(readme):
+        return False
+    text = open(readme).read()
+    i, j = text.find(README_BEGIN), text.find(README_END)
+    if i < 0 or j < i:
+        return False
+    new = text[:i] + README_BEGIN + "\n" + readme_table(record) + text[j:]
+    if new != text:
+        with open(readme, "w") as f:
+            f.write(new)
+    return True
+
+
 def floors(record):
     rows = []
     for m in record["models"]:
@@ -551,3 +594,8 @@ if __name__ == "__main__":
     with open(dst, "w") as f:
         f.write(render(rec, os.path.dirname(dst)))
     print(dst)
+    # The README's table comes from the docs' own results, not from a copy of a --out elsewhere.
+    readme = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "README.md")
+    docs = os.path.join(os.path.dirname(readme), "docs")
+    if os.path.abspath(os.path.dirname(dst)) == docs and update_readme(rec, readme):
+        print(readme)

@@ -686,6 +686,8 @@ def main():
     md = report.render(record, out_dir)
     with open(os.path.join(out_dir, "results.md"), "w") as f:
         f.write(md)
+    if out_dir == os.path.join(ROOT, "docs") and report.update_readme(record, os.path.join(ROOT, "README.md")):
+        log("README.md: results table rewritten")
     log(f"done in {record['seconds']['total']:.0f} s: {rel(os.path.join(out_dir, 'results.md'))}, "
         f"{rel(res_json)}, {len(plots.get('files', []))} plots")
 
