@@ -81,10 +81,10 @@ impl Staged {
             let backup = if std::fs::symlink_metadata(path).is_ok_and(|m| m.is_file()) {
                 let b = sibling(path, "previous")?;
                 if let Err(e) = std::fs::rename(path, &b) {
-                    failure = Some(anyhow::Error::new(e).context(format!(
-                        "cannot move the existing {} aside",
-                        path.display()
-                    )));
+                    failure = Some(
+                        anyhow::Error::new(e)
+                            .context(format!("cannot move the existing {} aside", path.display())),
+                    );
                     break;
                 }
                 Some(b)
@@ -95,10 +95,11 @@ impl Staged {
                 if let Some(b) = &backup {
                     let _ = std::fs::rename(b, path);
                 }
-                failure = Some(
-                    anyhow::Error::new(e)
-                        .context(format!("cannot move {} to {}", tmp.display(), path.display())),
-                );
+                failure = Some(anyhow::Error::new(e).context(format!(
+                    "cannot move {} to {}",
+                    tmp.display(),
+                    path.display()
+                )));
                 break;
             }
             done.push((path, backup));

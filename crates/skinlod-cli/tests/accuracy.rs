@@ -404,6 +404,10 @@ fn shared_model_errors_stay_under_their_ceilings() {
     );
 }
 
+/// A demo row's pinned figures: model, target, and (fit, held-out) RMS of static, mohr and
+/// articulated.
+type DemoPin = (&'static str, u64, [(f64, f64); 3]);
+
 /// `skinlod demo` as the README's first command runs it (full size, default targets), with
 /// its output checked: at every target, articulated <= mohr <= static in fit and held-out
 /// RMS at equal triangle counts (the demo asks for exact counts; [`close`] allows the
@@ -433,7 +437,7 @@ fn the_demo_ranks_the_methods_and_stays_under_its_ceilings() {
             .unwrap_or_else(|| panic!("demo.json has no {model} {method} {target}"))
     };
     // Today's held-out and fit RMS of the demo (fractions of the diagonal), influence limit 4.
-    let pinned: [(&str, u64, [(f64, f64); 3]); 6] = [
+    let pinned: [DemoPin; 6] = [
         (
             "column",
             10_000,
