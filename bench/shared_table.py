@@ -8,7 +8,7 @@ import glob, json, math, os, subprocess, sys, tempfile
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MODELS = os.environ.get("SKINLOD_MODELS", os.path.join(REPO, "..", "shared", "models"))
-BIN = os.path.join(REPO, "target", "release", "skinlod")
+BIN = os.environ.get("SKINLOD_BIN", os.path.join(REPO, "target", "release", "skinlod"))
 
 
 def model_files(models):
@@ -67,7 +67,9 @@ def main():
                     note = " (synthetic poses)" if any(p.get("synthetic_poses") for p in d["parts"]) else ""
                     note += "" if m in ranked else " (not matched)"
                     rms = f"{100 * d['heldout']['rms']:.4f}"
-                    rms = f"**{rms}**" if m == best and len(ranked) > 1 else rms
+                    # Bold only a strict best: rigidly skinned files tie every method.
+                    unique = sum(runs[k]["heldout"]["rms"] == runs[best]["heldout"]["rms"] for k in ranked) == 1
+                    rms = f"**{rms}**" if m == best and len(ranked) > 1 and unique else rms
                     cells.append(f"{d['triangles_out']} / {rms}{note}")
                 print(f"| {os.path.basename(f)} | {ratio} | {a['triangles_in']} | " + " | ".join(cells) + " |")
 
