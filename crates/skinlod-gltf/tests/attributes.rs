@@ -1,7 +1,7 @@
 //! Per-wedge attributes after simplification: a UV that is a known linear function of the
 //! rest position, and a morph target whose delta varies over the surface.
 //!
-//! How attributes are carried (`apply` in skinlod's collapse.rs): when edge `a -> b`
+//! How attributes are carried (`apply` in skinlod's collapse/engine.rs): when edge `a -> b`
 //! collapses to the new rest position `p`, every wedge of `b` gets `u_a + t (u_b - u_a)` from
 //! the wedge of `a` it is mapped to, where `t` is the parameter of the point `q` of the
 //! segment `[x_a, x_b]` nearest to `p` (the projection, clamped to `[0, 1]`). For an attribute

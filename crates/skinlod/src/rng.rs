@@ -1,6 +1,9 @@
 //! SplitMix64 (Steele, Lea & Flood 2014): the one small deterministic generator the project
 //! uses (built-in models, metric sampling, generated poses). Written by hand so that models,
 //! samples and poses never change with a dependency's version.
+//!
+//! Public because skinlod-gltf generates its poses with it, and the tests their random
+//! inputs, so that all of the project's randomness comes from this one stream.
 
 /// A SplitMix64 stream; the state is the seed.
 #[derive(Clone, Debug)]

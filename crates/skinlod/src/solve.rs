@@ -7,7 +7,7 @@
 //! E(v, alpha) = sum_j [v;1]^T T_j(alpha)^T Q^j T_j(alpha) [v;1],   T_j(alpha) = sum_k alpha_k S_k^j
 //! ```
 //!
-//! quartic jointly but quadratic in each of `v` and `alpha`. [`solve_candidate`] alternates:
+//! quartic jointly but quadratic in each of `v` and `alpha`. `solve_candidate` alternates:
 //! [`solve_position`] (a 3x3 QEM solve on the pulled-back quadric `sum_j T_j^T Q^j T_j`) and the
 //! weights QP on the simplex ([`crate::weights`]), with the influence limit applied inside the
 //! weights step ([`crate::influence`]). Because `E` is not convex jointly, the alternation can
@@ -33,13 +33,14 @@ pub enum Placement {
     Free,
     /// On the segment from `a` to `b` (collapses along a border or seam edge).
     Segment,
-    /// Exactly at `b` (an interior vertex collapsing onto a border or seam vertex).
-    AtB,
+    /// Exactly at `b`, the endpoint the collapse keeps (an interior vertex collapsing onto a
+    /// border or seam vertex).
+    AtKept,
 }
 
 /// The parameters of one candidate evaluation that do not change during a simplification.
 #[derive(Clone, Copy, Debug)]
-pub struct SolveSettings {
+pub(crate) struct SolveSettings {
     /// Error model.
     pub method: Method,
     /// Maximum nonzero weights (0 = unlimited).
@@ -66,7 +67,7 @@ pub struct Candidate {
 }
 
 /// Everything [`solve_candidate`] needs to know about one edge.
-pub struct EdgeProblem<'a> {
+pub(crate) struct EdgeProblem<'a> {
     /// Rest positions of the endpoints.
     pub pa: DVec3,
     /// See `pa`.
@@ -87,7 +88,7 @@ pub struct EdgeProblem<'a> {
 
 /// Scratch buffers reused across evaluations.
 #[derive(Default, Debug, Clone)]
-pub struct SolveScratch {
+pub(crate) struct SolveScratch {
     q: Vec<Quadric>,
     bones: Vec<u32>,
     alpha: Vec<f64>,
@@ -131,7 +132,7 @@ fn pulled_back_quadric(q: &[Quadric], poses: &[Pose], bones: &[u32], alpha: &[f6
 /// unconstrained optimum is numerically meaningless).
 pub fn solve_position(m: &Quadric, pa: DVec3, pb: DVec3, placement: Placement) -> DVec3 {
     match placement {
-        Placement::AtB => pb,
+        Placement::AtKept => pb,
         Placement::Segment => m.segment_minimizer(pa, pb).0,
         Placement::Free => {
             let mid = 0.5 * (pa + pb);
@@ -246,7 +247,7 @@ fn solve_weights(s: &mut SolveScratch, poses: &[Pose], v: DVec3, settings: &Solv
 }
 
 /// Finds the merged vertex of an edge under the given error model.
-pub fn solve_candidate(
+pub(crate) fn solve_candidate(
     p: &EdgeProblem<'_>,
     settings: &SolveSettings,
     s: &mut SolveScratch,
@@ -419,5 +420,165 @@ fn articulated_candidate(
         kept
     } else {
         alternated
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::influence::limit_influences;
+    use crate::rng::SplitMix64;
+    use glam::DQuat;
+    use proptest::prelude::*;
+
+    /// A random edge problem: `bones` bones posed by random rigid-plus-stretch transforms in each
+    /// pose, endpoints with random weights over random subsets of the bones, and each endpoint's
+    /// quadric built from a few random triangles near it in every pose.
+    struct RandomEdge {
+        pa: DVec3,
+        pb: DVec3,
+        wa: Influences,
+        wb: Influences,
+        qa: Vec<Quadric>,
+        qb: Vec<Quadric>,
+        poses: Vec<Pose>,
+    }
+
+    fn random_edge(bones: usize, poses: usize, seed: u64) -> RandomEdge {
+        let mut rng = SplitMix64(seed);
+        let v3 = |rng: &mut SplitMix64, s: f64| {
+            DVec3::new(rng.range(-s, s), rng.range(-s, s), rng.range(-s, s))
+        };
+        let poses: Vec<Pose> = (0..poses)
+            .map(|j| Pose {
+                skin: (0..bones)
+                    .map(|_| {
+                        if j == 0 {
+                            return DAffine3::IDENTITY;
+                        }
+                        let axis = v3(&mut rng, 1.0).normalize_or(DVec3::X);
+                        let q = DQuat::from_axis_angle(axis, rng.range(-1.2, 1.2));
+                        let s = DVec3::splat(1.0) + v3(&mut rng, 0.1);
+                        DAffine3::from_scale_rotation_translation(s, q, v3(&mut rng, 0.5))
+                    })
+                    .collect(),
+            })
+            .collect();
+        let weights = |rng: &mut SplitMix64| {
+            let k = 1 + (rng.next_u64() % bones.min(4) as u64) as usize;
+            let mut pairs: Vec<(u32, f64)> = Vec::new();
+            while pairs.len() < k {
+                let b = (rng.next_u64() % bones as u64) as u32;
+                if pairs.iter().all(|p| p.0 != b) {
+                    pairs.push((b, rng.range(0.05, 1.0)));
+                }
+            }
+            Influences::from_pairs(pairs)
+                .normalized()
+                .expect("positive weights")
+        };
+        let (wa, wb) = (weights(&mut rng), weights(&mut rng));
+        let pa = v3(&mut rng, 1.0);
+        let pb = pa + v3(&mut rng, 0.3);
+        let quadrics = |rng: &mut SplitMix64, p: DVec3, w: &Influences| -> Vec<Quadric> {
+            let tris: Vec<[DVec3; 2]> = (0..4)
+                .map(|_| [p + v3(rng, 0.4), p + v3(rng, 0.4)])
+                .collect();
+            poses
+                .iter()
+                .map(|pose| {
+                    let mut q = Quadric::default();
+                    for [x, y] in &tris {
+                        let s = |r: DVec3| pose.skin_point(r, w);
+                        q += Quadric::from_triangle(s(p), s(*x), s(*y));
+                    }
+                    q
+                })
+                .collect()
+        };
+        let qa = quadrics(&mut rng, pa, &wa);
+        let qb = quadrics(&mut rng, pb, &wb);
+        RandomEdge {
+            pa,
+            pb,
+            wa,
+            wb,
+            qa,
+            qb,
+            poses,
+        }
+    }
+
+    impl RandomEdge {
+        fn problem(&self, placement: Placement) -> EdgeProblem<'_> {
+            EdgeProblem {
+                pa: self.pa,
+                pb: self.pb,
+                wa: &self.wa,
+                wb: &self.wb,
+                qa: &self.qa,
+                qb: &self.qb,
+                poses: &self.poses,
+                placement,
+            }
+        }
+
+        /// `E(v, alpha)` evaluated directly: each pose's merged quadric at the skinned point.
+        fn error(&self, v: DVec3, w: &Influences) -> f64 {
+            self.poses
+                .iter()
+                .zip(self.qa.iter().zip(&self.qb))
+                .map(|(pose, (a, b))| (*a + *b).error(pose.skin_point(v, w)))
+                .sum()
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+
+        /// The articulated candidate reports its true error, respects the simplex and the
+        /// influence limit, and is never worse by that error than keeping either endpoint's
+        /// weights (the `mohr` baseline, a feasible point of the same problem).
+        #[test]
+        fn articulated_candidate_is_honest_and_beats_kept_weights(
+            bones in 2usize..=6,
+            poses in 1usize..=5,
+            limit in 1usize..=4,
+            placement in 0usize..3,
+            seed in any::<u64>(),
+        ) {
+            let mut edge = random_edge(bones, poses, seed);
+            let placement = [Placement::Free, Placement::Segment, Placement::AtKept][placement];
+            // The engine limits every vertex before it collapses anything; do the same here.
+            limit_influences(&mut edge.wa, limit);
+            limit_influences(&mut edge.wb, limit);
+            let settings = |method| SolveSettings {
+                method,
+                max_influences: limit,
+                regularization: 1e-3,
+                iterations: 8,
+            };
+            let mut scratch = SolveScratch::default();
+            let art = solve_candidate(&edge.problem(placement), &settings(Method::Articulated), &mut scratch);
+            let mohr = solve_candidate(&edge.problem(placement), &settings(Method::Mohr), &mut scratch);
+            let w = &art.weights;
+            prop_assert!(w.len() <= limit, "{} influences > {limit}", w.len());
+            prop_assert!(w.0.iter().all(|&(_, x)| x > 0.0));
+            prop_assert!((w.sum() - 1.0).abs() < 1e-9, "weights sum to {}", w.sum());
+            for c in [&art, &mohr] {
+                let direct = edge.error(c.position, &c.weights);
+                prop_assert!((c.cost - direct).abs() <= 1e-8 * (1.0 + direct), "cost {} vs direct {direct}", c.cost);
+            }
+            prop_assert!(art.cost <= mohr.cost * (1.0 + 1e-12) + 1e-15, "articulated {} > mohr {}", art.cost, mohr.cost);
+            match placement {
+                Placement::AtKept => prop_assert!((art.position - edge.pb).length() == 0.0),
+                Placement::Segment => {
+                    let e = edge.pb - edge.pa;
+                    let off = (art.position - edge.pa).cross(e).length() / e.length();
+                    prop_assert!(off < 1e-9 * (1.0 + e.length()), "{off} off the segment");
+                }
+                Placement::Free => {}
+            }
+        }
     }
 }

@@ -1,11 +1,14 @@
 //! Edge topology: which edges are borders, which are non-manifold, and whether a triangle
 //! soup is a manifold surface. Used to classify vertices before simplification and by tests
 //! to check that simplification keeps manifold input manifold.
+//!
+//! Public for [`manifold_report`] only: the engine tests (and any caller) check with it that
+//! a LOD of a manifold mesh is still manifold.
 
 use std::collections::HashMap;
 
 /// Counts the triangles around every undirected edge `(min, max)` of vertex-index triangles.
-pub fn edge_counts(triangles: &[[u32; 3]]) -> HashMap<(u32, u32), u32> {
+pub(crate) fn edge_counts(triangles: &[[u32; 3]]) -> HashMap<(u32, u32), u32> {
     let mut m = HashMap::with_capacity(triangles.len() * 3 / 2 + 1);
     for t in triangles {
         for k in 0..3 {

@@ -2,11 +2,8 @@
 
 use glam::{DAffine3, DQuat, DVec3};
 use proptest::prelude::*;
-use skinlod::influence::limit_influences;
 use skinlod::metric::{MetricOptions, Reference};
 use skinlod::models::{self, SplitMix64};
-use skinlod::quadric::Quadric;
-use skinlod::solve::{solve_candidate, EdgeProblem, Placement, SolveScratch, SolveSettings};
 use skinlod::topology::manifold_report;
 use skinlod::weights::{qp_objective, solve_dense, solve_simplex_qp, QpWorkspace};
 use skinlod::{
@@ -532,161 +529,10 @@ fn bad_input_is_reported_not_panicked() {
     assert!(e.to_string().contains("ratio"), "{e}");
 }
 
-/// A random edge problem: `bones` bones posed by random rigid-plus-stretch transforms in each
-/// pose, endpoints with random weights over random subsets of the bones, and each endpoint's
-/// quadric built from a few random triangles near it in every pose.
-struct RandomEdge {
-    pa: DVec3,
-    pb: DVec3,
-    wa: Influences,
-    wb: Influences,
-    qa: Vec<Quadric>,
-    qb: Vec<Quadric>,
-    poses: Vec<Pose>,
-}
-
-fn random_edge(bones: usize, poses: usize, seed: u64) -> RandomEdge {
-    let mut rng = SplitMix64(seed);
-    let v3 = |rng: &mut SplitMix64, s: f64| {
-        DVec3::new(rng.range(-s, s), rng.range(-s, s), rng.range(-s, s))
-    };
-    let poses: Vec<Pose> = (0..poses)
-        .map(|j| Pose {
-            skin: (0..bones)
-                .map(|_| {
-                    if j == 0 {
-                        return DAffine3::IDENTITY;
-                    }
-                    let axis = v3(&mut rng, 1.0).normalize_or(DVec3::X);
-                    let q = DQuat::from_axis_angle(axis, rng.range(-1.2, 1.2));
-                    let s = DVec3::splat(1.0) + v3(&mut rng, 0.1);
-                    DAffine3::from_scale_rotation_translation(s, q, v3(&mut rng, 0.5))
-                })
-                .collect(),
-        })
-        .collect();
-    let weights = |rng: &mut SplitMix64| {
-        let k = 1 + (rng.next_u64() % bones.min(4) as u64) as usize;
-        let mut pairs: Vec<(u32, f64)> = Vec::new();
-        while pairs.len() < k {
-            let b = (rng.next_u64() % bones as u64) as u32;
-            if pairs.iter().all(|p| p.0 != b) {
-                pairs.push((b, rng.range(0.05, 1.0)));
-            }
-        }
-        Influences::from_pairs(pairs)
-            .normalized()
-            .expect("positive weights")
-    };
-    let (wa, wb) = (weights(&mut rng), weights(&mut rng));
-    let pa = v3(&mut rng, 1.0);
-    let pb = pa + v3(&mut rng, 0.3);
-    let quadrics = |rng: &mut SplitMix64, p: DVec3, w: &Influences| -> Vec<Quadric> {
-        let tris: Vec<[DVec3; 2]> = (0..4)
-            .map(|_| [p + v3(rng, 0.4), p + v3(rng, 0.4)])
-            .collect();
-        poses
-            .iter()
-            .map(|pose| {
-                let mut q = Quadric::default();
-                for [x, y] in &tris {
-                    let s = |r: DVec3| pose.skin_point(r, w);
-                    q += Quadric::from_triangle(s(p), s(*x), s(*y));
-                }
-                q
-            })
-            .collect()
-    };
-    let qa = quadrics(&mut rng, pa, &wa);
-    let qb = quadrics(&mut rng, pb, &wb);
-    RandomEdge {
-        pa,
-        pb,
-        wa,
-        wb,
-        qa,
-        qb,
-        poses,
-    }
-}
-
-impl RandomEdge {
-    fn problem(&self, placement: Placement) -> EdgeProblem<'_> {
-        EdgeProblem {
-            pa: self.pa,
-            pb: self.pb,
-            wa: &self.wa,
-            wb: &self.wb,
-            qa: &self.qa,
-            qb: &self.qb,
-            poses: &self.poses,
-            placement,
-        }
-    }
-
-    /// `E(v, alpha)` evaluated directly: each pose's merged quadric at the skinned point.
-    fn error(&self, v: DVec3, w: &Influences) -> f64 {
-        self.poses
-            .iter()
-            .zip(self.qa.iter().zip(&self.qb))
-            .map(|(pose, (a, b))| (*a + *b).error(pose.skin_point(v, w)))
-            .sum()
-    }
-}
-
-proptest! {
-    #![proptest_config(ProptestConfig::with_cases(300))]
-
-    /// The articulated candidate reports its true error, respects the simplex and the
-    /// influence limit, and is never worse by that error than keeping either endpoint's
-    /// weights (the `mohr` baseline, a feasible point of the same problem).
-    #[test]
-    fn articulated_candidate_is_honest_and_beats_kept_weights(
-        bones in 2usize..=6,
-        poses in 1usize..=5,
-        limit in 1usize..=4,
-        placement in 0usize..3,
-        seed in any::<u64>(),
-    ) {
-        let mut edge = random_edge(bones, poses, seed);
-        let placement = [Placement::Free, Placement::Segment, Placement::AtB][placement];
-        // The engine limits every vertex before it collapses anything; do the same here.
-        limit_influences(&mut edge.wa, limit);
-        limit_influences(&mut edge.wb, limit);
-        let settings = |method| SolveSettings {
-            method,
-            max_influences: limit,
-            regularization: 1e-3,
-            iterations: 8,
-        };
-        let mut scratch = SolveScratch::default();
-        let art = solve_candidate(&edge.problem(placement), &settings(Method::Articulated), &mut scratch);
-        let mohr = solve_candidate(&edge.problem(placement), &settings(Method::Mohr), &mut scratch);
-        let w = &art.weights;
-        prop_assert!(w.len() <= limit, "{} influences > {limit}", w.len());
-        prop_assert!(w.0.iter().all(|&(_, x)| x > 0.0));
-        prop_assert!((w.sum() - 1.0).abs() < 1e-9, "weights sum to {}", w.sum());
-        for c in [&art, &mohr] {
-            let direct = edge.error(c.position, &c.weights);
-            prop_assert!((c.cost - direct).abs() <= 1e-8 * (1.0 + direct), "cost {} vs direct {direct}", c.cost);
-        }
-        prop_assert!(art.cost <= mohr.cost * (1.0 + 1e-12) + 1e-15, "articulated {} > mohr {}", art.cost, mohr.cost);
-        match placement {
-            Placement::AtB => prop_assert!((art.position - edge.pb).length() == 0.0),
-            Placement::Segment => {
-                let e = edge.pb - edge.pa;
-                let off = (art.position - edge.pa).cross(e).length() / e.length();
-                prop_assert!(off < 1e-9 * (1.0 + e.length()), "{off} off the segment");
-            }
-            Placement::Free => {}
-        }
-    }
-}
-
 /// Two rank-one problems where the active-set method stopped at its starting point, 0.48 and
-/// 0.56 above the optimum (the first found by the proptest above in CI, the second by a
-/// 200,000-case sweep): G's entries were small enough that the ridge fell below the
-/// elimination's singularity threshold.
+/// 0.56 above the optimum (the first found in CI by the articulated-candidate proptest of
+/// solve.rs, the second by a 200,000-case sweep): G's entries were small enough that the
+/// ridge fell below the elimination's singularity threshold.
 #[test]
 fn weights_qp_rank_one_regressions() {
     for seed in [6331307809370235754, 865755830561476426] {

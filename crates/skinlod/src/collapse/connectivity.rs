@@ -1,0 +1,117 @@
+//! The welded mesh the collapses edit: wedge triangles, the vertex of each wedge, which
+//! triangles are still alive and the live triangles around every vertex.
+
+/// Triangles of wedges over welded vertices, kept up to date as edges collapse.
+pub(super) struct Connectivity {
+    /// Wedge indices of every input triangle (dead ones keep their last wedges).
+    pub(super) triangles: Vec<[u32; 3]>,
+    /// Whether each triangle is still part of the mesh.
+    pub(super) tri_alive: Vec<bool>,
+    /// The welded vertex of each wedge.
+    pub(super) wedge_vertex: Vec<u32>,
+    /// Live triangles around each vertex.
+    pub(super) vertex_tris: Vec<Vec<u32>>,
+}
+
+impl Connectivity {
+    /// The vertex of wedge `w`.
+    pub(super) fn vertex_of(&self, w: u32) -> u32 {
+        self.wedge_vertex[w as usize]
+    }
+
+    /// The vertices of triangle `t`.
+    pub(super) fn tri_vertices(&self, t: u32) -> [u32; 3] {
+        let w = self.triangles[t as usize];
+        [
+            self.vertex_of(w[0]),
+            self.vertex_of(w[1]),
+            self.vertex_of(w[2]),
+        ]
+    }
+
+    /// Live triangles containing both `a` and `b`.
+    pub(super) fn edge_triangles(&self, a: u32, b: u32) -> Vec<u32> {
+        self.vertex_tris[a as usize]
+            .iter()
+            .copied()
+            .filter(|&t| self.tri_vertices(t).contains(&b))
+            .collect()
+    }
+
+    /// The vertices that share a live triangle with `v`, sorted, each once.
+    pub(super) fn neighbours(&self, v: u32) -> Vec<u32> {
+        let mut out: Vec<u32> = Vec::with_capacity(16);
+        for &t in &self.vertex_tris[v as usize] {
+            for o in self.tri_vertices(t) {
+                if o != v {
+                    out.push(o);
+                }
+            }
+        }
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
+    /// Whether edge (a, b) is a border edge or a seam edge.
+    pub(super) fn is_feature_edge(&self, a: u32, b: u32) -> bool {
+        let tris = self.edge_triangles(a, b);
+        if tris.len() != 2 {
+            return tris.len() == 1;
+        }
+        let wedge = |t: u32, x: u32| {
+            let w = self.triangles[t as usize];
+            (0..3)
+                .map(|k| w[k])
+                .find(|&wk| self.vertex_of(wk) == x)
+                .expect("vertex in triangle")
+        };
+        wedge(tris[0], a) != wedge(tris[1], a) || wedge(tris[0], b) != wedge(tris[1], b)
+    }
+
+    /// Maps each wedge of `a` to the wedge of `b` it becomes, through `shared`, the triangles
+    /// that share the edge. `None` when that map is not a total function (the collapse would
+    /// cross a seam), or when the edge has no triangle.
+    pub(super) fn wedge_map(&self, a: u32, b: u32, shared: &[u32]) -> Option<Vec<(u32, u32)>> {
+        if shared.is_empty() {
+            return None;
+        }
+        let mut map: Vec<(u32, u32)> = Vec::with_capacity(2);
+        for &t in shared {
+            let w = self.triangles[t as usize];
+            let wa = w.iter().copied().find(|&x| self.vertex_of(x) == a)?;
+            let wb = w.iter().copied().find(|&x| self.vertex_of(x) == b)?;
+            match map.iter().find(|m| m.0 == wa) {
+                Some(m) if m.1 != wb => return None,
+                Some(_) => {}
+                None => map.push((wa, wb)),
+            }
+        }
+        for &t in &self.vertex_tris[a as usize] {
+            let w = self.triangles[t as usize];
+            let wa = w.iter().copied().find(|&x| self.vertex_of(x) == a)?;
+            if !map.iter().any(|m| m.0 == wa) {
+                return None;
+            }
+        }
+        Some(map)
+    }
+
+    /// All live edges, each once, in a deterministic order.
+    pub(super) fn all_edges(&self, live_triangles: usize) -> Vec<(u32, u32)> {
+        let mut edges: Vec<(u32, u32)> = Vec::with_capacity(live_triangles * 3 / 2);
+        for t in 0..self.triangles.len() {
+            if !self.tri_alive[t] {
+                continue;
+            }
+            let v = self.tri_vertices(t as u32);
+            for k in 0..3 {
+                let (a, b) = (v[k], v[(k + 1) % 3]);
+                edges.push((a.min(b), a.max(b)));
+            }
+        }
+        edges.sort_unstable();
+        edges.dedup();
+        edges
+    }
+}

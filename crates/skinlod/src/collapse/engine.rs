@@ -1,0 +1,457 @@
+//! The collapse engine: the welded mesh with its per-pose quadrics, posed positions and vertex
+//! kinds, the queue of candidate collapses, and the loop that pops, checks and applies them
+//! until the [`Budget`] says the level is done.
+
+use super::budget::{Budget, Goal};
+use super::connectivity::Connectivity;
+use super::kinds::{self, VertexKind};
+use super::quadrics::{vertex_quadrics, QuadricWeights};
+use super::{bbox_diagonal, SimplifyOptions};
+use crate::mesh::MeshArrays;
+use crate::quadric::Quadric;
+use crate::solve::{solve_candidate, Candidate, EdgeProblem, SolveScratch, SolveSettings};
+use crate::{Influences, Pose, SkinnedMesh};
+use glam::DVec3;
+use rayon::prelude::*;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// A heap entry: an edge and the cost it had when its endpoints had these versions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Entry {
+    cost: f64,
+    a: u32,
+    b: u32,
+    va: u32,
+    vb: u32,
+}
+
+impl Eq for Entry {}
+
+impl Ord for Entry {
+    fn cmp(&self, o: &Self) -> Ordering {
+        // Reversed: BinaryHeap is a max-heap and we pop the cheapest. Ties are broken by the
+        // vertex indices so the order, hence the output, is fully deterministic.
+        o.cost
+            .total_cmp(&self.cost)
+            .then_with(|| o.a.cmp(&self.a))
+            .then_with(|| o.b.cmp(&self.b))
+    }
+}
+
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+
+/// A collapse ready to apply: remove vertex `remove`, move vertex `keep` to the candidate.
+pub(super) struct Collapse {
+    pub(super) remove: u32,
+    pub(super) keep: u32,
+    pub(super) candidate: Candidate,
+}
+
+/// What became of one popped queue entry.
+enum Step {
+    /// Applied.
+    Collapsed,
+    /// Stale, refused, requeued or passed over.
+    Skipped,
+    /// It costs more than the error bound allows: the simplification ends.
+    BoundReached,
+}
+
+/// A simplification in progress (see the module doc of [`super`] for the stages).
+pub(super) struct Engine {
+    /// The fit poses the quadrics were built in.
+    pub(super) poses: Vec<Pose>,
+    settings: SolveSettings,
+    /// Rest positions of the vertices.
+    pub(super) positions: Vec<DVec3>,
+    weights: Vec<Influences>,
+    /// `quadrics[v * J + j]` is `Q_v^j`.
+    quadrics: Vec<Quadric>,
+    /// `posed[v * J + j]`: posed position of v in pose j, for the flip test.
+    pub(super) posed: Vec<DVec3>,
+    pub(super) conn: Connectivity,
+    version: Vec<u32>,
+    alive: Vec<bool>,
+    /// The kind of every vertex, refreshed around each collapse.
+    kinds: Vec<VertexKind>,
+    triangle_group: Vec<u32>,
+    attr_dim: usize,
+    attributes: Vec<f32>,
+    bone_count: usize,
+    /// Live triangles of each part against the level's goal and caps.
+    pub(super) budget: Budget,
+    /// Whether this level passed over collapses because of the budget (a part had met its
+    /// goal or its cost cap): the next level, with lower goals, must consider them again.
+    passed_over: bool,
+    /// Whether the error bound stopped the simplification (for good, unlike running out of
+    /// collapses while parts were passed over).
+    bound_reached: bool,
+    /// The largest cost of any collapse applied so far.
+    pub(super) costliest_applied: f64,
+    heap: BinaryHeap<Entry>,
+    scratch: SolveScratch,
+    /// Squared error bound in the units of `cost / weight`, if any.
+    max_error2: Option<f64>,
+    /// Whether the last level stopped short of its goal.
+    pub(super) exhausted: bool,
+}
+
+impl Engine {
+    /// Weld-level adjacency, posed positions, quadrics and vertex kinds of `mesh` in the fit
+    /// poses `poses`, and the queue of every edge's collapse. `part_of_group` maps triangle
+    /// groups to the `parts` parts.
+    pub(super) fn new(
+        mesh: &SkinnedMesh,
+        poses: Vec<Pose>,
+        part_of_group: &[u32],
+        parts: usize,
+        options: &SimplifyOptions,
+    ) -> Self {
+        let nv = mesh.vertex_count();
+        let j = poses.len();
+        let mut weights = mesh.influences.clone();
+        if options.max_influences > 0 {
+            for w in &mut weights {
+                crate::influence::limit_influences(w, options.max_influences);
+            }
+        }
+        let conn = welded_connectivity(mesh);
+        let posed: Vec<DVec3> = (0..nv)
+            .into_par_iter()
+            .flat_map_iter(|v| {
+                let w = &weights[v];
+                poses
+                    .iter()
+                    .map(move |p| p.skin_point(mesh.positions[v], w))
+            })
+            .collect();
+        let budget = Budget::new(&mesh.triangle_group, part_of_group, parts, &conn.tri_alive);
+        let quadric_weights = QuadricWeights {
+            regularize: options.regularize_vertices,
+            border: options.border_weight,
+        };
+        let quadrics = vertex_quadrics(&conn, &posed, j, &quadric_weights);
+        let kinds = kinds::classify_all(&conn);
+        let diag = bbox_diagonal(&mesh.positions);
+        let mut engine = Engine {
+            poses,
+            settings: SolveSettings {
+                method: options.method,
+                max_influences: options.max_influences,
+                regularization: options.regularization,
+                iterations: options.iterations,
+            },
+            positions: mesh.positions.clone(),
+            weights,
+            quadrics,
+            posed,
+            conn,
+            version: vec![0; nv],
+            alive: vec![true; nv],
+            kinds,
+            triangle_group: mesh.triangle_group.clone(),
+            attr_dim: mesh.attributes.dim,
+            attributes: mesh.attributes.values.clone(),
+            bone_count: mesh.bone_count,
+            budget,
+            passed_over: false,
+            bound_reached: false,
+            costliest_applied: 0.0,
+            heap: BinaryHeap::new(),
+            scratch: SolveScratch::default(),
+            max_error2: options.max_error.map(|e| (e * diag) * (e * diag)),
+            exhausted: false,
+        };
+        engine.fill_heap();
+        engine
+    }
+
+    /// Live triangles of the whole mesh.
+    pub(super) fn live_triangles(&self) -> usize {
+        self.budget.live_triangles()
+    }
+
+    /// [`Engine::evaluate_with`] with the engine's own scratch buffers.
+    pub(super) fn evaluate(&mut self, x: u32, y: u32) -> Option<Collapse> {
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let collapse = self.evaluate_with(x, y, &mut scratch);
+        self.scratch = scratch;
+        collapse
+    }
+
+    /// The collapse of edge {x, y} as the vertex kinds allow it, with its best merged vertex,
+    /// solved with the caller's scratch buffers (one per thread when filling the heap).
+    fn evaluate_with(&self, x: u32, y: u32, scratch: &mut SolveScratch) -> Option<Collapse> {
+        let (a, b, placement) = kinds::collapse_direction(&self.kinds, &self.conn, x, y)?;
+        let j = self.poses.len();
+        let (ai, bi) = (a as usize, b as usize);
+        let problem = EdgeProblem {
+            pa: self.positions[ai],
+            pb: self.positions[bi],
+            wa: &self.weights[ai],
+            wb: &self.weights[bi],
+            qa: &self.quadrics[ai * j..(ai + 1) * j],
+            qb: &self.quadrics[bi * j..(bi + 1) * j],
+            poses: &self.poses,
+            placement,
+        };
+        let candidate = solve_candidate(&problem, &self.settings, scratch);
+        Some(Collapse {
+            remove: a,
+            keep: b,
+            candidate,
+        })
+    }
+
+    /// Evaluates every live edge, in parallel, into a fresh queue.
+    fn fill_heap(&mut self) {
+        let edges = self.conn.all_edges(self.live_triangles());
+        let this = &*self;
+        let entries: Vec<Option<Entry>> = edges
+            .par_iter()
+            .map_init(SolveScratch::default, |scratch, &(x, y)| {
+                let c = this.evaluate_with(x, y, scratch)?;
+                Some(this.entry(&c))
+            })
+            .collect();
+        self.heap = entries.into_iter().flatten().collect();
+    }
+
+    /// The queue entry of collapse `c` at the current vertex versions.
+    fn entry(&self, c: &Collapse) -> Entry {
+        Entry {
+            cost: c.candidate.cost,
+            a: c.remove,
+            b: c.keep,
+            va: self.version[c.remove as usize],
+            vb: self.version[c.keep as usize],
+        }
+    }
+
+    /// Collapses until the mesh (or, for [`Goal::PerPart`], every part) is at its goal, the
+    /// error bound is reached, or no valid collapse is left.
+    pub(super) fn run(&mut self, goal: Goal, progress: &mut dyn FnMut(usize)) {
+        self.budget.set_goal(goal);
+        if self.passed_over {
+            // The last level dropped the collapses of parts that had met their goals or their
+            // cost caps; with lower goals and higher caps they may be wanted now.
+            self.passed_over = false;
+            self.exhausted = self.bound_reached;
+            if !self.exhausted {
+                self.fill_heap();
+            }
+        }
+        let mut since_report = 0usize;
+        let mut rebuilt_without_progress = false;
+        while self.budget.above_goal() && !self.exhausted {
+            let Some(e) = self.heap.pop() else {
+                // Edges refused earlier may have become valid as their neighbourhood changed:
+                // one fresh pass over all edges before giving up.
+                if rebuilt_without_progress {
+                    self.exhausted = true;
+                    break;
+                }
+                rebuilt_without_progress = true;
+                self.fill_heap();
+                continue;
+            };
+            match self.step(e) {
+                Step::Skipped => {}
+                Step::BoundReached => {
+                    self.exhausted = true;
+                    self.bound_reached = true;
+                    break;
+                }
+                Step::Collapsed => {
+                    rebuilt_without_progress = false;
+                    since_report += 1;
+                    if since_report >= 1024 {
+                        since_report = 0;
+                        progress(self.live_triangles());
+                    }
+                }
+            }
+        }
+        progress(self.live_triangles());
+    }
+
+    /// Handles one popped entry: drops it when stale, requeues it when its cost or direction
+    /// changed, and otherwise checks the bound, the budget and safety before collapsing.
+    fn step(&mut self, e: Entry) -> Step {
+        let (ai, bi) = (e.a as usize, e.b as usize);
+        if !self.alive[ai]
+            || !self.alive[bi]
+            || self.version[ai] != e.va
+            || self.version[bi] != e.vb
+        {
+            return Step::Skipped;
+        }
+        let Some(c) = self.evaluate(e.a, e.b) else {
+            return Step::Skipped;
+        };
+        if (c.remove, c.keep) != (e.a, e.b) || c.candidate.cost > e.cost * (1.0 + 1e-9) + 1e-300 {
+            // The neighbourhood changed its kind since the entry was made: requeue.
+            // (Always a new entry: the versions match, so the kind or the cost changed.)
+            self.heap.push(self.entry(&c));
+            return Step::Skipped;
+        }
+        if self.exceeds_error_bound(&c) {
+            return Step::BoundReached;
+        }
+        // The triangles the collapse removes, listed once for the checks that follow.
+        let shared = self.conn.edge_triangles(c.remove, c.keep);
+        let Some(map) = self.conn.wedge_map(c.remove, c.keep, &shared) else {
+            return Step::Skipped;
+        };
+        if self.budget.passes_over(&shared, c.candidate.cost) {
+            self.passed_over = true;
+            return Step::Skipped;
+        }
+        if !self.is_safe(&c, &shared) {
+            return Step::Skipped;
+        }
+        self.costliest_applied = self.costliest_applied.max(c.candidate.cost);
+        self.apply(&c, &map);
+        Step::Collapsed
+    }
+
+    /// Whether collapse `c`'s RMS distance to its planes exceeds the error bound.
+    fn exceeds_error_bound(&self, c: &Collapse) -> bool {
+        let Some(bound) = self.max_error2 else {
+            return false;
+        };
+        let (ai, bi) = (c.remove as usize, c.keep as usize);
+        let j = self.poses.len();
+        let w: f64 = (0..j)
+            .map(|pj| self.quadrics[ai * j + pj].weight + self.quadrics[bi * j + pj].weight)
+            .sum();
+        w > 0.0 && c.candidate.cost / w > bound
+    }
+
+    /// Applies collapse `c`, whose wedges map as `map` ([`Connectivity::wedge_map`]), and
+    /// requeues the edges around the merged vertex.
+    fn apply(&mut self, c: &Collapse, map: &[(u32, u32)]) {
+        self.rewire(c.remove, c.keep, map);
+        // Attributes follow the position along the edge.
+        let t = c.candidate.t as f32;
+        let d = self.attr_dim;
+        for &(wa, wb) in map {
+            for k in 0..d {
+                let xa = self.attributes[wa as usize * d + k];
+                let xb = &mut self.attributes[wb as usize * d + k];
+                // This form keeps an attribute that both wedges share exactly unchanged.
+                *xb = xa + t * (*xb - xa);
+            }
+        }
+        self.merge_vertex(c);
+        self.requeue_around(c.keep);
+    }
+
+    /// Removes the triangles of edge `(a, b)` and moves the other triangles of `a` to `b`,
+    /// their wedges of `a` replaced through `map`.
+    fn rewire(&mut self, a: u32, b: u32, map: &[(u32, u32)]) {
+        let bi = b as usize;
+        let tris_a = std::mem::take(&mut self.conn.vertex_tris[a as usize]);
+        for &t in &tris_a {
+            let tv = self.conn.tri_vertices(t);
+            if tv.contains(&b) {
+                self.conn.tri_alive[t as usize] = false;
+                self.budget.remove(t);
+                for &o in &tv {
+                    if o != a {
+                        self.conn.vertex_tris[o as usize].retain(|&x| x != t);
+                    }
+                }
+            } else {
+                let conn = &mut self.conn;
+                let w = &mut conn.triangles[t as usize];
+                for wk in w.iter_mut() {
+                    if conn.wedge_vertex[*wk as usize] == a {
+                        *wk = map.iter().find(|m| m.0 == *wk).expect("mapped wedge").1;
+                    }
+                }
+                conn.vertex_tris[bi].push(t);
+            }
+        }
+        self.conn.vertex_tris[bi].sort_unstable();
+    }
+
+    /// Gives the kept vertex of `c` the merged quadrics and the candidate's position and
+    /// weights, and retires the removed vertex.
+    fn merge_vertex(&mut self, c: &Collapse) {
+        let (ai, bi) = (c.remove as usize, c.keep as usize);
+        let j = self.poses.len();
+        for pj in 0..j {
+            let qa = self.quadrics[ai * j + pj];
+            self.quadrics[bi * j + pj] += qa;
+        }
+        self.positions[bi] = c.candidate.position;
+        self.weights[bi] = c.candidate.weights.clone();
+        for (pj, p) in self.poses.iter().enumerate() {
+            self.posed[bi * j + pj] = p.skin_point(c.candidate.position, &c.candidate.weights);
+        }
+        self.alive[ai] = false;
+        self.version[bi] += 1;
+    }
+
+    /// Reclassifies `b` and its neighbours (kinds change only where triangles changed) and
+    /// queues the collapses of `b`'s edges.
+    fn requeue_around(&mut self, b: u32) {
+        let nbrs = self.conn.neighbours(b);
+        kinds::reclassify(&mut self.kinds, &self.conn, b);
+        for &o in &nbrs {
+            kinds::reclassify(&mut self.kinds, &self.conn, o);
+        }
+        for o in nbrs {
+            if let Some(c) = self.evaluate(b, o) {
+                let e = self.entry(&c);
+                self.heap.push(e);
+            }
+        }
+    }
+
+    /// The current mesh, compacted.
+    pub(super) fn extract(&self) -> SkinnedMesh {
+        MeshArrays {
+            positions: &self.positions,
+            influences: &self.weights,
+            wedge_vertex: &self.conn.wedge_vertex,
+            attribute_dim: self.attr_dim,
+            attributes: &self.attributes,
+            triangles: &self.conn.triangles,
+            triangle_group: &self.triangle_group,
+            bone_count: self.bone_count,
+        }
+        .compact(|t| self.conn.tri_alive[t])
+    }
+}
+
+/// The connectivity of `mesh` with triangles that repeat a vertex dropped: they have no area
+/// and no orientation.
+fn welded_connectivity(mesh: &SkinnedMesh) -> Connectivity {
+    let tri_alive: Vec<bool> = (0..mesh.triangle_count())
+        .map(|t| {
+            let v = mesh.triangle_vertices(t);
+            v[0] != v[1] && v[1] != v[2] && v[0] != v[2]
+        })
+        .collect();
+    let mut vertex_tris: Vec<Vec<u32>> = vec![Vec::new(); mesh.vertex_count()];
+    for (t, alive) in tri_alive.iter().enumerate() {
+        if *alive {
+            for v in mesh.triangle_vertices(t) {
+                vertex_tris[v as usize].push(t as u32);
+            }
+        }
+    }
+    Connectivity {
+        triangles: mesh.triangles.clone(),
+        tri_alive,
+        wedge_vertex: mesh.wedge_vertex.clone(),
+        vertex_tris,
+    }
+}

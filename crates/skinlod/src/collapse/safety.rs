@@ -1,0 +1,108 @@
+//! The checks a collapse must pass before it is applied, each a named function: no part
+//! vanishes, the link condition holds, no face is duplicated, and no triangle flips or
+//! degenerates in the bind pose or any fit pose.
+
+use super::engine::{Collapse, Engine};
+use glam::DVec3;
+
+impl Engine {
+    /// Whether the collapse `c`, which removes the triangles `shared` of its edge, keeps the
+    /// mesh a valid LOD: see the module doc.
+    pub(super) fn is_safe(&self, c: &Collapse, shared: &[u32]) -> bool {
+        !self.budget.empties_a_part(shared)
+            && self.link_condition(c.remove, c.keep, shared)
+            && !self.creates_duplicate_face(c.remove, c.keep)
+            && self.keeps_orientations(c)
+    }
+
+    /// The link condition of edge `(a, b)` with triangles `shared`: the vertices both
+    /// endpoints see are exactly the opposite corners of the edge's triangles. Otherwise the
+    /// collapse would pinch the surface into a non-manifold one.
+    fn link_condition(&self, a: u32, b: u32, shared: &[u32]) -> bool {
+        let na = self.conn.neighbours(a);
+        let nb = self.conn.neighbours(b);
+        let mut opposite: Vec<u32> = shared
+            .iter()
+            .flat_map(|&t| self.conn.tri_vertices(t))
+            .filter(|&o| o != a && o != b)
+            .collect();
+        opposite.sort_unstable();
+        opposite.dedup();
+        let common = na.iter().filter(|x| nb.binary_search(x).is_ok()).count();
+        common == opposite.len()
+    }
+
+    /// Whether some surviving triangle of `a`, with `a` replaced by `b`, would have the same
+    /// corners as a triangle of `b`.
+    fn creates_duplicate_face(&self, a: u32, b: u32) -> bool {
+        let mut seen: Vec<[u32; 3]> = Vec::with_capacity(16);
+        for &t in &self.conn.vertex_tris[a as usize] {
+            let tv = self.conn.tri_vertices(t);
+            if tv.contains(&b) {
+                continue;
+            }
+            let mut key = tv.map(|x| if x == a { b } else { x });
+            key.sort_unstable();
+            seen.push(key);
+        }
+        self.conn.vertex_tris[b as usize].iter().any(|&t| {
+            let mut key = self.conn.tri_vertices(t);
+            if key.contains(&a) {
+                return false;
+            }
+            key.sort_unstable();
+            seen.contains(&key)
+        })
+    }
+
+    /// Whether every surviving triangle around the edge keeps its orientation when the
+    /// removed vertex moves onto the kept one and that moves to the candidate, in the bind
+    /// pose and in every fit pose.
+    ///
+    /// In the bind pose, near-flips are refused too (the normal turning by more than about 78
+    /// degrees), as rest-pose simplifiers do to keep triangles well shaped. In the example
+    /// poses, only true flips and slivers are: near joints a triangle legitimately turns a
+    /// lot, and a stricter test there leaves the pose-aware methods too few legal collapses
+    /// near the end of a simplification.
+    fn keeps_orientations(&self, c: &Collapse) -> bool {
+        let (a, b) = (c.remove, c.keep);
+        let j = self.poses.len();
+        let new_posed: Vec<DVec3> = self
+            .poses
+            .iter()
+            .map(|p| p.skin_point(c.candidate.position, &c.candidate.weights))
+            .collect();
+        let at = |x: u32, moved: DVec3, old: DVec3| if x == b { moved } else { old };
+        [a, b].iter().all(|&v| {
+            self.conn.vertex_tris[v as usize].iter().all(|&t| {
+                let tv = self.conn.tri_vertices(t);
+                if tv.contains(&a) && tv.contains(&b) {
+                    return true;
+                }
+                let nv = tv.map(|x| if x == a { b } else { x });
+                let rest_old = tv.map(|x| self.positions[x as usize]);
+                let rest_new = nv.map(|x| at(x, c.candidate.position, self.positions[x as usize]));
+                keeps_orientation(rest_old, rest_new, 0.2)
+                    && (0..j).all(|pj| {
+                        let posed = |x: u32| self.posed[x as usize * j + pj];
+                        let old = tv.map(posed);
+                        let new = nv.map(|x| at(x, new_posed[pj], posed(x)));
+                        keeps_orientation(old, new, 0.0)
+                    })
+            })
+        })
+    }
+}
+
+/// Whether a triangle moved from `old` to `new` corners keeps its orientation: the normal
+/// turns by less than `acos(min_cos)` and the area does not vanish. A degenerate `old`
+/// triangle has no orientation to keep.
+fn keeps_orientation(old: [DVec3; 3], new: [DVec3; 3], min_cos: f64) -> bool {
+    let n0 = (old[1] - old[0]).cross(old[2] - old[0]);
+    let n1 = (new[1] - new[0]).cross(new[2] - new[0]);
+    let (l0, l1) = (n0.length(), n1.length());
+    if l0 == 0.0 {
+        return true;
+    }
+    n0.dot(n1) > min_cos * l0 * l1 && l1 > 1e-12 * l0
+}
