@@ -204,147 +204,31 @@ pub fn creature(resolution: f64, heldout: usize) -> Model {
     let nl = ((640.0 * resolution).round() as u32).max(segments as u32 * 2);
     let la = ((24.0 * resolution).round() as u32).max(4);
     let ll = ((28.0 * resolution).round() as u32).max(4);
-    let length = segments as f64 * seg_len;
 
-    let mut parent: Vec<Option<usize>> = Vec::new();
-    let mut head: Vec<DVec3> = Vec::new();
-    for k in 0..segments {
-        parent.push(k.checked_sub(1));
-        head.push(DVec3::new(k as f64 * seg_len, 0.0, 0.0));
-    }
-    let mut positions: Vec<DVec3> = Vec::new();
-    let mut influences: Vec<Influences> = Vec::new();
-    let mut tris: Vec<[u32; 3]> = Vec::new();
-
-    // Trunk: radius narrows between segments so each segment reads as a body ring.
-    let centres: Vec<f64> = (0..segments).map(|k| (k as f64 + 0.5) * seg_len).collect();
-    let radius = |x: f64| 0.36 + 0.07 * (std::f64::consts::TAU * (x / seg_len - 0.5)).cos();
-    for r in 0..=nl {
-        let x = length * r as f64 / nl as f64;
-        let w = Influences(partition_weights(x, &centres, 0.3, 0));
-        let rad = radius(x);
-        for c in 0..na {
-            let a = std::f64::consts::TAU * c as f64 / na as f64;
-            positions.push(DVec3::new(x, 0.8 * rad * a.sin(), rad * a.cos()));
-            influences.push(w.clone());
-        }
-    }
-    grid_triangles(&mut tris, 0, nl + 1, na, true);
-    cap_oriented(
-        &mut positions,
-        &mut influences,
-        &mut tris,
-        0,
-        na,
-        DVec3::new(-0.25, 0.0, 0.0),
-        true,
-    );
-    let last_ring = nl * na;
-    cap_oriented(
-        &mut positions,
-        &mut influences,
-        &mut tris,
-        last_ring,
-        na,
-        DVec3::new(length + 0.25, 0.0, 0.0),
-        false,
-    );
-
-    // Legs: hip inside the trunk, knee up and out, foot down on the ground.
-    for k in 0..segments {
-        let xc = centres[k];
-        for side in [-1.0f64, 1.0] {
-            let hip = DVec3::new(xc, 0.0, side * 0.2);
-            let knee = DVec3::new(xc, 0.35, side * 1.0);
-            let foot = DVec3::new(xc, -0.7, side * 1.45);
-            let upper = head.len();
-            parent.push(Some(k));
-            head.push(hip);
-            let lower = head.len();
-            parent.push(Some(upper));
-            head.push(knee);
-            let base = positions.len() as u32;
-            for r in 0..=ll {
-                let u = r as f64 / ll as f64;
-                let (p, tangent) = if u < 0.5 {
-                    (hip.lerp(knee, u / 0.5), knee - hip)
-                } else {
-                    (knee.lerp(foot, (u - 0.5) / 0.5), foot - knee)
-                };
-                let tangent = tangent.normalize();
-                // Legs lie in the plane x = xc, so X is always perpendicular to them.
-                let n1 = DVec3::X;
-                let n2 = tangent.cross(n1) * side;
-                let rad = 0.085 - 0.035 * u;
-                // Weights: trunk -> upper leg near the hip, upper -> lower leg at the knee.
-                let s = |e0: f64, e1: f64, x: f64| {
-                    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
-                    t * t * (3.0 - 2.0 * t)
-                };
-                let to_upper = s(0.05, 0.22, u);
-                let to_lower = s(0.4, 0.6, u);
-                let mut pairs = vec![
-                    (k as u32, 1.0 - to_upper),
-                    (upper as u32, to_upper * (1.0 - to_lower)),
-                    (lower as u32, to_upper * to_lower),
-                ];
-                pairs.retain(|p| p.1 > 1e-3);
-                let w = Influences::from_pairs(pairs)
-                    .normalized()
-                    .expect("positive");
-                for c in 0..la {
-                    let a = std::f64::consts::TAU * c as f64 / la as f64;
-                    positions.push(p + rad * (a.cos() * n1 + a.sin() * n2));
-                    influences.push(w.clone());
-                }
-            }
-            grid_triangles_oriented(&mut tris, base, ll + 1, la, side < 0.0);
-            let start_c = hip - 0.05 * (knee - hip).normalize();
-            let end_c = foot + 0.05 * (foot - knee).normalize();
-            cap_oriented(
-                &mut positions,
-                &mut influences,
-                &mut tris,
-                base,
-                la,
-                start_c,
-                side > 0.0,
-            );
-            cap_oriented(
-                &mut positions,
-                &mut influences,
-                &mut tris,
-                base + ll * la,
-                la,
-                end_c,
-                side < 0.0,
-            );
-        }
-    }
-    let bones = head.len();
-    let mesh = SkinnedMesh::from_vertices(positions, influences, bones, tris);
-    let skeleton = Skeleton { parent, head };
-
-    let pose = |g: &Gait| -> Pose {
-        let mut local = vec![DQuat::IDENTITY; bones];
-        for (k, l) in local.iter_mut().enumerate().take(segments).skip(1) {
-            let ph = std::f64::consts::TAU * k as f64 / g.wavelength + g.phase;
-            let rear = if k <= 3 { g.rear } else { 0.0 };
-            *l = DQuat::from_rotation_y(deg(g.yaw_amp * ph.sin()))
-                * DQuat::from_rotation_z(deg(g.pitch_amp * ph.cos() + rear));
-        }
-        for k in 0..segments {
-            for (i, side) in [-1.0f64, 1.0].into_iter().enumerate() {
-                let upper = segments + 4 * k + 2 * i;
-                let ph = std::f64::consts::TAU * k as f64 / g.wavelength + g.phase + i as f64 * 3.0;
-                local[upper] = DQuat::from_rotation_y(deg(g.swing_amp * ph.sin()))
-                    * DQuat::from_rotation_x(deg(side * g.lift_amp * ph.cos()));
-                local[upper + 1] =
-                    DQuat::from_rotation_x(deg(side * g.knee * (0.5 + 0.5 * ph.sin())));
-            }
-        }
-        skeleton.pose(&local)
+    let mut skeleton = Skeleton {
+        parent: Vec::new(),
+        head: Vec::new(),
     };
+    for k in 0..segments {
+        skeleton.parent.push(k.checked_sub(1));
+        skeleton.head.push(DVec3::new(k as f64 * seg_len, 0.0, 0.0));
+    }
+    let mut surface = Surface::default();
+    let centres: Vec<f64> = (0..segments).map(|k| (k as f64 + 0.5) * seg_len).collect();
+    creature_trunk(&mut surface, &centres, seg_len, nl, na);
+    for (k, &xc) in centres.iter().enumerate() {
+        for side in [-1.0f64, 1.0] {
+            creature_leg(&mut surface, &mut skeleton, k, xc, side, ll, la);
+        }
+    }
+    let bones = skeleton.head.len();
+    let Surface {
+        positions,
+        influences,
+        tris,
+    } = surface;
+    let mesh = SkinnedMesh::from_vertices(positions, influences, bones, tris);
+
     // Fit and held-out gaits are independent draws from one distribution of gaits.
     let draw = |rng: &mut SplitMix64| Gait {
         yaw_amp: rng.range(-20.0, 20.0),
@@ -356,6 +240,7 @@ pub fn creature(resolution: f64, heldout: usize) -> Model {
         lift_amp: rng.range(-30.0, 30.0),
         knee: rng.range(-60.0, 60.0),
     };
+    let pose = |g: &Gait| creature_pose(&skeleton, segments, g);
     let mut fit_rng = SplitMix64(0xF17_u64);
     let fit: Vec<Pose> = (0..5).map(|_| pose(&draw(&mut fit_rng))).collect();
     let mut held_rng = SplitMix64(0xCE_u64);
@@ -366,6 +251,155 @@ pub fn creature(resolution: f64, heldout: usize) -> Model {
         poses: PoseSet { fit, heldout: held },
         skeleton,
     }
+}
+
+/// A triangle mesh under construction: vertices with their skin, and triangles.
+#[derive(Default)]
+struct Surface {
+    positions: Vec<DVec3>,
+    influences: Vec<Influences>,
+    tris: Vec<[u32; 3]>,
+}
+
+/// The creature's trunk: `nl + 1` rings of `na` vertices along x over the segments centred at
+/// `centres`, capped at both ends. The radius narrows between segments so each segment reads
+/// as a body ring.
+fn creature_trunk(s: &mut Surface, centres: &[f64], seg_len: f64, nl: u32, na: u32) {
+    let length = centres.len() as f64 * seg_len;
+    let radius = |x: f64| 0.36 + 0.07 * (std::f64::consts::TAU * (x / seg_len - 0.5)).cos();
+    for r in 0..=nl {
+        let x = length * r as f64 / nl as f64;
+        let w = Influences(partition_weights(x, centres, 0.3, 0));
+        let rad = radius(x);
+        for c in 0..na {
+            let a = std::f64::consts::TAU * c as f64 / na as f64;
+            s.positions
+                .push(DVec3::new(x, 0.8 * rad * a.sin(), rad * a.cos()));
+            s.influences.push(w.clone());
+        }
+    }
+    grid_triangles(&mut s.tris, 0, nl + 1, na, true);
+    cap_oriented(
+        &mut s.positions,
+        &mut s.influences,
+        &mut s.tris,
+        0,
+        na,
+        DVec3::new(-0.25, 0.0, 0.0),
+        true,
+    );
+    let last_ring = nl * na;
+    cap_oriented(
+        &mut s.positions,
+        &mut s.influences,
+        &mut s.tris,
+        last_ring,
+        na,
+        DVec3::new(length + 0.25, 0.0, 0.0),
+        false,
+    );
+}
+
+/// One leg of trunk segment `k` (centred at `xc`) on `side` (-1 or 1), `ll + 1` rings of `la`
+/// vertices, with its two bones: hip inside the trunk, knee up and out, foot down on the
+/// ground.
+fn creature_leg(
+    s: &mut Surface,
+    skeleton: &mut Skeleton,
+    k: usize,
+    xc: f64,
+    side: f64,
+    ll: u32,
+    la: u32,
+) {
+    let hip = DVec3::new(xc, 0.0, side * 0.2);
+    let knee = DVec3::new(xc, 0.35, side * 1.0);
+    let foot = DVec3::new(xc, -0.7, side * 1.45);
+    let upper = skeleton.head.len();
+    skeleton.parent.push(Some(k));
+    skeleton.head.push(hip);
+    let lower = skeleton.head.len();
+    skeleton.parent.push(Some(upper));
+    skeleton.head.push(knee);
+    let base = s.positions.len() as u32;
+    for r in 0..=ll {
+        let u = r as f64 / ll as f64;
+        let (p, tangent) = if u < 0.5 {
+            (hip.lerp(knee, u / 0.5), knee - hip)
+        } else {
+            (knee.lerp(foot, (u - 0.5) / 0.5), foot - knee)
+        };
+        let tangent = tangent.normalize();
+        // Legs lie in the plane x = xc, so X is always perpendicular to them.
+        let n1 = DVec3::X;
+        let n2 = tangent.cross(n1) * side;
+        let rad = 0.085 - 0.035 * u;
+        // Weights: trunk -> upper leg near the hip, upper -> lower leg at the knee.
+        let smooth = |e0: f64, e1: f64, x: f64| {
+            let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
+            t * t * (3.0 - 2.0 * t)
+        };
+        let to_upper = smooth(0.05, 0.22, u);
+        let to_lower = smooth(0.4, 0.6, u);
+        let mut pairs = vec![
+            (k as u32, 1.0 - to_upper),
+            (upper as u32, to_upper * (1.0 - to_lower)),
+            (lower as u32, to_upper * to_lower),
+        ];
+        pairs.retain(|p| p.1 > 1e-3);
+        let w = Influences::from_pairs(pairs)
+            .normalized()
+            .expect("positive");
+        for c in 0..la {
+            let a = std::f64::consts::TAU * c as f64 / la as f64;
+            s.positions.push(p + rad * (a.cos() * n1 + a.sin() * n2));
+            s.influences.push(w.clone());
+        }
+    }
+    grid_triangles_oriented(&mut s.tris, base, ll + 1, la, side < 0.0);
+    let start_c = hip - 0.05 * (knee - hip).normalize();
+    let end_c = foot + 0.05 * (foot - knee).normalize();
+    cap_oriented(
+        &mut s.positions,
+        &mut s.influences,
+        &mut s.tris,
+        base,
+        la,
+        start_c,
+        side > 0.0,
+    );
+    cap_oriented(
+        &mut s.positions,
+        &mut s.influences,
+        &mut s.tris,
+        base + ll * la,
+        la,
+        end_c,
+        side < 0.0,
+    );
+}
+
+/// The creature's pose for gait `g`: a wave travelling along the `segments` trunk bones (yaw
+/// and pitch), the front rearing up, and legs swinging, lifting and bending at the knee.
+fn creature_pose(skeleton: &Skeleton, segments: usize, g: &Gait) -> Pose {
+    let bones = skeleton.head.len();
+    let mut local = vec![DQuat::IDENTITY; bones];
+    for (k, l) in local.iter_mut().enumerate().take(segments).skip(1) {
+        let ph = std::f64::consts::TAU * k as f64 / g.wavelength + g.phase;
+        let rear = if k <= 3 { g.rear } else { 0.0 };
+        *l = DQuat::from_rotation_y(deg(g.yaw_amp * ph.sin()))
+            * DQuat::from_rotation_z(deg(g.pitch_amp * ph.cos() + rear));
+    }
+    for k in 0..segments {
+        for (i, side) in [-1.0f64, 1.0].into_iter().enumerate() {
+            let upper = segments + 4 * k + 2 * i;
+            let ph = std::f64::consts::TAU * k as f64 / g.wavelength + g.phase + i as f64 * 3.0;
+            local[upper] = DQuat::from_rotation_y(deg(g.swing_amp * ph.sin()))
+                * DQuat::from_rotation_x(deg(side * g.lift_amp * ph.cos()));
+            local[upper + 1] = DQuat::from_rotation_x(deg(side * g.knee * (0.5 + 0.5 * ph.sin())));
+        }
+    }
+    skeleton.pose(&local)
 }
 
 /// Like [`grid_triangles`] with wrapping, flipping the winding when `flip`.

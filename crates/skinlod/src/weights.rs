@@ -66,25 +66,7 @@ pub fn solve_simplex_qp(
     let n_allowed = (0..n).filter(|&i| is_allowed(i)).count();
     assert!(n_allowed > 0, "simplex QP with no allowed variable");
 
-    // A feasible start: the caller's point if it is one, else the barycentre.
-    let sum: f64 = x.iter().sum();
-    let feasible = (sum - 1.0).abs() < 1e-9
-        && x.iter()
-            .enumerate()
-            .all(|(i, &v)| v >= 0.0 && (is_allowed(i) || v == 0.0));
-    if feasible {
-        for v in x.iter_mut() {
-            *v /= sum;
-        }
-    } else {
-        for (i, v) in x.iter_mut().enumerate() {
-            *v = if is_allowed(i) {
-                1.0 / n_allowed as f64
-            } else {
-                0.0
-            };
-        }
-    }
+    feasible_start(x, is_allowed, n_allowed);
 
     // A ridge relative to G's diagonal makes every KKT matrix regular without changing the
     // optimum beyond ~1e-13 relative. The constraint row is scaled to the same size
@@ -104,77 +86,16 @@ pub fn solve_simplex_qp(
     let mut iterations = 0;
     while iterations < max_iter {
         iterations += 1;
-        // Equality-constrained minimiser on the free set: G_FF y + g_F + mu 1 = 0, sum y = 1.
-        ws.free.clear();
-        ws.free.extend((0..n).filter(|&i| !ws.active[i]));
-        let m = ws.free.len();
-        let k = m + 1;
-        ws.kkt.clear();
-        ws.kkt.resize(k * k, 0.0);
-        ws.rhs.clear();
-        ws.rhs.resize(k, 0.0);
-        for (r, &i) in ws.free.iter().enumerate() {
-            for (c, &j) in ws.free.iter().enumerate() {
-                ws.kkt[r * k + c] = gm[i * n + j];
-            }
-            ws.kkt[r * k + r] += ridge;
-            ws.kkt[r * k + m] = row;
-            ws.kkt[m * k + r] = row;
-            ws.rhs[r] = -gv[i];
-        }
-        ws.rhs[m] = row;
-        if !solve_dense(&mut ws.kkt, &mut ws.rhs, k) {
+        let Some(mu) = free_set_minimiser(gm, gv, ridge, row, ws) else {
             // Cannot happen with the ridge and m >= 1; keep the current feasible point.
             break;
+        };
+        if let Some(i) = step_towards_minimiser(x, ws) {
+            x[i] = 0.0;
+            ws.active[i] = true;
+            continue;
         }
-        let mu = ws.rhs[m] * row;
-        // Step towards the subproblem's minimiser, stopping at the first bound it crosses.
-        let mut step = 1.0;
-        let mut blocking = None;
-        let mut moved = 0.0f64;
-        for (r, &i) in ws.free.iter().enumerate() {
-            let d = ws.rhs[r] - x[i];
-            moved = moved.max(d.abs());
-            if d < 0.0 {
-                let t = -x[i] / d;
-                if t < step {
-                    step = t;
-                    blocking = Some(i);
-                }
-            }
-        }
-        if moved > 1e-15 {
-            for (r, &i) in ws.free.iter().enumerate() {
-                x[i] += step * (ws.rhs[r] - x[i]);
-            }
-            if let Some(i) = blocking {
-                x[i] = 0.0;
-                ws.active[i] = true;
-                continue;
-            }
-        }
-        // At the subproblem's minimiser: optimal unless a bound has a negative multiplier,
-        // lambda_i = (G x + g)_i + mu.
-        for i in 0..n {
-            let mut s = gv[i];
-            for j in 0..n {
-                s += gm[i * n + j] * x[j];
-            }
-            ws.grad[i] = s;
-        }
-        let tol = 1e-12 * (diag_scale + gv.iter().fold(0.0f64, |a, &b| a.max(b.abs())));
-        let mut release = None;
-        let mut most_negative = -tol;
-        for i in 0..n {
-            if ws.active[i] && is_allowed(i) {
-                let lambda = ws.grad[i] + mu;
-                if lambda < most_negative {
-                    most_negative = lambda;
-                    release = Some(i);
-                }
-            }
-        }
-        match release {
+        match bound_to_release(gm, gv, x, mu, diag_scale, is_allowed, ws) {
             Some(i) => ws.active[i] = false,
             None => break,
         }
@@ -193,6 +114,126 @@ pub fn solve_simplex_qp(
         objective: qp_objective(gm, gv, x),
         iterations,
     }
+}
+
+/// A feasible start: the caller's point if it is one (renormalised), else the barycentre of
+/// the `n_allowed` allowed variables.
+fn feasible_start(x: &mut [f64], is_allowed: impl Fn(usize) -> bool, n_allowed: usize) {
+    let sum: f64 = x.iter().sum();
+    let feasible = (sum - 1.0).abs() < 1e-9
+        && x.iter()
+            .enumerate()
+            .all(|(i, &v)| v >= 0.0 && (is_allowed(i) || v == 0.0));
+    if feasible {
+        for v in x.iter_mut() {
+            *v /= sum;
+        }
+    } else {
+        for (i, v) in x.iter_mut().enumerate() {
+            *v = if is_allowed(i) {
+                1.0 / n_allowed as f64
+            } else {
+                0.0
+            };
+        }
+    }
+}
+
+/// The equality-constrained minimiser on the free set (the variables not in `ws.active`):
+/// `G_FF y + g_F + mu 1 = 0, sum y = 1`, solved with the ridge and the constraint row scaled
+/// by `row`. Leaves `y` in `ws.rhs[..m]` and returns `mu`; `None` if the KKT matrix is
+/// singular.
+fn free_set_minimiser(
+    gm: &[f64],
+    gv: &[f64],
+    ridge: f64,
+    row: f64,
+    ws: &mut QpWorkspace,
+) -> Option<f64> {
+    let n = gv.len();
+    ws.free.clear();
+    ws.free.extend((0..n).filter(|&i| !ws.active[i]));
+    let m = ws.free.len();
+    let k = m + 1;
+    ws.kkt.clear();
+    ws.kkt.resize(k * k, 0.0);
+    ws.rhs.clear();
+    ws.rhs.resize(k, 0.0);
+    for (r, &i) in ws.free.iter().enumerate() {
+        for (c, &j) in ws.free.iter().enumerate() {
+            ws.kkt[r * k + c] = gm[i * n + j];
+        }
+        ws.kkt[r * k + r] += ridge;
+        ws.kkt[r * k + m] = row;
+        ws.kkt[m * k + r] = row;
+        ws.rhs[r] = -gv[i];
+    }
+    ws.rhs[m] = row;
+    if !solve_dense(&mut ws.kkt, &mut ws.rhs, k) {
+        return None;
+    }
+    Some(ws.rhs[m] * row)
+}
+
+/// Steps `x` towards the free-set minimiser in `ws.rhs`, stopping at the first bound it
+/// crosses, and returns that bound's variable (`None` when the step reached the minimiser, or
+/// did not move).
+fn step_towards_minimiser(x: &mut [f64], ws: &QpWorkspace) -> Option<usize> {
+    let mut step = 1.0;
+    let mut blocking = None;
+    let mut moved = 0.0f64;
+    for (r, &i) in ws.free.iter().enumerate() {
+        let d = ws.rhs[r] - x[i];
+        moved = moved.max(d.abs());
+        if d < 0.0 {
+            let t = -x[i] / d;
+            if t < step {
+                step = t;
+                blocking = Some(i);
+            }
+        }
+    }
+    if !(moved > 1e-15) {
+        return None;
+    }
+    for (r, &i) in ws.free.iter().enumerate() {
+        x[i] += step * (ws.rhs[r] - x[i]);
+    }
+    blocking
+}
+
+/// At the subproblem's minimiser `x`: the active bound with the most negative multiplier
+/// `lambda_i = (G x + g)_i + mu`, to release, or `None` when `x` is optimal.
+fn bound_to_release(
+    gm: &[f64],
+    gv: &[f64],
+    x: &[f64],
+    mu: f64,
+    diag_scale: f64,
+    is_allowed: impl Fn(usize) -> bool,
+    ws: &mut QpWorkspace,
+) -> Option<usize> {
+    let n = x.len();
+    for i in 0..n {
+        let mut s = gv[i];
+        for j in 0..n {
+            s += gm[i * n + j] * x[j];
+        }
+        ws.grad[i] = s;
+    }
+    let tol = 1e-12 * (diag_scale + gv.iter().fold(0.0f64, |a, &b| a.max(b.abs())));
+    let mut release = None;
+    let mut most_negative = -tol;
+    for i in 0..n {
+        if ws.active[i] && is_allowed(i) {
+            let lambda = ws.grad[i] + mu;
+            if lambda < most_negative {
+                most_negative = lambda;
+                release = Some(i);
+            }
+        }
+    }
+    release
 }
 
 /// Solves the dense system `A x = b` in place (`b` becomes `x`) by Gaussian elimination with
