@@ -2,6 +2,12 @@
 
 Kept by hand next to src/lib.rs; tests/test_skinlod.py checks that the names and parameters
 here are the module's.
+
+Defaults written `...` are the library's, kept in one place there (skinlod-gltf's
+`PoseOptions::default()` and `LodOptions::default()`), shared with the `skinlod` CLI:
+`frames` 30 per clip, `fit_poses` 8 (the bind pose included), `max_influences` 4,
+`samples` 20000, `ratios` [0.5, 0.25, 0.1]. `max_influences=0` means as many as a glTF file
+carries (8), everywhere, so that every LOD can be saved; more than 8 cannot be written.
 """
 
 from os import PathLike
@@ -101,8 +107,8 @@ class Asset:
     def poses(
         self,
         part: int,
-        frames: int = 30,
-        fit_poses: int = 8,
+        frames: int = ...,
+        fit_poses: int = ...,
         clips: Optional[Sequence[str]] = None,
         all_frames: bool = False,
     ) -> Poses:
@@ -113,6 +119,44 @@ class Asset:
         """The meshes `members` welded into one, to simplify together."""
     def save(self, path: _Path, lods: dict[int, Mesh]) -> list[str]:
         """Writes a .glb with the meshes in `lods` (glTF mesh index -> Mesh) replaced."""
+    def simplify(
+        self,
+        path: _Path,
+        ratio: Optional[float] = None,
+        triangles: Optional[int] = None,
+        method: _Method = "articulated",
+        max_influences: int = ...,
+        max_error: Optional[float] = None,
+        frames: int = ...,
+        fit_poses: int = ...,
+        clips: Optional[Sequence[str]] = None,
+        all_frames: bool = False,
+        separate_meshes: bool = False,
+        samples: int = ...,
+    ) -> _SimplifyReport:
+        """Writes one LOD of the whole file to `path`, byte for byte what `skinlod simplify`
+        writes with the same options (welded meshes together, rigid meshes static, `ratio`
+        of every mesh or `triangles` of the file, default 0.5; `max_error` alone simplifies
+        as far as the bound allows); returns `skinlod simplify --json`'s report without
+        `seconds`."""
+    def lods(
+        self,
+        dir: _Path,
+        ratios: Sequence[float] = ...,
+        method: _Method = "articulated",
+        max_influences: int = ...,
+        max_error: Optional[float] = None,
+        frames: int = ...,
+        fit_poses: int = ...,
+        clips: Optional[Sequence[str]] = None,
+        all_frames: bool = False,
+        separate_meshes: bool = False,
+        samples: int = ...,
+    ) -> _LodsReport:
+        """Writes a LOD chain of the whole file into `dir` (created if missing), level i as
+        `<stem>_lod<i>.glb`, each a further simplification of the last: byte for byte what
+        `skinlod lods` writes with the same options; returns `skinlod lods --json`'s report
+        without `seconds`."""
 
 class Joined:
     """Meshes that share a border welded into one (`Asset.join`): simplify `mesh` with
@@ -129,8 +173,8 @@ class Joined:
         """Each member's triangle groups `(start, end)`, for `simplify(parts=...)`."""
     def poses(
         self,
-        frames: int = 30,
-        fit_poses: int = 8,
+        frames: int = ...,
+        fit_poses: int = ...,
         clips: Optional[Sequence[str]] = None,
         all_frames: bool = False,
     ) -> Poses:
@@ -161,7 +205,7 @@ def simplify(
     ratio: Optional[float] = None,
     triangles: Optional[int] = None,
     method: _Method = "articulated",
-    max_influences: int = 4,
+    max_influences: int = ...,
     max_error: Optional[float] = None,
     parts: Optional[Sequence[tuple[int, int]]] = None,
 ) -> Mesh:
@@ -174,7 +218,7 @@ def simplify_chain(
     poses: Optional[Poses],
     ratios: Sequence[float],
     method: _Method = "articulated",
-    max_influences: int = 4,
+    max_influences: int = ...,
     parts: Optional[Sequence[tuple[int, int]]] = None,
 ) -> list[Mesh]:
     """A LOD chain in one pass: one mesh per ratio, each a further simplification."""
@@ -187,3 +231,76 @@ def column(resolution: float = 1.0, heldout: int = 8) -> tuple[Mesh, Poses]:
 
 def creature(resolution: float = 1.0, heldout: int = 8) -> tuple[Mesh, Poses]:
     """The built-in creature (197,504 triangles at resolution 1, 60 bones)."""
+
+class _ErrorPair(TypedDict):
+    rms: float
+    max: float
+
+class _PrimitiveReport(TypedDict):
+    primitive: int
+    material: Optional[int]
+    triangles_in: int
+    triangles_out: int
+    max_influences: int
+    rebuilt_normals: Optional[float]
+    fit: Optional[_ErrorPair]
+    heldout: Optional[_ErrorPair]
+
+class _MeshReport(TypedDict):
+    mesh: int
+    name: str
+    kind: Literal["skinned", "rigid"]
+    method: _Method
+    simplified_with: list[int]
+    primitives: list[_PrimitiveReport]
+    triangles_in: int
+    triangles_out: int
+    max_influences: int
+    fit_poses: int
+    heldout_poses: int
+    synthetic_poses: bool
+    fit: Optional[_ErrorPair]
+    heldout: Optional[_ErrorPair]
+
+class _WeldReport(TypedDict):
+    meshes: list[int]
+    triangles_in: int
+    triangles_out: int
+    fit: Optional[_ErrorPair]
+    heldout: Optional[_ErrorPair]
+
+class _SimplifyReport(TypedDict):
+    input: str
+    output: str
+    triangles_in: int
+    triangles_out: int
+    max_influences: int
+    method: _Method
+    fit_poses: int
+    heldout_poses: int
+    fit: Optional[_ErrorPair]
+    heldout: Optional[_ErrorPair]
+    parts: list[_MeshReport]
+    groups: list[_WeldReport]
+    warnings: list[str]
+
+class _LodReport(TypedDict):
+    ratio: float
+    output: str
+    triangles_out: int
+    max_influences: int
+    fit: Optional[_ErrorPair]
+    heldout: Optional[_ErrorPair]
+    parts: list[_MeshReport]
+    groups: list[_WeldReport]
+
+class _LodsReport(TypedDict):
+    input: str
+    output_dir: str
+    triangles_in: int
+    method: _Method
+    max_influences: int
+    fit_poses: int
+    heldout_poses: int
+    lods: list[_LodReport]
+    warnings: list[str]

@@ -19,6 +19,8 @@ if [[ ! -x "$VENV/bin/python" || ! -f "$STAMP" ]] || ! cmp -s "$REQ" "$STAMP"; t
 fi
 echo "== maturin develop --release"
 VIRTUAL_ENV="$VENV" PATH="$VENV/bin:$PATH" maturin develop --release --quiet -m "$HERE/Cargo.toml"
+echo "== cargo build --release -p skinlod-cli (tests/test_asset_lods.py compares with its bytes)"
+cargo build --release --quiet -p skinlod-cli --manifest-path "$ROOT/Cargo.toml"
 echo "== pytest crates/skinlod-py/tests"
 # -rs lists each skipped test with its reason under the "N skipped" count.
 "$VENV/bin/python" -m pytest -q -rs "$HERE/tests"

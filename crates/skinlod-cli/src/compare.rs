@@ -44,7 +44,9 @@ default mesh weights and the clips' weights channels are ignored), so wrong or m
 change the distances. A note says so when either file has morph targets.";
 
 /// Frames sampled per clip when `--frames all` is given (for the fit frames), as `simplify`.
-const DEFAULT_FRAMES: usize = 30;
+fn default_frames() -> usize {
+    skinlod_gltf::PoseOptions::default().frames_per_clip
+}
 
 /// `--frames`: a number of frames per clip, or every keyframe.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -53,6 +55,16 @@ pub enum Frames {
     PerClip(usize),
     /// Every keyframe of every selected clip.
     All,
+}
+
+/// As `--frames` takes it (clap shows the default with this).
+impl std::fmt::Display for Frames {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Frames::PerClip(n) => write!(f, "{n}"),
+            Frames::All => f.write_str("all"),
+        }
+    }
 }
 
 fn parse_frames(s: &str) -> Result<Frames, String> {
@@ -81,10 +93,10 @@ pub struct CompareArgs {
     /// Frames sampled per clip, split into fit and held-out frames exactly as
     /// `simplify --frames N` does; or `all`: simplify's fit frames (at 30 per clip) plus every
     /// keyframe of every clip as held-out frames.
-    #[arg(long, default_value = "30", value_parser = parse_frames)]
+    #[arg(long, default_value_t = Frames::PerClip(default_frames()), value_parser = parse_frames)]
     pub frames: Frames,
     /// Fit poses, the bind pose included, as `simplify --fit-poses` (to reproduce its split).
-    #[arg(long = "fit-poses", default_value_t = 8)]
+    #[arg(long = "fit-poses", default_value_t = skinlod_gltf::PoseOptions::default().fit_count)]
     pub fit_poses: usize,
     /// Clips to use, by name or index, comma-separated (default: all of ORIG's).
     #[arg(long, value_delimiter = ',')]
@@ -298,7 +310,7 @@ fn select_frames(
     }
     let per_clip = match args.frames {
         Frames::PerClip(n) => n,
-        Frames::All => DEFAULT_FRAMES,
+        Frames::All => default_frames(),
     };
     let split = matches!(args.frames, Frames::PerClip(_));
     match main_skinned_part(orig) {
@@ -561,7 +573,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         frames_per_clip: match (selection, args.frames) {
             ("rest", _) => None,
             (_, Frames::PerClip(n)) => Some(n),
-            (_, Frames::All) => Some(DEFAULT_FRAMES),
+            (_, Frames::All) => Some(default_frames()),
         },
         samples: args.samples,
         clips,

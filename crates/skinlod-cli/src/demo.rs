@@ -36,7 +36,7 @@ pub struct DemoArgs {
     #[arg(long, default_value_t = 20_000)]
     pub samples: usize,
     /// Maximum influences per vertex for the limited runs.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = skinlod_gltf::DEFAULT_MAX_INFLUENCES)]
     pub max_influences: usize,
     /// No progress bars.
     #[arg(long)]

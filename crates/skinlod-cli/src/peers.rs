@@ -263,7 +263,7 @@ struct TimeRecord {
 /// ([`meshoptimizer_wedges`], plain and with `Regularize`) timed in one process,
 /// simplification only.
 pub fn run_time(args: &TimeArgs) -> Result<()> {
-    use skinlod::{Method, SimplifyOptions, Target};
+    use skinlod::{Method, Target};
     let asset = skinlod_gltf::load(&args.input)?;
     let total = asset.triangle_count();
     if total == 0 {
@@ -271,18 +271,7 @@ pub fn run_time(args: &TimeArgs) -> Result<()> {
     }
     let start = Instant::now();
     // As `simplify`: meshes that share a border go through together, with one set of poses.
-    let mut groups = Vec::new();
-    for members in skinlod_gltf::welded_groups(&asset) {
-        let joined = skinlod_gltf::JoinedParts::new(&asset, &members)?;
-        let fit = if joined.part.is_rigid() {
-            Vec::new()
-        } else {
-            skinlod_gltf::sample_poses_of(&asset, &joined.part, &Default::default())?
-                .poses
-                .fit
-        };
-        groups.push((joined, fit));
-    }
+    let mut plan = skinlod_gltf::AssetPlan::new(&asset, &Default::default())?;
     let pose_seconds = start.elapsed().as_secs_f64();
 
     let meshopt_run = |regularize: bool| {
@@ -322,26 +311,18 @@ pub fn run_time(args: &TimeArgs) -> Result<()> {
         let method: Method = name.parse().map_err(|e| anyhow::anyhow!("{e}"))?;
         let mut best = f64::INFINITY;
         let mut tris = 0;
+        plan.set_method(method);
         for _ in 0..args.repeat.max(1) {
             let (mut secs, mut t) = (0.0, 0);
-            for (joined, fit) in &groups {
-                let part = &joined.part;
-                let options = SimplifyOptions {
-                    method: if part.is_rigid() {
-                        Method::Static
-                    } else {
-                        method
-                    },
-                    max_influences: 4,
-                    ..Default::default()
-                };
+            for weld in &plan.welds {
+                let part = &weld.joined.part;
                 let clock = Instant::now();
                 let lod = skinlod::simplify_parts_chain(
                     &part.mesh,
-                    fit,
-                    joined.parts(),
+                    weld.fit_poses(),
+                    weld.joined.parts(),
                     &[Target::Ratio(args.ratio)],
-                    &options,
+                    &weld.options,
                     &mut |_| {},
                 )
                 .with_context(|| format!("simplifying mesh {} '{}'", part.mesh_index, part.name))?;

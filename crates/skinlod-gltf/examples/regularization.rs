@@ -12,8 +12,8 @@
 //! at 0.1); 0 jumps around on RobotExpressive's hands (better at 0.1, worse at 0.25), which
 //! sit at their border floor. Hence the default 1e-6.
 
-use skinlod::metric::{MetricOptions, Reference};
-use skinlod::{simplify, Method, SimplifyOptions, Target};
+use skinlod::Target;
+use skinlod_gltf::{AssetPlan, LodOptions};
 
 const VALUES: [f64; 7] = [0.0, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1];
 
@@ -32,33 +32,28 @@ fn main() {
     println!("|---|---:|{}", "---:|".repeat(VALUES.len()));
     for path in files {
         let asset = skinlod_gltf::load(path).unwrap_or_else(|e| panic!("{e}"));
+        // Every mesh alone, as the value was measured (welding would mix meshes' errors).
+        let options = LodOptions {
+            separate_meshes: true,
+            ..LodOptions::default()
+        };
+        let mut plan = AssetPlan::new(&asset, &options).unwrap_or_else(|e| panic!("{path}: {e}"));
         let mut sums = [0.0; VALUES.len()];
         let mut weight = 0.0;
-        for (i, part) in asset.parts.iter().enumerate() {
-            if part.is_rigid() {
-                continue;
+        for (k, &value) in VALUES.iter().enumerate() {
+            for weld in &mut plan.welds {
+                weld.options.regularization = value;
             }
-            let sampled = skinlod_gltf::sample_poses(&asset, i, &Default::default())
-                .unwrap_or_else(|e| panic!("{e}"));
-            let w = part.mesh.triangle_count() as f64;
-            let reference = Reference::new(&part.mesh, &sampled.poses, &MetricOptions::default());
-            for (k, &value) in VALUES.iter().enumerate() {
-                let options = SimplifyOptions {
-                    method: Method::Articulated,
-                    regularization: value,
-                    ..SimplifyOptions::default()
-                };
-                let lod = simplify(
-                    &part.mesh,
-                    &sampled.poses.fit,
-                    Target::Ratio(ratio),
-                    &options,
-                )
-                .unwrap_or_else(|e| panic!("{path} part {i}: {e}"));
-                let report = reference.evaluate(&lod);
-                sums[k] += w * report.heldout.rms;
+            let lods = plan
+                .simplify(&[Target::Ratio(ratio)], &mut |_| {})
+                .unwrap_or_else(|e| panic!("{path}: {e}"));
+            let level = &plan.measure(&lods)[0];
+            weight = 0.0;
+            for mesh in level.meshes.iter().filter(|m| m.kind == "skinned") {
+                let w = mesh.triangles_in as f64;
+                sums[k] += w * mesh.heldout.map_or(0.0, |e| e.rms);
+                weight += w;
             }
-            weight += w;
         }
         let name = std::path::Path::new(path)
             .file_name()

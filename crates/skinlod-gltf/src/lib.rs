@@ -48,8 +48,10 @@ mod error;
 mod export;
 mod import;
 mod join;
+mod lods;
 mod normals;
 mod quantize;
+mod report;
 mod scene;
 
 pub use anim::{
@@ -64,6 +66,14 @@ pub use import::{
     NormalPolicy, Part, PartKind, PrimitiveInfo, WeightFormat,
 };
 pub use join::{welded_groups, JoinedParts};
+pub use lods::{
+    check_one_skin_per_mesh, file_ratio, influence_limit, lod_paths, AssetLods, AssetPlan,
+    LodOptions, PlanError, Weld, DEFAULT_LOD_RATIOS, DEFAULT_MAX_INFLUENCES, DEFAULT_RATIO,
+};
+pub use report::{
+    ErrorPair, LevelReport, LodReport, LodsReport, MeshReport, PrimitiveReport, SimplifyReport,
+    WeldReport,
+};
 pub use quantize::{float_weights, quantize_weights};
 pub use scene::{posed_scene, select_clips, MeshInstance, ScenePoser, SceneSoup};
 

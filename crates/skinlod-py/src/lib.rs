@@ -12,10 +12,14 @@
 //! asset.save("Fox_lod.glb", {0: lod})
 //! ```
 //!
+//! A whole file goes through in one call, the CLI's own path (same files, byte for byte):
+//! `asset.simplify("Fox_lod.glb", ratio=0.25)` or `asset.lods("out", [0.5, 0.25])`, each
+//! returning the CLI's `--json` report as a dict.
+//!
 //! Meshes that share a border (one surface written as a mesh per material) go through
 //! together, so that the border stays closed: `Asset.welded_groups()` lists them and
 //! `Asset.join(group)` welds them (`Joined.mesh`, `.poses()`, `.parts` for `simplify`,
-//! `.split(lod)` back to each mesh).
+//! `.split(lod)` back to each mesh), for pipelines that drive the meshes themselves.
 //!
 //! Arrays come out as copies (`float64` positions and weights, `uint32` indices); meshes
 //! built from arrays (`skinlod.Mesh.from_arrays`) are validated like any input. Long calls
@@ -29,7 +33,10 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use skinlod::metric::{MetricOptions, Reference, Summary};
 use skinlod::{Influences, Method, Pose, PoseSet, SimplifyOptions, SkinnedMesh, Target};
-use skinlod_gltf::{ErrorKind, GltfError, LoadOptions, NormalPolicy, PoseOptions};
+use skinlod_gltf::{
+    AssetPlan, ErrorKind, GltfError, LoadOptions, LodOptions, NormalPolicy, PlanError, PoseOptions,
+    DEFAULT_MAX_INFLUENCES,
+};
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -390,7 +397,7 @@ impl PyAsset {
     /// `frames` per clip, `fit_poses` of them (the bind pose included) picked by
     /// farthest-point sampling as fit poses, the rest held out (at most 32); `clips` by
     /// name; `all_frames` fits to every frame. A file without clips gets generated poses.
-    #[pyo3(signature = (part, frames=30, fit_poses=8, clips=None, all_frames=false))]
+    #[pyo3(signature = (part, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false))]
     fn poses(
         &self,
         py: Python<'_>,
@@ -459,6 +466,81 @@ impl PyAsset {
         Ok(report.warnings)
     }
 
+    /// Writes one LOD of the whole file to `path`, exactly as `skinlod simplify` does with
+    /// the same options (byte for byte): meshes that share a border welded, poses sampled
+    /// per weld, rigid meshes static, `ratio` of every mesh or `triangles` of the whole file
+    /// (default 0.5; with only `max_error`, as far as the bound allows). Returns the report
+    /// of `skinlod simplify --json`, without `seconds`.
+    #[pyo3(signature = (path, ratio=None, triangles=None, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=default_samples()))]
+    #[allow(clippy::too_many_arguments)]
+    fn simplify(
+        &self,
+        py: Python<'_>,
+        path: PathBuf,
+        ratio: Option<f64>,
+        triangles: Option<usize>,
+        method: &str,
+        max_influences: usize,
+        max_error: Option<f64>,
+        frames: usize,
+        fit_poses: usize,
+        clips: Option<Vec<String>>,
+        all_frames: bool,
+        separate_meshes: bool,
+        samples: usize,
+    ) -> PyResult<Py<PyAny>> {
+        if ratio.is_some() && triangles.is_some() {
+            return Err(value_error("give ratio or triangles, not both"));
+        }
+        let poses = pose_options(frames, fit_poses, clips, all_frames);
+        let options = lod_options(
+            method,
+            max_influences,
+            max_error,
+            poses,
+            separate_meshes,
+            samples,
+        )?;
+        let asset = &*self.asset;
+        let report = py.detach(|| simplify_file(asset, &path, ratio, triangles, &options))?;
+        to_python(py, &report)
+    }
+
+    /// Writes a LOD chain of the whole file into `dir` (created if missing), level i as
+    /// `<stem>_lod<i>.glb`, each a further simplification of the last, exactly as
+    /// `skinlod lods` does with the same options (byte for byte). Returns the report of
+    /// `skinlod lods --json`, without `seconds`.
+    #[pyo3(signature = (dir, ratios=skinlod_gltf::DEFAULT_LOD_RATIOS.to_vec(), method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=default_samples()))]
+    #[allow(clippy::too_many_arguments)]
+    fn lods(
+        &self,
+        py: Python<'_>,
+        dir: PathBuf,
+        ratios: Vec<f64>,
+        method: &str,
+        max_influences: usize,
+        max_error: Option<f64>,
+        frames: usize,
+        fit_poses: usize,
+        clips: Option<Vec<String>>,
+        all_frames: bool,
+        separate_meshes: bool,
+        samples: usize,
+    ) -> PyResult<Py<PyAny>> {
+        let poses = pose_options(frames, fit_poses, clips, all_frames);
+        let options = lod_options(
+            method,
+            max_influences,
+            max_error,
+            poses,
+            separate_meshes,
+            samples,
+        )?;
+        let asset = &*self.asset;
+        let report = py.detach(|| lods_files(asset, &dir, &ratios, &options))?;
+        to_python(py, &report)
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Asset('{}', {} parts, {} triangles)",
@@ -467,6 +549,166 @@ impl PyAsset {
             self.asset.triangle_count()
         )
     }
+}
+
+/// Frames per clip by default, as everywhere: the library's `PoseOptions::default()`.
+fn default_frames() -> usize {
+    PoseOptions::default().frames_per_clip
+}
+
+/// Fit poses by default, the library's.
+fn default_fit_poses() -> usize {
+    PoseOptions::default().fit_count
+}
+
+/// Report samples per mesh and pose by default, the library's.
+fn default_samples() -> usize {
+    LodOptions::default().samples
+}
+
+/// The library's options of `Asset.simplify` / `Asset.lods` (0 influences: as many as glTF
+/// allows, by the library's one rule; more than that cannot be written).
+fn lod_options(
+    method: &str,
+    max_influences: usize,
+    max_error: Option<f64>,
+    poses: PoseOptions,
+    separate_meshes: bool,
+    samples: usize,
+) -> PyResult<LodOptions> {
+    if max_influences > skinlod_gltf::MAX_EXPORT_INFLUENCES {
+        return Err(value_error(format!(
+            "glTF files carry at most {} influences per vertex (JOINTS_0/1)",
+            skinlod_gltf::MAX_EXPORT_INFLUENCES
+        )));
+    }
+    if let Some(e) = max_error {
+        if !(e >= 0.0 && e.is_finite()) {
+            return Err(value_error(format!(
+                "max error {e} must be a finite fraction >= 0"
+            )));
+        }
+    }
+    Ok(LodOptions {
+        method: method.parse::<Method>().map_err(value_error)?,
+        max_influences,
+        max_error,
+        poses,
+        separate_meshes,
+        samples,
+    })
+}
+
+fn plan_error(e: PlanError) -> PyErr {
+    match e {
+        PlanError::Gltf(e) => gltf_error(e),
+        e @ PlanError::Simplify { .. } => {
+            let cause = std::error::Error::source(&e).map(|c| c.to_string());
+            value_error(format!("{e}: {}", cause.unwrap_or_default()))
+        }
+    }
+}
+
+/// Fails on a ratio outside (0, 1] and on a file without triangles, as the CLI does.
+fn check_ratios(asset: &skinlod_gltf::Asset, ratios: &[f64]) -> PyResult<()> {
+    if let Some(r) = ratios.iter().find(|&&r| !(r > 0.0 && r <= 1.0)) {
+        return Err(value_error(format!("ratio {r} is not in (0, 1]")));
+    }
+    if asset.triangle_count() == 0 {
+        return Err(value_error(format!(
+            "{}: no triangles to simplify",
+            asset.path.display()
+        )));
+    }
+    Ok(())
+}
+
+/// `Asset.simplify`: the path of `skinlod simplify`, without printing.
+fn simplify_file(
+    asset: &skinlod_gltf::Asset,
+    path: &std::path::Path,
+    ratio: Option<f64>,
+    triangles: Option<usize>,
+    options: &LodOptions,
+) -> PyResult<skinlod_gltf::SimplifyReport> {
+    skinlod_gltf::check_one_skin_per_mesh(asset).map_err(gltf_error)?;
+    asset.check_output(path).map_err(gltf_error)?;
+    check_ratios(asset, ratio.as_slice())?;
+    let total = asset.triangle_count();
+    let r = skinlod_gltf::file_ratio(total, ratio, triangles, options.max_error);
+    let plan = AssetPlan::new(asset, options).map_err(plan_error)?;
+    let lods = plan
+        .simplify(&[Target::Ratio(r)], &mut |_| {})
+        .map_err(plan_error)?;
+    let level = plan.measure(&lods).remove(0);
+    let saved = skinlod_gltf::save(asset, &lods.level(0), path).map_err(gltf_error)?;
+    let warnings = [&asset.warnings, &plan.notes, &lods.notes, &saved.warnings]
+        .into_iter()
+        .flatten()
+        .cloned()
+        .collect();
+    Ok(skinlod_gltf::SimplifyReport::new(
+        asset.path.display().to_string(),
+        path.display().to_string(),
+        &plan,
+        level,
+        warnings,
+        None,
+    ))
+}
+
+/// `Asset.lods`: the path of `skinlod lods`, without printing (each level is written through
+/// a temporary file, one after the other).
+fn lods_files(
+    asset: &skinlod_gltf::Asset,
+    dir: &std::path::Path,
+    ratios: &[f64],
+    options: &LodOptions,
+) -> PyResult<skinlod_gltf::LodsReport> {
+    if ratios.is_empty() {
+        return Err(value_error("ratios needs at least one ratio"));
+    }
+    skinlod_gltf::check_one_skin_per_mesh(asset).map_err(gltf_error)?;
+    check_ratios(asset, ratios)?;
+    let paths = skinlod_gltf::lod_paths(&asset.path, dir, ratios.len());
+    for p in &paths {
+        asset.check_output(p).map_err(gltf_error)?;
+    }
+    let plan = AssetPlan::new(asset, options).map_err(plan_error)?;
+    let targets: Vec<Target> = ratios.iter().map(|&r| Target::Ratio(r)).collect();
+    let lods = plan.simplify(&targets, &mut |_| {}).map_err(plan_error)?;
+    let levels = plan.measure(&lods);
+    std::fs::create_dir_all(dir)
+        .map_err(|e| PyOSError::new_err(format!("cannot create {}: {e}", dir.display())))?;
+    let mut warnings: Vec<String> = [&asset.warnings, &plan.notes, &lods.notes]
+        .into_iter()
+        .flatten()
+        .cloned()
+        .collect();
+    for (l, path) in paths.iter().enumerate() {
+        let saved = skinlod_gltf::save(asset, &lods.level(l), path).map_err(gltf_error)?;
+        warnings.extend(saved.warnings);
+    }
+    let levels = ratios
+        .iter()
+        .zip(&paths)
+        .zip(levels)
+        .map(|((&r, p), l)| (r, p.as_path(), l))
+        .collect();
+    Ok(skinlod_gltf::LodsReport::new(
+        asset.path.display().to_string(),
+        dir.display().to_string(),
+        &plan,
+        levels,
+        warnings,
+        None,
+    ))
+}
+
+/// A report as Python data (dicts, lists, numbers), through its JSON.
+fn to_python(py: Python<'_>, report: &impl serde::Serialize) -> PyResult<Py<PyAny>> {
+    let text = serde_json::to_string(report).map_err(value_error)?;
+    Ok(py.import("json")?.call_method1("loads", (text,))?.unbind())
 }
 
 fn pose_options(
@@ -533,7 +775,7 @@ impl PyJoined {
     }
 
     /// The members' poses, sampled as `Asset.poses` samples a mesh's.
-    #[pyo3(signature = (frames=30, fit_poses=8, clips=None, all_frames=false))]
+    #[pyo3(signature = (frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false))]
     fn poses(
         &self,
         py: Python<'_>,
@@ -631,7 +873,9 @@ fn options(
 ) -> PyResult<SimplifyOptions> {
     Ok(SimplifyOptions {
         method: method.parse::<Method>().map_err(value_error)?,
-        max_influences,
+        // The library's one rule: 0 is as many as a glTF file carries, so that every LOD
+        // can be saved.
+        max_influences: skinlod_gltf::influence_limit(max_influences),
         max_error,
         ..SimplifyOptions::default()
     })
@@ -654,7 +898,7 @@ fn target(
 /// Simplifies `mesh` against the fit poses of `poses` (none: the bind pose only) to
 /// `ratio` of its triangles or to `triangles`, with `method` `"articulated"` (new rest
 /// positions and weights per collapse, the paper's method), `"mohr"` or `"static"`, at most
-/// `max_influences` per vertex (0: unlimited). `max_error` stops early at that RMS error,
+/// `max_influences` per vertex (0: as many as glTF allows, 8). `max_error` stops early at that RMS error,
 /// a fraction of the bounding-box diagonal (alone, it simplifies as far as it allows).
 ///
 /// `parts` (e.g. `Joined.parts`): ranges `(start, end)` of triangle groups that share the
@@ -662,7 +906,7 @@ fn target(
 /// against their border, by a part its seams hold up (it then stops where it is no worse
 /// than simplified alone).
 #[pyfunction]
-#[pyo3(signature = (mesh, poses=None, ratio=None, triangles=None, method="articulated", max_influences=4, max_error=None, parts=None))]
+#[pyo3(signature = (mesh, poses=None, ratio=None, triangles=None, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, parts=None))]
 #[allow(clippy::too_many_arguments)]
 fn simplify(
     py: Python<'_>,
@@ -699,7 +943,7 @@ fn ranges(parts: Option<Vec<(u32, u32)>>) -> Vec<std::ops::Range<u32>> {
 /// A LOD chain in one pass: one mesh per ratio, each a further simplification of the last
 /// (`parts` as in `simplify`).
 #[pyfunction]
-#[pyo3(signature = (mesh, poses, ratios, method="articulated", max_influences=4, parts=None))]
+#[pyo3(signature = (mesh, poses, ratios, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, parts=None))]
 fn simplify_chain(
     py: Python<'_>,
     mesh: &PyMesh,

@@ -1,0 +1,406 @@
+//! The whole-file pipeline: a skinned glTF's meshes to LODs of the file, as `skinlod simplify`
+//! and `skinlod lods` (and Python's `Asset.simplify` / `Asset.lods`) make them.
+//!
+//! Words, one each: a *mesh* is a glTF mesh ([`Part`](crate::Part)); a *primitive* is one of
+//! its triangle groups (one glTF primitive, one material); a *weld* is a set of meshes that
+//! share a border ([`welded_groups`](crate::welded_groups)) and are simplified as one surface,
+//! with one set of poses and one budget, so that the border stays closed. Most welds hold
+//! one mesh.
+//!
+//! Skinned meshes are simplified with the chosen method against poses sampled from the file's
+//! animations; rigid meshes (no skin, e.g. hanging under a joint node) always with
+//! [`Method::Static`], since no pose deforms them. [`AssetPlan::new`] makes these choices once;
+//! [`AssetPlan::simplify`] then makes any number of levels in one pass per weld, and
+//! [`AssetPlan::measure`](crate::AssetPlan::measure) reports their errors.
+
+use crate::error::{ErrorKind, GltfError};
+use crate::{Asset, JoinedParts, PoseOptions, SampledPoses, MAX_EXPORT_INFLUENCES};
+use skinlod::metric::MetricOptions;
+use skinlod::{Method, SimplifyOptions, SkinnedMesh, Target};
+use std::path::{Path, PathBuf};
+
+/// Influences per vertex kept by default: what real-time skinning shaders read (one
+/// `JOINTS_0`/`WEIGHTS_0` pair).
+pub const DEFAULT_MAX_INFLUENCES: usize = 4;
+
+/// The fraction of triangles kept when neither a ratio, a triangle count nor an error bound
+/// is given.
+pub const DEFAULT_RATIO: f64 = 0.5;
+
+/// The ratios of a LOD chain when none are given: three levels, each about half the last.
+pub const DEFAULT_LOD_RATIOS: [f64; 3] = [0.5, 0.25, 0.1];
+
+/// How a file is simplified: every choice [`AssetPlan::new`] needs, with the defaults of
+/// `skinlod simplify` (this `Default` is the one place they are written).
+#[derive(Clone, Debug)]
+pub struct LodOptions {
+    /// Error model for skinned meshes (rigid ones always use [`Method::Static`]).
+    pub method: Method,
+    /// Most influences per vertex in the output; 0 means as many as glTF allows
+    /// ([`MAX_EXPORT_INFLUENCES`], see [`influence_limit`]).
+    pub max_influences: usize,
+    /// Never make a collapse whose error exceeds this fraction of the mesh's bounding-box
+    /// diagonal (see [`SimplifyOptions::max_error`]).
+    pub max_error: Option<f64>,
+    /// How poses are sampled from the file's animations.
+    pub poses: PoseOptions,
+    /// Simplify every mesh alone, also meshes that share a border (which may then crack).
+    pub separate_meshes: bool,
+    /// Area-weighted samples per mesh and pose for the error report
+    /// ([`MetricOptions::samples`]).
+    pub samples: usize,
+}
+
+impl Default for LodOptions {
+    fn default() -> Self {
+        LodOptions {
+            method: Method::Articulated,
+            max_influences: DEFAULT_MAX_INFLUENCES,
+            max_error: None,
+            poses: PoseOptions::default(),
+            separate_meshes: false,
+            samples: MetricOptions::default().samples,
+        }
+    }
+}
+
+/// The one rule for an influence limit: 0 means as many as a glTF file carries
+/// ([`MAX_EXPORT_INFLUENCES`]), since a LOD must be writable; anything else is itself.
+pub fn influence_limit(max_influences: usize) -> usize {
+    if max_influences == 0 {
+        MAX_EXPORT_INFLUENCES
+    } else {
+        max_influences
+    }
+}
+
+/// The fraction of a file's `total` triangles to keep: `ratio`, else `triangles` of the whole
+/// file spread over the meshes in proportion to their size, else nothing but what
+/// `max_error` allows (0), else [`DEFAULT_RATIO`].
+pub fn file_ratio(
+    total: usize,
+    ratio: Option<f64>,
+    triangles: Option<usize>,
+    max_error: Option<f64>,
+) -> f64 {
+    match (ratio, triangles) {
+        (Some(r), _) => r,
+        (None, Some(n)) => (n as f64 / total.max(1) as f64).min(1.0),
+        (None, None) if max_error.is_some() => 0.0,
+        (None, None) => DEFAULT_RATIO,
+    }
+}
+
+/// Where level `i` (from 1) of a chain for `input` goes: `<dir>/<stem>_lod<i>.glb`.
+pub fn lod_paths(input: &Path, dir: &Path, levels: usize) -> Vec<PathBuf> {
+    let stem = input
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "model".into());
+    (1..=levels)
+        .map(|i| dir.join(format!("{stem}_lod{i}.glb")))
+        .collect()
+}
+
+/// Why a file could not be planned or simplified.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// Reading the file's skins, poses or meshes failed.
+    #[error(transparent)]
+    Gltf(#[from] GltfError),
+    /// The simplifier refused a weld (`what` names its meshes, e.g. `mesh 3 'Hand'`).
+    #[error("simplifying {what}")]
+    Simplify {
+        /// The meshes of the weld, as in the notes.
+        what: String,
+        /// The simplifier's error.
+        #[source]
+        source: skinlod::Error,
+    },
+}
+
+/// Fails when a mesh is drawn by two nodes whose skins differ (other joints, or other
+/// inverse bind matrices): the mesh is simplified once, against the poses of the first
+/// node's skin and with weights optimised for that skeleton, so the other node would draw a
+/// LOD made for a skeleton it does not have. (Two skins with the same joints and the same
+/// inverse-bind-matrix accessor are the same skin.)
+pub fn check_one_skin_per_mesh(asset: &Asset) -> Result<(), GltfError> {
+    let root = asset.document();
+    let node_label = |i: usize| match &root.nodes[i].name {
+        Some(n) => format!("node {i} '{n}'"),
+        None => format!("node {i}"),
+    };
+    let same_skin = |a: usize, b: usize| {
+        let (sa, sb) = (root.skins.get(a), root.skins.get(b));
+        a == b
+            || sa.zip(sb).is_some_and(|(x, y)| {
+                x.joints == y.joints && x.inverse_bind_matrices == y.inverse_bind_matrices
+            })
+    };
+    for part in &asset.parts {
+        let m = part.mesh_index;
+        let mut first: Option<(usize, usize)> = None;
+        for (i, node) in root.nodes.iter().enumerate() {
+            let (Some(mesh), Some(skin)) = (node.mesh, node.skin) else {
+                continue;
+            };
+            if mesh.value() != m {
+                continue;
+            }
+            let skin = skin.value();
+            match first {
+                None => first = Some((i, skin)),
+                Some((n0, s0)) if !same_skin(s0, skin) => {
+                    return Err(GltfError::new(
+                        &asset.path,
+                        ErrorKind::Unsupported(format!(
+                            "mesh {m} '{}' is drawn by {} with skin {s0} and by {} with skin {skin}, which binds other joints or other inverse bind matrices: a mesh is simplified once, for one skeleton, so it cannot be a LOD for both; give each of these nodes its own copy of the mesh",
+                            part.name,
+                            node_label(n0),
+                            node_label(i)
+                        )),
+                    ))
+                }
+                Some(_) => {}
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Meshes simplified together (most meshes alone): the welded mesh, its poses and its
+/// simplifier options.
+pub struct Weld {
+    /// The meshes, welded into one part to simplify (a lone mesh is its own part).
+    pub joined: JoinedParts,
+    /// The weld's poses, sampled once for all its meshes.
+    pub poses: SampledPoses,
+    /// The simplifier options: the chosen method, or static for a rigid weld.
+    pub options: SimplifyOptions,
+}
+
+impl Weld {
+    /// The poses to simplify against: the fit poses, or none for a rigid weld (no pose
+    /// deforms it, so the bind pose alone says everything).
+    pub fn fit_poses(&self) -> &[skinlod::Pose] {
+        if self.joined.part.is_rigid() {
+            &[]
+        } else {
+            &self.poses.poses.fit
+        }
+    }
+}
+
+/// A file ready to simplify: its meshes in welds, each with its poses and options.
+pub struct AssetPlan<'a> {
+    /// The file.
+    pub asset: &'a Asset,
+    /// The options it was planned with.
+    pub options: LodOptions,
+    /// The welds, ordered by their first mesh.
+    pub welds: Vec<Weld>,
+    /// The weld of each mesh, an index into `welds`.
+    pub weld_of: Vec<usize>,
+    /// What planning found worth saying: generated poses, meshes welded together.
+    pub notes: Vec<String>,
+}
+
+/// What [`AssetPlan::simplify`] made.
+pub struct AssetLods {
+    /// `meshes[mesh][level]`: every mesh's LOD at every level, ready for [`crate::save`].
+    pub meshes: Vec<Vec<SkinnedMesh>>,
+    /// `welds[weld][level]`: the welded LOD each weld of several meshes was split from,
+    /// kept for measuring it as one surface (empty for a lone mesh).
+    pub welds: Vec<Vec<SkinnedMesh>>,
+    /// The targets, one per level.
+    pub targets: Vec<Target>,
+    /// Meshes (or welds) that stopped well above their share of a target, and why.
+    pub notes: Vec<String>,
+}
+
+impl AssetLods {
+    /// Level `level` as [`crate::save`] takes it: every mesh index with its LOD.
+    pub fn level(&self, level: usize) -> Vec<(usize, &SkinnedMesh)> {
+        self.meshes
+            .iter()
+            .enumerate()
+            .map(|(m, chain)| (m, &chain[level]))
+            .collect()
+    }
+}
+
+/// `mesh 3 'Hand'`, or for meshes simplified together `meshes 3 'Hand' and 4 'Palm'`.
+pub(crate) fn weld_label(asset: &Asset, members: &[usize]) -> String {
+    let named: Vec<String> = members
+        .iter()
+        .map(|&m| format!("{} '{}'", asset.parts[m].mesh_index, asset.parts[m].name))
+        .collect();
+    match named.split_last() {
+        Some((last, [])) => format!("mesh {last}"),
+        Some((last, rest)) => format!("meshes {} and {last}", rest.join(", ")),
+        None => String::new(),
+    }
+}
+
+impl<'a> AssetPlan<'a> {
+    /// Welds the meshes that share a border (unless `options.separate_meshes`), samples every
+    /// weld's poses and sets its options (static for rigid welds, the influence limit by
+    /// [`influence_limit`]), noting generated poses and welded meshes.
+    pub fn new(asset: &'a Asset, options: &LodOptions) -> Result<AssetPlan<'a>, PlanError> {
+        let mut notes = Vec::new();
+        let mut welds = Vec::new();
+        let mut weld_of = vec![0; asset.parts.len()];
+        let members_of_welds = if options.separate_meshes {
+            (0..asset.parts.len()).map(|i| vec![i]).collect()
+        } else {
+            crate::welded_groups(asset)
+        };
+        for members in members_of_welds {
+            let joined = JoinedParts::new(asset, &members)?;
+            let part = &joined.part;
+            let poses = crate::sample_poses_of(asset, part, &options.poses)?;
+            if !part.is_rigid() {
+                for n in poses.notes.iter().filter(|n| n.contains("generated")) {
+                    notes.push(format!("{}: {n}", weld_label(asset, &members)));
+                }
+            }
+            let simplify_options = SimplifyOptions {
+                method: if part.is_rigid() {
+                    Method::Static
+                } else {
+                    options.method
+                },
+                max_influences: influence_limit(options.max_influences),
+                max_error: options.max_error,
+                ..Default::default()
+            };
+            if members.len() > 1 {
+                notes.push(format!(
+                    "{} share a border: simplified together, with one budget, so that the border stays closed in every pose",
+                    weld_label(asset, &members)
+                ));
+            }
+            for &m in &members {
+                weld_of[m] = welds.len();
+            }
+            welds.push(Weld {
+                joined,
+                poses,
+                options: simplify_options,
+            });
+        }
+        Ok(AssetPlan {
+            asset,
+            options: options.clone(),
+            welds,
+            weld_of,
+            notes,
+        })
+    }
+
+    /// Switches the skinned welds to `method` (rigid ones stay static), so that one plan,
+    /// one pose sampling, serves several methods (as `skinlod time` runs them).
+    pub fn set_method(&mut self, method: Method) {
+        self.options.method = method;
+        for weld in &mut self.welds {
+            if !weld.joined.part.is_rigid() {
+                weld.options.method = method;
+            }
+        }
+    }
+
+    /// The weld of mesh `mesh`.
+    pub fn weld(&self, mesh: usize) -> &Weld {
+        &self.welds[self.weld_of[mesh]]
+    }
+
+    /// Simplifies every weld through `targets` in one pass per weld, each mesh to its own
+    /// share of each target (rigid welds against the bind pose alone), calling `progress`
+    /// with the fraction of the file's triangles done, and notes the meshes that stopped
+    /// above their share.
+    pub fn simplify(
+        &self,
+        targets: &[Target],
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<AssetLods, PlanError> {
+        let asset = self.asset;
+        let total = asset.triangle_count().max(1);
+        let mut done = 0usize;
+        let mut lods = AssetLods {
+            meshes: vec![Vec::new(); asset.parts.len()],
+            welds: Vec::with_capacity(self.welds.len()),
+            targets: targets.to_vec(),
+            notes: Vec::new(),
+        };
+        for weld in &self.welds {
+            let joined = &weld.joined;
+            let part = &joined.part;
+            let tris = part.mesh.triangle_count();
+            let chain = skinlod::simplify_parts_chain(
+                &part.mesh,
+                weld.fit_poses(),
+                joined.parts(),
+                targets,
+                &weld.options,
+                &mut |f| progress((done as f64 + f * tris as f64) / total as f64),
+            )
+            .map_err(|source| PlanError::Simplify {
+                what: weld_label(asset, &joined.members),
+                source,
+            })?;
+            done += tris;
+            for (lod, &t) in chain.iter().zip(targets) {
+                if let Some(note) = self.short_stop(&joined.members, lod, t) {
+                    lods.notes.push(note);
+                }
+            }
+            if let [alone] = joined.members[..] {
+                lods.meshes[alone] = chain;
+                lods.welds.push(Vec::new());
+            } else {
+                for lod in &chain {
+                    for (&m, share) in joined.members.iter().zip(joined.split(lod)) {
+                        lods.meshes[m].push(share);
+                    }
+                }
+                lods.welds.push(chain);
+            }
+        }
+        Ok(lods)
+    }
+
+    /// Says so when a mesh, or a weld, stopped well above its share of the target: the file
+    /// is then larger than asked, and the user should know which mesh holds it up and why.
+    /// (Within a weld the meshes share one budget, so one may keep more than its own share
+    /// while another keeps less; only the weld's total is a promise. Where one of them is
+    /// held up, the others stop where they would be no worse than simplified alone:
+    /// `skinlod::simplify_parts_chain`.)
+    fn short_stop(&self, members: &[usize], out: &SkinnedMesh, target: Target) -> Option<String> {
+        let asset = self.asset;
+        let n: usize = members
+            .iter()
+            .map(|&m| asset.parts[m].mesh.triangle_count())
+            .sum();
+        let want: usize = members
+            .iter()
+            .map(|&m| target.triangles(asset.parts[m].mesh.triangle_count()))
+            .sum();
+        // A collapse removes one or two triangles, so stopping one or two above is on target.
+        if self.options.max_error.is_some() || out.triangle_count() <= want + 2 {
+            return None;
+        }
+        let (together, or_worse) = if members.len() > 1 {
+            (
+                " (simplified together: they share a border)",
+                ", or make one of them worse than it would be simplified on its own",
+            )
+        } else {
+            ("", "")
+        };
+        Some(format!(
+            "{}{together}: stopped at {} triangles of {n} (asked for {want}): every collapse left would tear a border, a UV or normal seam or a material border, or fold a triangle over{or_worse}",
+            weld_label(asset, members),
+            out.triangle_count()
+        ))
+    }
+}

@@ -1,0 +1,543 @@
+//! The error report of a file's LODs ([`AssetPlan::measure`]): per mesh, per primitive and
+//! per weld, on the fit and on the held-out poses, relative to that mesh's (weld's) posed
+//! bounding-box diagonal, and the file-level means. The records serialise to the JSON of
+//! `skinlod simplify --json` and `skinlod lods --json` (field names and order are that format).
+
+use crate::lods::{AssetLods, AssetPlan, Weld};
+use crate::{Asset, Part};
+use serde::Serialize;
+use skinlod::metric::{MetricOptions, Reference, Summary};
+use skinlod::SkinnedMesh;
+
+/// `{"rms": .., "max": ..}`, fractions of the posed original's bounding-box diagonal.
+#[derive(Serialize, Clone, Copy, Debug, PartialEq)]
+pub struct ErrorPair {
+    /// Area-weighted RMS surface distance, averaged over the poses.
+    pub rms: f64,
+    /// Largest distance in any pose.
+    pub max: f64,
+}
+
+impl ErrorPair {
+    /// The pair of `s`, or `None` when it summarises no poses.
+    pub fn of(s: &Summary, poses: usize) -> Option<ErrorPair> {
+        (poses > 0).then_some(ErrorPair {
+            rms: s.rms,
+            max: s.max,
+        })
+    }
+}
+
+/// One glTF primitive: its triangles of the original measured against its triangles in the
+/// LOD (primitives never merge, so each is a LOD of itself).
+#[derive(Serialize, Clone, Debug)]
+pub struct PrimitiveReport {
+    /// Index of the primitive in its glTF mesh.
+    pub primitive: usize,
+    /// The glTF material index, if any.
+    pub material: Option<usize>,
+    /// Triangles of the primitive in the original.
+    pub triangles_in: usize,
+    /// 0 when simplification removed the primitive's last triangles (it is then not written).
+    pub triangles_out: usize,
+    /// Most influences any of its vertices has in the LOD.
+    pub max_influences: usize,
+    /// The crease angle (degrees) of normals rebuilt on export, or null when the input's
+    /// normals are carried.
+    pub rebuilt_normals: Option<f64>,
+    /// Error on the fit poses.
+    pub fit: Option<ErrorPair>,
+    /// Error on the held-out poses.
+    pub heldout: Option<ErrorPair>,
+}
+
+/// One glTF mesh's LOD at one level.
+#[derive(Serialize, Clone, Debug)]
+pub struct MeshReport {
+    /// The glTF mesh index.
+    pub mesh: usize,
+    /// The mesh's name.
+    pub name: String,
+    /// `skinned` or `rigid`.
+    pub kind: &'static str,
+    /// The method it was simplified with (`static` for rigid meshes).
+    pub method: &'static str,
+    /// The other meshes simplified together with this one, because they share a border
+    /// (empty for most meshes).
+    pub simplified_with: Vec<usize>,
+    /// One entry per glTF primitive of the mesh.
+    pub primitives: Vec<PrimitiveReport>,
+    /// Triangles in the original.
+    pub triangles_in: usize,
+    /// Triangles in the LOD.
+    pub triangles_out: usize,
+    /// Most influences any vertex of the LOD has.
+    pub max_influences: usize,
+    /// Fit poses, the bind pose included.
+    pub fit_poses: usize,
+    /// Held-out poses.
+    pub heldout_poses: usize,
+    /// True when some poses were generated rather than taken from animations.
+    pub synthetic_poses: bool,
+    /// Error on the fit poses.
+    pub fit: Option<ErrorPair>,
+    /// Error on the held-out poses.
+    pub heldout: Option<ErrorPair>,
+}
+
+/// Meshes simplified together (a weld), measured as the one surface they make up, as a mesh
+/// of several primitives is measured as a whole.
+#[derive(Serialize, Clone, Debug)]
+pub struct WeldReport {
+    /// The glTF mesh indices of the weld.
+    pub meshes: Vec<usize>,
+    /// Triangles in the original.
+    pub triangles_in: usize,
+    /// Triangles in the LOD.
+    pub triangles_out: usize,
+    /// Error on the fit poses.
+    pub fit: Option<ErrorPair>,
+    /// Error on the held-out poses.
+    pub heldout: Option<ErrorPair>,
+}
+
+/// One level of a file: its meshes and welds, and the file-level figures.
+#[derive(Clone, Debug)]
+pub struct LevelReport {
+    /// Triangles in the level, all meshes.
+    pub triangles_out: usize,
+    /// Most influences any vertex of the level has.
+    pub max_influences: usize,
+    /// Mean over meshes weighted by input triangles (rms) and worst mesh (max), each weld
+    /// counting once, as one mesh, with its own error.
+    pub fit: Option<ErrorPair>,
+    /// As `fit`, on the held-out poses; rigid meshes count with their bind-pose error.
+    pub heldout: Option<ErrorPair>,
+    /// One per glTF mesh.
+    pub meshes: Vec<MeshReport>,
+    /// One per weld of several meshes.
+    pub welds: Vec<WeldReport>,
+}
+
+impl LevelReport {
+    fn new(meshes: Vec<MeshReport>, welds: Vec<WeldReport>) -> LevelReport {
+        let shares = shares(&meshes, &welds);
+        LevelReport {
+            triangles_out: meshes.iter().map(|p| p.triangles_out).sum(),
+            max_influences: meshes.iter().map(|p| p.max_influences).max().unwrap_or(0),
+            fit: combine(&shares, |u| u.fit),
+            heldout: combine(&shares, heldout_or_rigid),
+            meshes,
+            welds,
+        }
+    }
+
+    /// The most fit poses of any mesh.
+    pub fn fit_poses(&self) -> usize {
+        self.meshes.iter().map(|p| p.fit_poses).max().unwrap_or(0)
+    }
+
+    /// The most held-out poses of any mesh.
+    pub fn heldout_poses(&self) -> usize {
+        self.meshes
+            .iter()
+            .map(|p| p.heldout_poses)
+            .max()
+            .unwrap_or(0)
+    }
+}
+
+/// A mesh's original, prepared once for measuring any number of its LODs: the whole mesh,
+/// and for a mesh of several primitives each primitive's own triangles.
+struct MeshReference {
+    whole: Reference,
+    /// Per primitive (empty for a single-primitive mesh, which the whole one measures):
+    /// its triangle count and its Reference, `None` when the original primitive is empty.
+    primitives: Vec<(usize, Option<Reference>)>,
+}
+
+impl MeshReference {
+    fn new(part: &Part, weld: &Weld, samples: usize) -> MeshReference {
+        let p = &weld.poses.poses;
+        let defaults = MetricOptions {
+            samples,
+            ..MetricOptions::default()
+        };
+        let total = part.mesh.triangle_count().max(1);
+        let primitives = if part.primitives.len() > 1 {
+            (0..part.primitives.len() as u32)
+                .map(|g| {
+                    let orig = part.mesh.group(g);
+                    // Samples in proportion to the primitive's share of the mesh (at least
+                    // 1,000), so that the primitives together cost about what the whole does.
+                    let share = orig.triangle_count() as f64 / total as f64;
+                    let options = MetricOptions {
+                        samples: ((defaults.samples as f64 * share) as usize)
+                            .max(1000.min(samples)),
+                        ..defaults
+                    };
+                    let n = orig.triangle_count();
+                    (n, (n > 0).then(|| Reference::new(&orig, p, &options)))
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        MeshReference {
+            whole: Reference::new(&part.mesh, p, &defaults),
+            primitives,
+        }
+    }
+
+    /// The report of `out`, a LOD of `part`.
+    fn record(&self, asset: &Asset, part: &Part, weld: &Weld, out: &SkinnedMesh) -> MeshReport {
+        let p = &weld.poses.poses;
+        let errors = |r: &Reference, lod: &SkinnedMesh| {
+            let e = r.evaluate(lod);
+            (
+                ErrorPair::of(&e.fit, p.fit.len()),
+                ErrorPair::of(&e.heldout, p.heldout.len()),
+            )
+        };
+        let (fit, heldout) = errors(&self.whole, out);
+        let several = part.primitives.len() > 1;
+        let primitives = part
+            .primitives
+            .iter()
+            .enumerate()
+            .map(|(g, info)| {
+                let record = |triangles_in: usize, lod: &SkinnedMesh, errors| {
+                    let (fit, heldout) = errors;
+                    PrimitiveReport {
+                        primitive: info.primitive,
+                        material: asset.material_of(part.mesh_index, info.primitive),
+                        triangles_in,
+                        triangles_out: lod.triangle_count(),
+                        max_influences: lod.max_influences(),
+                        rebuilt_normals: info.rebuilt_normals,
+                        fit,
+                        heldout,
+                    }
+                };
+                if !several {
+                    return record(part.mesh.triangle_count(), out, (fit, heldout));
+                }
+                let lod = out.group(g as u32);
+                let (triangles_in, primitive_reference) = &self.primitives[g];
+                let errors = match primitive_reference {
+                    Some(r) if lod.triangle_count() > 0 => errors(r, &lod),
+                    _ => (None, None),
+                };
+                record(*triangles_in, &lod, errors)
+            })
+            .collect();
+        MeshReport {
+            mesh: part.mesh_index,
+            name: part.name.clone(),
+            kind: if part.is_rigid() { "rigid" } else { "skinned" },
+            method: weld.options.method.name(),
+            simplified_with: weld
+                .joined
+                .members
+                .iter()
+                .map(|&m| asset.parts[m].mesh_index)
+                .filter(|&m| m != part.mesh_index)
+                .collect(),
+            primitives,
+            triangles_in: part.mesh.triangle_count(),
+            triangles_out: out.triangle_count(),
+            max_influences: out.max_influences(),
+            fit_poses: p.fit.len(),
+            heldout_poses: p.heldout.len(),
+            synthetic_poses: weld.poses.synthetic,
+            fit,
+            heldout,
+        }
+    }
+}
+
+/// A weld's original, prepared once for measuring any number of its LODs as one surface.
+struct WeldReference {
+    /// Index into [`AssetPlan::welds`].
+    weld: usize,
+    reference: Reference,
+}
+
+impl WeldReference {
+    /// One per weld of several meshes.
+    fn all(plan: &AssetPlan, samples: usize) -> Vec<WeldReference> {
+        let options = MetricOptions {
+            samples,
+            ..MetricOptions::default()
+        };
+        (0..plan.welds.len())
+            .filter(|&w| plan.welds[w].joined.members.len() > 1)
+            .map(|w| {
+                let weld = &plan.welds[w];
+                WeldReference {
+                    weld: w,
+                    reference: Reference::new(&weld.joined.part.mesh, &weld.poses.poses, &options),
+                }
+            })
+            .collect()
+    }
+
+    /// The weld's LOD at `level`, measured as one surface.
+    fn record(&self, plan: &AssetPlan, lods: &AssetLods, level: usize) -> WeldReport {
+        let weld = &plan.welds[self.weld];
+        let lod = &lods.welds[self.weld][level];
+        let e = self.reference.evaluate(lod);
+        let poses = &weld.poses.poses;
+        WeldReport {
+            meshes: weld
+                .joined
+                .members
+                .iter()
+                .map(|&m| plan.asset.parts[m].mesh_index)
+                .collect(),
+            triangles_in: weld.joined.part.mesh.triangle_count(),
+            triangles_out: lod.triangle_count(),
+            fit: ErrorPair::of(&e.fit, poses.fit.len()),
+            heldout: ErrorPair::of(&e.heldout, poses.heldout.len()),
+        }
+    }
+}
+
+impl AssetPlan<'_> {
+    /// Measures every level of `lods` against the originals on each weld's fit and held-out
+    /// poses, with `options.samples` samples per mesh and pose (the originals are prepared
+    /// once for all levels).
+    pub fn measure(&self, lods: &AssetLods) -> Vec<LevelReport> {
+        let asset = self.asset;
+        let samples = self.options.samples;
+        let references: Vec<MeshReference> = asset
+            .parts
+            .iter()
+            .enumerate()
+            .map(|(m, part)| MeshReference::new(part, self.weld(m), samples))
+            .collect();
+        let weld_references = WeldReference::all(self, samples);
+        (0..lods.targets.len())
+            .map(|level| {
+                let meshes = asset
+                    .parts
+                    .iter()
+                    .enumerate()
+                    .map(|(m, part)| {
+                        references[m].record(asset, part, self.weld(m), &lods.meshes[m][level])
+                    })
+                    .collect();
+                let welds = weld_references
+                    .iter()
+                    .map(|w| w.record(self, lods, level))
+                    .collect();
+                LevelReport::new(meshes, welds)
+            })
+            .collect()
+    }
+}
+
+/// A mesh, or a weld, in the file-level means.
+struct Share {
+    triangles_in: usize,
+    rigid: bool,
+    fit: Option<ErrorPair>,
+    heldout: Option<ErrorPair>,
+}
+
+/// What the file-level means average: every mesh alone, except that the meshes of a weld
+/// count as one, with the weld's error.
+fn shares(meshes: &[MeshReport], welds: &[WeldReport]) -> Vec<Share> {
+    let welded = |m: usize| welds.iter().any(|g| g.meshes.contains(&m));
+    let alone = meshes.iter().filter(|p| !welded(p.mesh)).map(|p| Share {
+        triangles_in: p.triangles_in,
+        rigid: p.kind == "rigid",
+        fit: p.fit,
+        heldout: p.heldout,
+    });
+    let together = welds.iter().map(|g| Share {
+        triangles_in: g.triangles_in,
+        rigid: meshes
+            .iter()
+            .any(|p| p.mesh == g.meshes[0] && p.kind == "rigid"),
+        fit: g.fit,
+        heldout: g.heldout,
+    });
+    alone.chain(together).collect()
+}
+
+/// A rigid mesh's relative error is the same in every pose (its poses are rigid motions), so
+/// its bind-pose error stands in for the held-out error in file-level numbers.
+fn heldout_or_rigid(u: &Share) -> Option<ErrorPair> {
+    if u.rigid {
+        u.heldout.or(u.fit)
+    } else {
+        u.heldout
+    }
+}
+
+/// Triangle-weighted mean RMS and worst maximum over the shares that have the summary.
+fn combine(shares: &[Share], pick: fn(&Share) -> Option<ErrorPair>) -> Option<ErrorPair> {
+    let (mut w, mut rms, mut max) = (0.0, 0.0, 0.0f64);
+    for u in shares {
+        if let Some(e) = pick(u) {
+            let t = u.triangles_in.max(1) as f64;
+            w += t;
+            rms += t * e.rms;
+            max = max.max(e.max);
+        }
+    }
+    (w > 0.0).then(|| ErrorPair { rms: rms / w, max })
+}
+
+/// `skinlod simplify --json`: one LOD of a file.
+#[derive(Serialize, Debug)]
+pub struct SimplifyReport {
+    /// The input path, as given.
+    pub input: String,
+    /// The output path, as given.
+    pub output: String,
+    /// Triangles in the input.
+    pub triangles_in: usize,
+    /// Triangles written.
+    pub triangles_out: usize,
+    /// Most influences any written vertex has.
+    pub max_influences: usize,
+    /// The method asked for (rigid meshes use `static` whatever it is).
+    pub method: &'static str,
+    /// The most fit poses of any mesh.
+    pub fit_poses: usize,
+    /// The most held-out poses of any mesh.
+    pub heldout_poses: usize,
+    /// File-level fit error ([`LevelReport::fit`]).
+    pub fit: Option<ErrorPair>,
+    /// File-level held-out error ([`LevelReport::heldout`]).
+    pub heldout: Option<ErrorPair>,
+    /// Wall-clock seconds of the whole run (omitted where nobody timed it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seconds: Option<f64>,
+    /// One per glTF mesh.
+    pub parts: Vec<MeshReport>,
+    /// One per weld of several meshes.
+    pub groups: Vec<WeldReport>,
+    /// Everything worth saying: load repairs, notes of planning and simplifying, export.
+    pub warnings: Vec<String>,
+}
+
+impl SimplifyReport {
+    /// The report of `level` written from `input` to `output`.
+    pub fn new(
+        input: String,
+        output: String,
+        plan: &AssetPlan,
+        level: LevelReport,
+        warnings: Vec<String>,
+        seconds: Option<f64>,
+    ) -> SimplifyReport {
+        SimplifyReport {
+            input,
+            output,
+            triangles_in: plan.asset.triangle_count(),
+            triangles_out: level.triangles_out,
+            max_influences: level.max_influences,
+            method: plan.options.method.name(),
+            fit_poses: level.fit_poses(),
+            heldout_poses: level.heldout_poses(),
+            fit: level.fit,
+            heldout: level.heldout,
+            seconds,
+            parts: level.meshes,
+            groups: level.welds,
+            warnings,
+        }
+    }
+}
+
+/// One level of `skinlod lods --json`.
+#[derive(Serialize, Debug)]
+pub struct LodReport {
+    /// The level's ratio.
+    pub ratio: f64,
+    /// Where it was written.
+    pub output: String,
+    /// Triangles written.
+    pub triangles_out: usize,
+    /// Most influences any written vertex has.
+    pub max_influences: usize,
+    /// File-level fit error ([`LevelReport::fit`]).
+    pub fit: Option<ErrorPair>,
+    /// File-level held-out error ([`LevelReport::heldout`]).
+    pub heldout: Option<ErrorPair>,
+    /// One per glTF mesh.
+    pub parts: Vec<MeshReport>,
+    /// One per weld of several meshes.
+    pub groups: Vec<WeldReport>,
+}
+
+/// `skinlod lods --json`: a chain of LODs of a file.
+#[derive(Serialize, Debug)]
+pub struct LodsReport {
+    /// The input path, as given.
+    pub input: String,
+    /// The output folder, as given.
+    pub output_dir: String,
+    /// Triangles in the input.
+    pub triangles_in: usize,
+    /// The method asked for.
+    pub method: &'static str,
+    /// The most influences any written vertex has (a limit of 0 means "as many as glTF
+    /// allows" and says nothing about the files written).
+    pub max_influences: usize,
+    /// The most fit poses of any mesh.
+    pub fit_poses: usize,
+    /// The most held-out poses of any mesh.
+    pub heldout_poses: usize,
+    /// Wall-clock seconds of the whole run (omitted where nobody timed it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seconds: Option<f64>,
+    /// One per level, in order.
+    pub lods: Vec<LodReport>,
+    /// Everything worth saying: load repairs, notes of planning and simplifying, export.
+    pub warnings: Vec<String>,
+}
+
+impl LodsReport {
+    /// The report of `levels`: each level's ratio, where it was written and its report.
+    pub fn new(
+        input: String,
+        output_dir: String,
+        plan: &AssetPlan,
+        levels: Vec<(f64, &std::path::Path, LevelReport)>,
+        warnings: Vec<String>,
+        seconds: Option<f64>,
+    ) -> LodsReport {
+        let first = levels.first().map(|(_, _, l)| l);
+        let fit_poses = first.map_or(0, LevelReport::fit_poses);
+        let heldout_poses = first.map_or(0, LevelReport::heldout_poses);
+        let lods: Vec<LodReport> = levels
+            .into_iter()
+            .map(|(ratio, path, l)| LodReport {
+                ratio,
+                output: path.display().to_string(),
+                triangles_out: l.triangles_out,
+                max_influences: l.max_influences,
+                fit: l.fit,
+                heldout: l.heldout,
+                parts: l.meshes,
+                groups: l.welds,
+            })
+            .collect();
+        LodsReport {
+            input,
+            output_dir,
+            triangles_in: plan.asset.triangle_count(),
+            method: plan.options.method.name(),
+            max_influences: lods.iter().map(|l| l.max_influences).max().unwrap_or(0),
+            fit_poses,
+            heldout_poses,
+            seconds,
+            lods,
+            warnings,
+        }
+    }
+}

@@ -1,0 +1,76 @@
+"""`Asset.simplify` and `Asset.lods` write byte for byte what the `skinlod` CLI writes with the
+same options, and report what its `--json` reports (without `seconds`): both are the
+library's one file-level path (skinlod-gltf's `AssetPlan`). Needs the release CLI
+(target/release/skinlod, which test.sh builds) and the shared models."""
+import json
+import os
+import pathlib
+import subprocess
+
+import pytest
+
+import skinlod
+
+ROOT = pathlib.Path(__file__).resolve().parents[3]
+SHARED = pathlib.Path(os.environ.get("SKINLOD_SHARED", ROOT.parent / "shared")) / "models"
+CLI = ROOT / "target" / "release" / "skinlod"
+
+
+def required(path, what):
+    """`path`, or a skip when it is absent (a failure under SKINLOD_REQUIRE_SHARED=1, so a
+    broken lookup cannot pass by skipping)."""
+    if not path.exists():
+        if os.environ.get("SKINLOD_REQUIRE_SHARED") == "1":
+            pytest.fail(f"SKINLOD_REQUIRE_SHARED=1 but {what} {path} is missing")
+        pytest.skip(f"no {what} at {path}")
+    return path
+
+
+def cli(*args):
+    """Runs the CLI with `--json -q` and returns its report."""
+    exe = required(CLI, "skinlod binary")
+    out = subprocess.run([str(exe), *map(str, args), "--json", "-q"], check=True, capture_output=True, text=True)
+    return json.loads(out.stdout)
+
+
+def without(report, *keys):
+    return {k: v for k, v in report.items() if k not in keys}
+
+
+# RobotExpressive welds meshes that share a border and has rigid meshes; Fox is one skinned mesh.
+@pytest.mark.parametrize(
+    "model, args",
+    [
+        ("RobotExpressive.glb", {"ratio": 0.1}),
+        ("Fox.glb", {"triangles": 300, "method": "static"}),
+        ("Fox.glb", {"ratio": 0.25, "max_influences": 0, "frames": 12, "fit_poses": 5}),
+    ],
+)
+def test_asset_simplify_writes_the_cli_bytes(tmp_path, model, args):
+    src = required(SHARED / model, "shared model")
+    flags = []
+    for k, v in args.items():
+        flags += [f"--{k.replace('_', '-')}", v]
+    want = cli("simplify", src, "-o", tmp_path / "cli.glb", *flags)
+    got = skinlod.load(src).simplify(tmp_path / "py.glb", **args)
+    assert (tmp_path / "py.glb").read_bytes() == (tmp_path / "cli.glb").read_bytes()
+    assert without(got, "output") == without(want, "output", "seconds")
+    assert "seconds" not in got
+
+
+def test_asset_lods_writes_the_cli_bytes(tmp_path):
+    src = required(SHARED / "Fox.glb", "shared model")
+    want = cli("lods", src, "-o", tmp_path / "cli", "--ratios", "0.5,0.25,0.1")
+    got = skinlod.load(src).lods(tmp_path / "py")
+    for i in (1, 2, 3):
+        name = f"Fox_lod{i}.glb"
+        assert (tmp_path / "py" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
+    strip = lambda r: {**without(r, "output_dir", "seconds"), "lods": [without(l, "output") for l in r["lods"]]}
+    assert strip(got) == strip(want)
+
+
+def test_more_influences_than_gltf_carries_are_refused_before_any_work(tmp_path):
+    src = required(SHARED / "Fox.glb", "shared model")
+    with pytest.raises(ValueError, match="at most 8 influences"):
+        skinlod.load(src).simplify(tmp_path / "x.glb", ratio=0.5, max_influences=9)
+    assert not (tmp_path / "x.glb").exists()
