@@ -4,13 +4,20 @@
 //! scratch, for meshes that never came from a file: the built-in models of
 //! [`skinlod::models`] and their LODs.
 
-use crate::container::write_glb;
+use crate::container::{float_bounds, serialise_error, BinBuilder, GlbOutput, Stream};
 use crate::error::{ErrorKind, GltfError, KResult};
-use crate::export::{write_atomically, MAX_EXPORT_INFLUENCES};
+use crate::export::{
+    index_stream, over_influence_limit, push_stream, skin_streams, MAX_EXPORT_INFLUENCES,
+};
 use crate::import::WeightFormat;
-use crate::quantize::{float_weights, quantize_weights};
 use glam::{DAffine3, DQuat, DVec3};
-use serde_json::{json, Value};
+use gltf::json;
+use json::animation::{Interpolation, Property};
+use json::buffer::Target;
+use json::mesh::{Mode, Semantic};
+use json::validation::Checked;
+use json::Index;
+use serde_json::Value;
 use skinlod::models::{Model, Skeleton};
 use skinlod::{Pose, SkinnedMesh};
 use std::path::Path;
@@ -155,99 +162,13 @@ pub fn write_skinned(
 ) -> Result<BuildReport, GltfError> {
     let path = path.as_ref();
     let inner = || -> KResult<BuildReport> {
-        if path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("gltf"))
-        {
-            return Err(ErrorKind::Output(
-                "the output is always a binary .glb; give it a .glb name".into(),
-            ));
-        }
-        let (glb, mut report) = build_glb(name, mesh, skeleton, clips, options)?;
-        write_atomically(path, &glb)?;
-        report.bytes = glb.len();
+        let output = GlbOutput::new(path, &[])?;
+        let (json, bin, mut report) = build_glb(name, mesh, skeleton, clips, options)?;
+        report.bytes = output.write_glb(&json, &bin)?;
         Ok(report)
     };
     inner().map_err(|k| GltfError::new(path, k))
 }
-
-/// Binary data with its buffer views and accessors.
-#[derive(Default)]
-struct Bin {
-    data: Vec<u8>,
-    views: Vec<Value>,
-    accessors: Vec<Value>,
-}
-
-impl Bin {
-    /// Appends an accessor over its own buffer view; returns the accessor index.
-    #[allow(clippy::too_many_arguments)]
-    fn push(
-        &mut self,
-        bytes: &[u8],
-        count: usize,
-        component_type: u32,
-        type_: &str,
-        elem_size: usize,
-        target: Option<u32>,
-        normalized: bool,
-        bounds: Option<(Vec<f32>, Vec<f32>)>,
-    ) -> usize {
-        while self.data.len() % 4 != 0 {
-            self.data.push(0);
-        }
-        let mut view = json!({
-            "buffer": 0,
-            "byteOffset": self.data.len(),
-            "byteLength": bytes.len(),
-        });
-        if let Some(t) = target {
-            view["target"] = json!(t);
-            if t == ARRAY_BUFFER {
-                view["byteStride"] = json!(elem_size);
-            }
-        }
-        self.data.extend_from_slice(bytes);
-        self.views.push(view);
-        let mut acc = json!({
-            "bufferView": self.views.len() - 1,
-            "componentType": component_type,
-            "count": count,
-            "type": type_,
-        });
-        if normalized {
-            acc["normalized"] = json!(true);
-        }
-        if let Some((lo, hi)) = bounds {
-            acc["min"] = json!(lo);
-            acc["max"] = json!(hi);
-        }
-        self.accessors.push(acc);
-        self.accessors.len() - 1
-    }
-
-    /// Float accessor of `comps` components per element (no buffer-view target).
-    fn floats(&mut self, values: &[f32], comps: usize, type_: &str, target: Option<u32>) -> usize {
-        let bytes: Vec<u8> = values.iter().flat_map(|x| x.to_le_bytes()).collect();
-        self.push(
-            &bytes,
-            values.len() / comps,
-            FLOAT,
-            type_,
-            4 * comps,
-            target,
-            false,
-            None,
-        )
-    }
-}
-
-const FLOAT: u32 = 5126;
-const UNSIGNED_BYTE: u32 = 5121;
-const UNSIGNED_SHORT: u32 = 5123;
-const UNSIGNED_INT: u32 = 5125;
-const ARRAY_BUFFER: u32 = 34962;
-const ELEMENT_ARRAY_BUFFER: u32 = 34963;
 
 fn check_input(mesh: &SkinnedMesh, skeleton: &Skeleton, options: &BuildOptions) -> KResult<()> {
     mesh.validate()
@@ -261,15 +182,9 @@ fn check_input(mesh: &SkinnedMesh, skeleton: &Skeleton, options: &BuildOptions) 
             mesh.wedge_vertex.len()
         )));
     }
-    if let Some((v, inf)) = mesh
-        .influences
-        .iter()
-        .enumerate()
-        .find(|(_, i)| i.len() > MAX_EXPORT_INFLUENCES)
-    {
+    if let Some((v, count)) = over_influence_limit(mesh) {
         return Err(ErrorKind::Output(format!(
-            "vertex {v} has {} influences; glTF export supports at most {MAX_EXPORT_INFLUENCES} (JOINTS_0/JOINTS_1)",
-            inf.len()
+            "vertex {v} has {count} influences; glTF export supports at most {MAX_EXPORT_INFLUENCES} (JOINTS_0/JOINTS_1)"
         )));
     }
     let n = mesh.bone_count;
@@ -351,20 +266,103 @@ fn vertex_normals(mesh: &SkinnedMesh) -> (Vec<[f32; 3]>, usize) {
     (normals, flat)
 }
 
+/// A clip's name and its keys.
+type ClipKeys<'a> = (&'a str, Vec<PoseTrs>);
+
+/// The keys of every clip (the bind pose first with [`BuildOptions::bind_key`]), clips
+/// without keys skipped with a warning, and the bind pose's local transforms.
+fn clip_keys<'a>(
+    skeleton: &Skeleton,
+    clips: &[PoseClip<'a>],
+    options: &BuildOptions,
+    report: &mut BuildReport,
+) -> KResult<(PoseTrs, Vec<ClipKeys<'a>>)> {
+    let n = skeleton.head.len();
+    let bind: PoseTrs = (0..n)
+        .map(|k| {
+            let t = match skeleton.parent[k] {
+                Some(p) => skeleton.head[k] - skeleton.head[p],
+                None => skeleton.head[k],
+            };
+            (t, DQuat::IDENTITY, DVec3::ONE)
+        })
+        .collect();
+    let mut clip_keys: Vec<ClipKeys> = Vec::new();
+    for (c, clip) in clips.iter().enumerate() {
+        let mut keys = Vec::new();
+        if options.bind_key {
+            keys.push(bind.clone());
+        }
+        for (j, pose) in clip.poses.iter().enumerate() {
+            let ctx = format!("clip {c} '{}', pose {j}", clip.name);
+            keys.push(pose_locals(skeleton, pose, &ctx)?);
+        }
+        if keys.is_empty() {
+            report.warnings.push(format!(
+                "clip {c} '{}' has no poses and is skipped",
+                clip.name
+            ));
+            continue;
+        }
+        clip_keys.push((clip.name, keys));
+    }
+    Ok((bind, clip_keys))
+}
+
+/// One primitive per triangle group, ascending, with its streams appended to `streams`.
+fn mesh_primitives(
+    mesh: &SkinnedMesh,
+    options: &BuildOptions,
+    streams: &mut Vec<Stream>,
+    report: &mut BuildReport,
+) -> Vec<json::mesh::Primitive> {
+    let (normals, flat) = vertex_normals(mesh);
+    if flat > 0 {
+        report.warnings.push(format!(
+            "{flat} vertices have no triangle area around them; their normal is written as +Y"
+        ));
+    }
+    let mut groups: Vec<u32> = mesh.triangle_group.clone();
+    groups.sort_unstable();
+    groups.dedup();
+    let mut primitives = Vec::new();
+    for &g in &groups {
+        let p = write_primitive(mesh, g, &normals, options, streams);
+        report.vertices += p.vertices;
+        report.triangles += p.triangles;
+        primitives.push(json::mesh::Primitive {
+            attributes: p
+                .attributes
+                .into_iter()
+                .map(|(s, a)| (Checked::Valid(s), Index::new(a as u32)))
+                .collect(),
+            extensions: None,
+            extras: Default::default(),
+            indices: Some(Index::new(p.indices as u32)),
+            material: None,
+            mode: Checked::Valid(Mode::Triangles),
+            targets: None,
+        });
+    }
+    primitives
+}
+
 /// One primitive's accessors.
 struct PrimitiveAccessors {
-    attributes: Vec<(String, usize)>,
+    attributes: Vec<(Semantic, usize)>,
     indices: usize,
     vertices: usize,
     triangles: usize,
 }
 
+/// The streams of triangle group `group`: one vertex per wedge it uses, in ascending wedge
+/// order (so a one-group mesh keeps its vertex order).
 fn write_primitive(
     mesh: &SkinnedMesh,
     group: u32,
     normals: &[[f32; 3]],
     options: &BuildOptions,
-    bin: &mut Bin,
+    streams: &mut Vec<Stream>,
 ) -> PrimitiveAccessors {
     let mut local = vec![u32::MAX; mesh.wedge_vertex.len()];
     for (t, tri) in mesh.triangles.iter().enumerate() {
@@ -374,7 +372,6 @@ fn write_primitive(
             }
         }
     }
-    // Ascending wedge order, so a one-group mesh keeps its vertex order.
     let mut wedges: Vec<usize> = Vec::new();
     for (w, l) in local.iter_mut().enumerate() {
         if *l == 0 {
@@ -399,134 +396,275 @@ fn write_primitive(
             [p.x, p.y, p.z]
         })
         .collect();
-    let mut lo = [f32::INFINITY; 3];
-    let mut hi = [f32::NEG_INFINITY; 3];
-    for p in pos.chunks_exact(3) {
-        for c in 0..3 {
-            lo[c] = lo[c].min(p[c]);
-            hi[c] = hi[c].max(p[c]);
-        }
-    }
-    let bytes: Vec<u8> = pos.iter().flat_map(|x| x.to_le_bytes()).collect();
-    let a = bin.push(
-        &bytes,
-        n,
-        FLOAT,
-        "VEC3",
-        12,
-        Some(ARRAY_BUFFER),
-        false,
-        Some((lo.to_vec(), hi.to_vec())),
-    );
-    attributes.push(("POSITION".to_string(), a));
+    let (lo, hi) = float_bounds(&pos, 3);
+    let s = Stream::floats(&pos, 3, Some(Target::ArrayBuffer)).bounds(lo, hi);
+    attributes.push((Semantic::Positions, push_stream(streams, s)));
 
     let nrm: Vec<f32> = wedges.iter().flat_map(|&w| normals[vertex(w)]).collect();
-    let a = bin.floats(&nrm, 3, "VEC3", Some(ARRAY_BUFFER));
-    attributes.push(("NORMAL".to_string(), a));
+    let s = Stream::floats(&nrm, 3, Some(Target::ArrayBuffer));
+    attributes.push((Semantic::Normals, push_stream(streams, s)));
 
-    let max_inf = wedges
-        .iter()
-        .map(|&w| mesh.influences[vertex(w)].len())
-        .max()
-        .unwrap_or(0);
-    let sets = if max_inf > 4 { 2 } else { 1 };
-    let slots = 4 * sets;
     let joints_u16 = mesh.bone_count > 256;
-    let mut joints: Vec<Vec<u8>> = vec![Vec::new(); sets];
-    let mut weights: Vec<Vec<u8>> = vec![Vec::new(); sets];
-    for &w in &wedges {
-        let inf = &mesh.influences[vertex(w)].0;
-        let mut joint = |s: usize, j: u32| {
-            if joints_u16 {
-                joints[s / 4].extend((j as u16).to_le_bytes());
-            } else {
-                joints[s / 4].push(j as u8);
-            }
-        };
-        match options.weights.quantum() {
-            Some(q) => {
-                for (s, (j, u)) in quantize_weights(inf, q, slots).into_iter().enumerate() {
-                    joint(s, j);
-                    if q == 255 {
-                        weights[s / 4].push(u as u8);
-                    } else {
-                        weights[s / 4].extend((u as u16).to_le_bytes());
-                    }
-                }
-            }
-            None => {
-                for (s, (j, x)) in float_weights(inf, slots).into_iter().enumerate() {
-                    joint(s, j);
-                    weights[s / 4].extend(x.to_le_bytes());
-                }
-            }
-        }
-    }
-    let (jct, jsize) = if joints_u16 {
-        (UNSIGNED_SHORT, 8)
-    } else {
-        (UNSIGNED_BYTE, 4)
-    };
-    let (wct, wsize) = match options.weights {
-        WeightFormat::Float => (FLOAT, 16),
-        WeightFormat::U8 => (UNSIGNED_BYTE, 4),
-        WeightFormat::U16 => (UNSIGNED_SHORT, 8),
-    };
-    for s in 0..sets {
-        let j = bin.push(
-            &joints[s],
-            n,
-            jct,
-            "VEC4",
-            jsize,
-            Some(ARRAY_BUFFER),
-            false,
-            None,
-        );
-        let w = bin.push(
-            &weights[s],
-            n,
-            wct,
-            "VEC4",
-            wsize,
-            Some(ARRAY_BUFFER),
-            options.weights != WeightFormat::Float,
-            None,
-        );
-        attributes.push((format!("JOINTS_{s}"), j));
-        attributes.push((format!("WEIGHTS_{s}"), w));
-    }
-
-    // 65535 is the primitive-restart value, which glTF forbids as an index.
-    let (ct, bytes): (u32, Vec<u8>) = if n <= 65535 {
-        (
-            UNSIGNED_SHORT,
-            tris.iter()
-                .flat_map(|&i| (i as u16).to_le_bytes())
-                .collect(),
-        )
-    } else {
-        (
-            UNSIGNED_INT,
-            tris.iter().flat_map(|&i| i.to_le_bytes()).collect(),
-        )
-    };
-    let indices = bin.push(
-        &bytes,
-        tris.len(),
-        ct,
-        "SCALAR",
-        0,
-        Some(ELEMENT_ARRAY_BUFFER),
-        false,
-        None,
+    skin_streams(
+        mesh,
+        options.weights,
+        joints_u16,
+        &wedges,
+        streams,
+        &mut attributes,
     );
+    let indices = push_stream(streams, index_stream(&tris, n));
     PrimitiveAccessors {
         attributes,
         indices,
         vertices: n,
         triangles: tris.len() / 3,
     }
+}
+
+/// One LINEAR animation per clip: a translation and a rotation channel for every joint, and
+/// a scale channel for the joints in `scaled`.
+fn animations(
+    clip_keys: &[ClipKeys],
+    scaled: &[bool],
+    options: &BuildOptions,
+    streams: &mut Vec<Stream>,
+) -> KResult<Vec<json::Animation>> {
+    let mut animations = Vec::new();
+    for (clip_name, keys) in clip_keys {
+        let times: Vec<f32> = (0..keys.len())
+            .map(|i| (i as f64 * options.seconds_per_pose) as f32)
+            .collect();
+        if !times.iter().all(|t| t.is_finite()) || times.windows(2).any(|w| w[1] <= w[0]) {
+            return Err(ErrorKind::Output(format!(
+                "clip '{clip_name}': {} keys {} s apart do not have distinct, finite f32 times",
+                times.len(),
+                options.seconds_per_pose
+            )));
+        }
+        let s =
+            Stream::floats(&times, 1, None).bounds(vec![times[0]], vec![times[times.len() - 1]]);
+        let input = Index::new(push_stream(streams, s) as u32);
+        let mut samplers = Vec::new();
+        let mut channels = Vec::new();
+        for (k, &scaled) in scaled.iter().enumerate() {
+            for (property, output) in joint_outputs(keys, k, scaled, streams) {
+                samplers.push(json::animation::Sampler {
+                    extensions: None,
+                    extras: Default::default(),
+                    input,
+                    interpolation: Checked::Valid(Interpolation::Linear),
+                    output: Index::new(output as u32),
+                });
+                channels.push(json::animation::Channel {
+                    sampler: Index::new((samplers.len() - 1) as u32),
+                    target: json::animation::Target {
+                        extensions: None,
+                        extras: Default::default(),
+                        node: Index::new(k as u32),
+                        path: Checked::Valid(property),
+                    },
+                    extensions: None,
+                    extras: Default::default(),
+                });
+            }
+        }
+        animations.push(json::Animation {
+            extensions: None,
+            extras: Default::default(),
+            channels,
+            name: Some(clip_name.to_string()),
+            samplers,
+        });
+    }
+    Ok(animations)
+}
+
+/// The output streams of joint `k`'s channels in one clip: translation, rotation (sign
+/// chosen so that consecutive keys are less than 180° apart) and, if `scaled`, scale.
+fn joint_outputs(
+    keys: &[PoseTrs],
+    k: usize,
+    scaled: bool,
+    streams: &mut Vec<Stream>,
+) -> Vec<(Property, usize)> {
+    let t: Vec<f32> = keys
+        .iter()
+        .flat_map(|key| key[k].0.as_vec3().to_array())
+        .collect();
+    let mut prev = DQuat::IDENTITY;
+    let r: Vec<f32> = keys
+        .iter()
+        .flat_map(|key| {
+            let mut q = key[k].1;
+            if q.dot(prev) < 0.0 {
+                q = -q;
+            }
+            prev = q;
+            q.as_quat().normalize().to_array()
+        })
+        .collect();
+    let mut outputs = vec![
+        (
+            Property::Translation,
+            push_stream(streams, Stream::floats(&t, 3, None)),
+        ),
+        (
+            Property::Rotation,
+            push_stream(streams, Stream::floats(&r, 4, None)),
+        ),
+    ];
+    if scaled {
+        let s: Vec<f32> = keys
+            .iter()
+            .flat_map(|key| key[k].2.as_vec3().to_array())
+            .collect();
+        outputs.push((
+            Property::Scale,
+            push_stream(streams, Stream::floats(&s, 3, None)),
+        ));
+    }
+    outputs
+}
+
+/// The joint nodes `joint_k` (rest translation, children) and the mesh node after them.
+fn nodes(name: &str, skeleton: &Skeleton, bind: &PoseTrs) -> Vec<json::Node> {
+    let n = skeleton.head.len();
+    let mut nodes: Vec<json::Node> = (0..n)
+        .map(|k| {
+            let t = bind[k].0.as_vec3();
+            let children: Vec<Index<json::Node>> = (0..n)
+                .filter(|&c| skeleton.parent[c] == Some(k))
+                .map(|c| Index::new(c as u32))
+                .collect();
+            json::Node {
+                name: Some(format!("joint_{k}")),
+                translation: (t != glam::Vec3::ZERO).then_some([t.x, t.y, t.z]),
+                children: (!children.is_empty()).then_some(children),
+                ..Default::default()
+            }
+        })
+        .collect();
+    nodes.push(json::Node {
+        name: Some(name.to_string()),
+        mesh: Some(Index::new(0)),
+        skin: Some(Index::new(0)),
+        ..Default::default()
+    });
+    nodes
+}
+
+/// The inverse bind matrices `translation(-head_k)`, column-major.
+fn inverse_bind_matrices(skeleton: &Skeleton) -> Stream {
+    let ibm: Vec<f32> = skeleton
+        .head
+        .iter()
+        .flat_map(|h| {
+            let t = (-*h).as_vec3();
+            [
+                1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, t.x, t.y, t.z, 1.0,
+            ]
+        })
+        .collect();
+    Stream::floats(&ibm, 16, None)
+}
+
+/// Builds the .glb's JSON and BIN; the report's `bytes` is left for the caller.
+fn build_glb(
+    name: &str,
+    mesh: &SkinnedMesh,
+    skeleton: &Skeleton,
+    clips: &[PoseClip<'_>],
+    options: &BuildOptions,
+) -> KResult<(Vec<u8>, Vec<u8>, BuildReport)> {
+    check_input(mesh, skeleton, options)?;
+    let n = mesh.bone_count;
+    let mut report = BuildReport::default();
+    if mesh.attributes.dim > 0 {
+        report.warnings.push(format!(
+            "the mesh's {} attribute values per wedge have no known meaning and are not written; normals are computed from the geometry",
+            mesh.attributes.dim
+        ));
+    }
+    // Keys first: a pose that cannot be written fails before any work on the mesh.
+    let (bind, clip_keys) = clip_keys(skeleton, clips, options, &mut report)?;
+    let scaled: Vec<bool> = (0..n)
+        .map(|k| {
+            clip_keys
+                .iter()
+                .any(|(_, keys)| keys.iter().any(|key| key[k].2 != DVec3::ONE))
+        })
+        .collect();
+    let mut streams = Vec::new();
+    let primitives = mesh_primitives(mesh, options, &mut streams, &mut report);
+    let ibm = push_stream(&mut streams, inverse_bind_matrices(skeleton));
+    let animations = animations(&clip_keys, &scaled, options, &mut streams)?;
+    report.animations = animations.len();
+    let roots: Vec<usize> = (0..n).filter(|&k| skeleton.parent[k].is_none()).collect();
+    let mut scene_nodes: Vec<Index<json::Node>> =
+        roots.iter().map(|&k| Index::new(k as u32)).collect();
+    scene_nodes.push(Index::new(n as u32));
+    let skin = json::Skin {
+        extensions: None,
+        extras: Default::default(),
+        inverse_bind_matrices: Some(Index::new(ibm as u32)),
+        joints: (0..n).map(|k| Index::new(k as u32)).collect(),
+        name: Some(format!("{name}_skin")),
+        skeleton: match roots[..] {
+            [root] => Some(Index::new(root as u32)),
+            _ => None,
+        },
+    };
+    let mut bin = BinBuilder::default();
+    for s in streams {
+        bin.push(s);
+    }
+    let root = json::Root {
+        asset: json::Asset {
+            copyright: None,
+            extensions: None,
+            extras: Default::default(),
+            generator: Some(concat!("skinlod-gltf ", env!("CARGO_PKG_VERSION")).into()),
+            min_version: None,
+            version: "2.0".into(),
+        },
+        scene: Some(Index::new(0)),
+        scenes: vec![json::Scene {
+            extensions: None,
+            extras: Default::default(),
+            name: Some(name.to_string()),
+            nodes: scene_nodes,
+        }],
+        nodes: nodes(name, skeleton, &bind),
+        meshes: vec![json::Mesh {
+            extensions: None,
+            extras: Default::default(),
+            name: Some(name.to_string()),
+            primitives,
+            weights: None,
+        }],
+        skins: vec![skin],
+        animations,
+        buffers: bin.buffers(),
+        accessors: std::mem::take(&mut bin.accessors),
+        buffer_views: std::mem::take(&mut bin.views),
+        ..Default::default()
+    };
+    Ok((sorted_json(&root)?, bin.data, report))
+}
+
+/// The JSON text of a built document with every object's keys in sorted order: the layout
+/// [`write_skinned`] has always written, kept so that its files stay byte for byte the
+/// same. gltf-json leaves out a primitive's `mode` when it is TRIANGLES (the default), so
+/// it is put back, as those files have it.
+fn sorted_json(root: &json::Root) -> KResult<Vec<u8>> {
+    let mut value = serde_json::to_value(root).map_err(|e| serialise_error(&e))?;
+    for mesh in value["meshes"].as_array_mut().into_iter().flatten() {
+        for prim in mesh["primitives"].as_array_mut().into_iter().flatten() {
+            prim["mode"] = Value::from(4);
+        }
+    }
+    serde_json::to_vec(&value).map_err(|e| serialise_error(&e))
 }
 
 /// Local TRS of every joint in one pose.
@@ -580,229 +718,4 @@ fn pose_locals(skeleton: &Skeleton, pose: &Pose, ctx: &str) -> KResult<PoseTrs> 
             Ok((t, r.normalize(), s))
         })
         .collect()
-}
-
-/// Builds the .glb bytes; the report's `bytes` is left for the caller.
-fn build_glb(
-    name: &str,
-    mesh: &SkinnedMesh,
-    skeleton: &Skeleton,
-    clips: &[PoseClip<'_>],
-    options: &BuildOptions,
-) -> KResult<(Vec<u8>, BuildReport)> {
-    check_input(mesh, skeleton, options)?;
-    let n = mesh.bone_count;
-    let mut report = BuildReport::default();
-    if mesh.attributes.dim > 0 {
-        report.warnings.push(format!(
-            "the mesh's {} attribute values per wedge have no known meaning and are not written; normals are computed from the geometry",
-            mesh.attributes.dim
-        ));
-    }
-
-    // Keys first: a pose that cannot be written fails before any work on the mesh.
-    let bind: PoseTrs = (0..n)
-        .map(|k| {
-            let t = match skeleton.parent[k] {
-                Some(p) => skeleton.head[k] - skeleton.head[p],
-                None => skeleton.head[k],
-            };
-            (t, DQuat::IDENTITY, DVec3::ONE)
-        })
-        .collect();
-    let mut clip_keys: Vec<(&str, Vec<PoseTrs>)> = Vec::new();
-    for (c, clip) in clips.iter().enumerate() {
-        let mut keys = Vec::new();
-        if options.bind_key {
-            keys.push(bind.clone());
-        }
-        for (j, pose) in clip.poses.iter().enumerate() {
-            let ctx = format!("clip {c} '{}', pose {j}", clip.name);
-            keys.push(pose_locals(skeleton, pose, &ctx)?);
-        }
-        if keys.is_empty() {
-            report.warnings.push(format!(
-                "clip {c} '{}' has no poses and is skipped",
-                clip.name
-            ));
-            continue;
-        }
-        clip_keys.push((clip.name, keys));
-    }
-    let scaled: Vec<bool> = (0..n)
-        .map(|k| {
-            clip_keys
-                .iter()
-                .any(|(_, keys)| keys.iter().any(|key| key[k].2 != DVec3::ONE))
-        })
-        .collect();
-
-    let mut bin = Bin::default();
-    let (normals, flat) = vertex_normals(mesh);
-    if flat > 0 {
-        report.warnings.push(format!(
-            "{flat} vertices have no triangle area around them; their normal is written as +Y"
-        ));
-    }
-    let mut groups: Vec<u32> = mesh.triangle_group.clone();
-    groups.sort_unstable();
-    groups.dedup();
-    let mut primitives = Vec::new();
-    for &g in &groups {
-        let p = write_primitive(mesh, g, &normals, options, &mut bin);
-        report.vertices += p.vertices;
-        report.triangles += p.triangles;
-        let attributes: serde_json::Map<String, Value> = p
-            .attributes
-            .into_iter()
-            .map(|(s, a)| (s, json!(a)))
-            .collect();
-        primitives.push(json!({
-            "attributes": attributes,
-            "indices": p.indices,
-            "mode": 4,
-        }));
-    }
-
-    let ibm: Vec<f32> = skeleton
-        .head
-        .iter()
-        .flat_map(|h| {
-            let t = (-*h).as_vec3();
-            [
-                1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, t.x, t.y, t.z, 1.0,
-            ]
-        })
-        .collect();
-    let ibm = bin.floats(&ibm, 16, "MAT4", None);
-
-    let mut animations = Vec::new();
-    for (clip_name, keys) in &clip_keys {
-        let times: Vec<f32> = (0..keys.len())
-            .map(|i| (i as f64 * options.seconds_per_pose) as f32)
-            .collect();
-        if !times.iter().all(|t| t.is_finite()) || times.windows(2).any(|w| w[1] <= w[0]) {
-            return Err(ErrorKind::Output(format!(
-                "clip '{clip_name}': {} keys {} s apart do not have distinct, finite f32 times",
-                times.len(),
-                options.seconds_per_pose
-            )));
-        }
-        let bytes: Vec<u8> = times.iter().flat_map(|x| x.to_le_bytes()).collect();
-        let input = bin.push(
-            &bytes,
-            times.len(),
-            FLOAT,
-            "SCALAR",
-            4,
-            None,
-            false,
-            Some((vec![times[0]], vec![times[times.len() - 1]])),
-        );
-        let mut samplers = Vec::new();
-        let mut channels = Vec::new();
-        for k in 0..n {
-            let t: Vec<f32> = keys
-                .iter()
-                .flat_map(|key| key[k].0.as_vec3().to_array())
-                .collect();
-            let mut prev = DQuat::IDENTITY;
-            let r: Vec<f32> = keys
-                .iter()
-                .flat_map(|key| {
-                    let mut q = key[k].1;
-                    if q.dot(prev) < 0.0 {
-                        q = -q;
-                    }
-                    prev = q;
-                    q.as_quat().normalize().to_array()
-                })
-                .collect();
-            let mut outputs = vec![
-                ("translation", bin.floats(&t, 3, "VEC3", None)),
-                ("rotation", bin.floats(&r, 4, "VEC4", None)),
-            ];
-            if scaled[k] {
-                let s: Vec<f32> = keys
-                    .iter()
-                    .flat_map(|key| key[k].2.as_vec3().to_array())
-                    .collect();
-                outputs.push(("scale", bin.floats(&s, 3, "VEC3", None)));
-            }
-            for (property, output) in outputs {
-                samplers.push(json!({
-                    "input": input,
-                    "output": output,
-                    "interpolation": "LINEAR",
-                }));
-                channels.push(json!({
-                    "sampler": samplers.len() - 1,
-                    "target": {"node": k, "path": property},
-                }));
-            }
-        }
-        animations.push(json!({
-            "name": clip_name,
-            "samplers": samplers,
-            "channels": channels,
-        }));
-    }
-    report.animations = animations.len();
-
-    let mut nodes: Vec<Value> = (0..n)
-        .map(|k| {
-            let t = bind[k].0.as_vec3();
-            let mut node = json!({"name": format!("joint_{k}")});
-            if t != glam::Vec3::ZERO {
-                node["translation"] = json!([t.x, t.y, t.z]);
-            }
-            let children: Vec<usize> = (0..n).filter(|&c| skeleton.parent[c] == Some(k)).collect();
-            if !children.is_empty() {
-                node["children"] = json!(children);
-            }
-            node
-        })
-        .collect();
-    nodes.push(json!({"name": name, "mesh": 0, "skin": 0}));
-    let roots: Vec<usize> = (0..n).filter(|&k| skeleton.parent[k].is_none()).collect();
-    let mut scene_nodes = roots.clone();
-    scene_nodes.push(n);
-    let mut skin = json!({
-        "name": format!("{name}_skin"),
-        "joints": (0..n).collect::<Vec<_>>(),
-        "inverseBindMatrices": ibm,
-    });
-    if let [root] = roots[..] {
-        skin["skeleton"] = json!(root);
-    }
-
-    while bin.data.len() % 4 != 0 {
-        bin.data.push(0);
-    }
-    let mut root = json!({
-        "asset": {
-            "version": "2.0",
-            "generator": concat!("skinlod-gltf ", env!("CARGO_PKG_VERSION")),
-        },
-        "scene": 0,
-        "scenes": [{"name": name, "nodes": scene_nodes}],
-        "nodes": nodes,
-        "meshes": [{"name": name, "primitives": primitives}],
-        "skins": [skin],
-        "accessors": bin.accessors,
-        "bufferViews": bin.views,
-        "buffers": [{"byteLength": bin.data.len()}],
-    });
-    if !animations.is_empty() {
-        root["animations"] = json!(animations);
-    }
-    let json = serde_json::to_vec(&root)
-        .map_err(|e| ErrorKind::Output(format!("cannot serialise the document: {e}")))?;
-    if json.len() as u64 + bin.data.len() as u64 + 64 > u32::MAX as u64 {
-        return Err(ErrorKind::Output(format!(
-            "the result ({} bytes) exceeds the 4 GiB limit of a .glb",
-            json.len() + bin.data.len()
-        )));
-    }
-    Ok((write_glb(&json, &bin.data), report))
 }

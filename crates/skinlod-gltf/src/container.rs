@@ -1,7 +1,21 @@
-//! File containers: the .glb binary layout, data URIs and external files.
+//! File containers: the .glb binary layout, data URIs and external files, the one builder of
+//! buffer views and accessors, and the one way output files are written.
+//!
+//! Every file this crate writes goes through [`write_atomic`]: a temporary file in the same
+//! folder, then a rename, so that a crash or an error never leaves a truncated file. A .glb
+//! goes through [`GlbOutput`] first, which refuses the names a .glb must not have (an input
+//! of the run, a `.gltf` name) before any work, and the 4 GiB limit of the format after it.
+//! [`Staged`] writes a set of files all or nothing.
 
-use crate::error::{ErrorKind, KResult};
+use crate::doc::fmt_json_error;
+use crate::error::{ErrorKind, GltfError, KResult};
 use base64::Engine;
+use gltf::json;
+use json::accessor::{ComponentType, GenericComponentType, Type};
+use json::buffer::Target;
+use json::validation::{Checked, USize64};
+use json::Index;
+use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 pub(crate) const GLB_MAGIC: &[u8; 4] = b"glTF";
@@ -126,7 +140,7 @@ fn parse_glb(bytes: &[u8]) -> KResult<Container> {
 }
 
 /// Writes a .glb from JSON text and a BIN payload, padding both chunks to 4 bytes.
-pub(crate) fn write_glb(json: &[u8], bin: &[u8]) -> Vec<u8> {
+pub(crate) fn glb_bytes(json: &[u8], bin: &[u8]) -> Vec<u8> {
     let pad = |n: usize| (4 - n % 4) % 4;
     let json_len = json.len() + pad(json.len());
     let bin_len = bin.len() + pad(bin.len());
@@ -146,6 +160,394 @@ pub(crate) fn write_glb(json: &[u8], bin: &[u8]) -> Vec<u8> {
         out.resize(out.len() + pad(bin.len()), 0);
     }
     out
+}
+
+/// One accessor's data before it has a place in the BIN buffer: tightly packed elements, their
+/// layout and, for positions and key times, their bounds.
+pub(crate) struct Stream {
+    pub bytes: Vec<u8>,
+    pub count: usize,
+    pub component_type: ComponentType,
+    pub type_: Type,
+    /// `ArrayBuffer` for vertex attributes (whose view gets a byte stride),
+    /// `ElementArrayBuffer` for indices, none for skins and animations.
+    pub target: Option<Target>,
+    pub normalized: bool,
+    pub min: Option<Value>,
+    pub max: Option<Value>,
+}
+
+impl Stream {
+    /// `count` elements of `type_` in `bytes`, not normalised, without bounds.
+    pub fn new(
+        bytes: Vec<u8>,
+        count: usize,
+        component_type: ComponentType,
+        type_: Type,
+        target: Option<Target>,
+    ) -> Stream {
+        Stream {
+            bytes,
+            count,
+            component_type,
+            type_,
+            target,
+            normalized: false,
+            min: None,
+            max: None,
+        }
+    }
+
+    /// f32 values, `comps` per element (1 = SCALAR, 2..4 = VECn, 9 = MAT3, 16 = MAT4).
+    pub fn floats(values: &[f32], comps: usize, target: Option<Target>) -> Stream {
+        let type_ = match comps {
+            1 => Type::Scalar,
+            2 => Type::Vec2,
+            3 => Type::Vec3,
+            4 => Type::Vec4,
+            9 => Type::Mat3,
+            16 => Type::Mat4,
+            _ => Type::Vec4,
+        };
+        let bytes = values.iter().flat_map(|x| x.to_le_bytes()).collect();
+        Stream::new(
+            bytes,
+            values.len() / comps.max(1),
+            ComponentType::F32,
+            type_,
+            target,
+        )
+    }
+
+    /// Sets `min` and `max` (glTF requires them on positions and animation inputs).
+    pub fn bounds(mut self, lo: Vec<f32>, hi: Vec<f32>) -> Stream {
+        self.min = Some(Value::from(lo));
+        self.max = Some(Value::from(hi));
+        self
+    }
+}
+
+/// The per-component minimum and maximum of `values`, `comps` per element (infinite when
+/// there are none, which serialises as null).
+pub(crate) fn float_bounds(values: &[f32], comps: usize) -> (Vec<f32>, Vec<f32>) {
+    let mut lo = vec![f32::INFINITY; comps];
+    let mut hi = vec![f32::NEG_INFINITY; comps];
+    for row in values.chunks_exact(comps) {
+        for c in 0..comps {
+            lo[c] = lo[c].min(row[c]);
+            hi[c] = hi[c].max(row[c]);
+        }
+    }
+    (lo, hi)
+}
+
+/// The BIN buffer being written with its buffer views and accessors: the one place both
+/// writers ([`crate::save`] and [`crate::write_skinned`]) lay data out.
+#[derive(Default)]
+pub(crate) struct BinBuilder {
+    pub data: Vec<u8>,
+    pub views: Vec<json::buffer::View>,
+    pub accessors: Vec<json::Accessor>,
+}
+
+impl BinBuilder {
+    /// Pads the buffer with zeros until its length is `residue` modulo 4.
+    pub fn align(&mut self, residue: usize) {
+        while self.data.len() % 4 != residue {
+            self.data.push(0);
+        }
+    }
+
+    /// Appends `bytes` as a new buffer view at the next 4-byte boundary; returns its index.
+    pub fn view(&mut self, bytes: &[u8], stride: Option<usize>, target: Option<Target>) -> usize {
+        self.align(0);
+        self.views.push(json::buffer::View {
+            buffer: Index::new(0),
+            byte_length: USize64(bytes.len() as u64),
+            byte_offset: Some(USize64(self.data.len() as u64)),
+            byte_stride: stride.map(json::buffer::Stride),
+            name: None,
+            target: target.map(Checked::Valid),
+            extensions: None,
+            extras: Default::default(),
+        });
+        self.data.extend_from_slice(bytes);
+        self.views.len() - 1
+    }
+
+    /// Appends an accessor over a buffer view of its own; returns the accessor index. Vertex
+    /// attribute views are strided by the element size (as the spec asks of them).
+    pub fn push(&mut self, s: Stream) -> usize {
+        let elem = s.component_type.size() * s.type_.multiplicity();
+        let stride = (s.target == Some(Target::ArrayBuffer)).then_some(elem);
+        let view = self.view(&s.bytes, stride, s.target);
+        self.accessors.push(json::Accessor {
+            buffer_view: Some(Index::new(view as u32)),
+            byte_offset: None,
+            count: USize64(s.count as u64),
+            component_type: Checked::Valid(GenericComponentType(s.component_type)),
+            extensions: None,
+            extras: Default::default(),
+            type_: Checked::Valid(s.type_),
+            min: s.min,
+            max: s.max,
+            name: None,
+            normalized: s.normalized,
+            sparse: None,
+        });
+        self.accessors.len() - 1
+    }
+
+    /// Pads the data to 4 bytes and describes it as the document's one buffer (none when
+    /// there is no data).
+    pub fn buffers(&mut self) -> Vec<json::Buffer> {
+        self.align(0);
+        if self.data.is_empty() {
+            return Vec::new();
+        }
+        vec![json::Buffer {
+            byte_length: USize64(self.data.len() as u64),
+            name: None,
+            uri: None,
+            extensions: None,
+            extras: Default::default(),
+        }]
+    }
+}
+
+/// The JSON text of `root`, keys in gltf-json's field order.
+pub(crate) fn document_json(root: &json::Root) -> KResult<Vec<u8>> {
+    serde_json::to_vec(root).map_err(|e| serialise_error(&e))
+}
+
+/// A serialisation failure (an invalid value kept from the input) as an output error.
+pub(crate) fn serialise_error(e: &serde_json::Error) -> ErrorKind {
+    match fmt_json_error(e) {
+        ErrorKind::Json(m) | ErrorKind::Invalid(m) => {
+            ErrorKind::Output(format!("cannot serialise the document: {m}"))
+        }
+        other => other,
+    }
+}
+
+/// A .glb output path that passed the checks that need no work: writing it can only fail
+/// for the size limit or the file system.
+pub(crate) struct GlbOutput<'a> {
+    path: &'a Path,
+}
+
+impl<'a> GlbOutput<'a> {
+    /// Refuses `path` when it is one of `inputs` (the files the document was read from: the
+    /// input and its external buffers and images) or has a `.gltf` name.
+    pub fn new(path: &'a Path, inputs: &[PathBuf]) -> KResult<GlbOutput<'a>> {
+        check_not_input(path, inputs)?;
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("gltf"))
+        {
+            return Err(ErrorKind::Output(
+                "the output is always a binary .glb; give it a .glb name".into(),
+            ));
+        }
+        Ok(GlbOutput { path })
+    }
+
+    /// Writes `json` and `bin` (already padded to 4 bytes) as a .glb, atomically; returns
+    /// the file's size.
+    pub fn write_glb(&self, json: &[u8], bin: &[u8]) -> KResult<usize> {
+        if json.len() as u64 + bin.len() as u64 + 64 > u32::MAX as u64 {
+            return Err(ErrorKind::Output(format!(
+                "the result ({} bytes) exceeds the 4 GiB limit of a .glb",
+                json.len() + bin.len()
+            )));
+        }
+        let glb = glb_bytes(json, bin);
+        write_atomically(self.path, &glb)?;
+        Ok(glb.len())
+    }
+}
+
+/// Fails when `path` names the same file as one of `inputs`.
+pub(crate) fn check_not_input(path: &Path, inputs: &[PathBuf]) -> KResult<()> {
+    for src in inputs {
+        if same_file(src, path) {
+            return Err(ErrorKind::Output(format!(
+                "the output is the input file {} (refusing to overwrite an input)",
+                src.display()
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Whether two paths name one file, also when the second does not exist yet.
+fn same_file(a: &Path, b: &Path) -> bool {
+    fn canon(p: &Path) -> Option<PathBuf> {
+        if let Ok(c) = p.canonicalize() {
+            return Some(c);
+        }
+        let parent = match p.parent() {
+            Some(x) if !x.as_os_str().is_empty() => x.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        Some(parent.canonicalize().ok()?.join(p.file_name()?))
+    }
+    a == b || matches!((canon(a), canon(b)), (Some(x), Some(y)) if x == y)
+}
+
+/// Writes `bytes` to `path` through a temporary file in the same folder and a rename, so
+/// that a crash or an error never leaves a truncated file behind (a file already at `path`
+/// stays as it was until the rename replaces it). A `path` that is a folder is refused.
+pub fn write_atomic(path: impl AsRef<Path>, bytes: &[u8]) -> Result<(), GltfError> {
+    let path = path.as_ref();
+    write_atomically(path, bytes).map_err(|k| GltfError::new(path, k))
+}
+
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> KResult<()> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| ErrorKind::Output("the output path has no file name".into()))?;
+    if path.is_dir() {
+        return Err(ErrorKind::Output(
+            "the output is a folder, not a file".into(),
+        ));
+    }
+    let tmp = path.with_file_name(format!(
+        ".{}.{}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = (|| -> std::io::Result<()> {
+        use std::io::Write;
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(ErrorKind::Io(format!("cannot write: {e}")));
+    }
+    Ok(())
+}
+
+/// Files written under temporary names in their final folders and then moved to their final
+/// names all together, so that a set of outputs (a LOD chain) is written all or nothing.
+///
+/// [`Staged::temp_for`] names the temporary file of an output; once every file is written,
+/// [`Staged::commit`] renames them. If a rename fails, the outputs already renamed are undone:
+/// a file that was there before is put back byte for byte, a new one is removed. Temporary
+/// files not committed are removed when the `Staged` is dropped, so an error while writing
+/// any of them leaves nothing behind.
+#[derive(Default)]
+pub struct Staged {
+    /// (temporary file, final path), in the order written.
+    files: Vec<(PathBuf, PathBuf)>,
+}
+
+/// `<folder>/.<name>.<tag><pid>`: a hidden file next to `path`.
+fn sibling(path: &Path, tag: &str) -> Result<PathBuf, GltfError> {
+    let name = path.file_name().ok_or_else(|| {
+        GltfError::new(
+            path,
+            ErrorKind::Output("the output path has no file name".into()),
+        )
+    })?;
+    Ok(path.with_file_name(format!(
+        ".{}.{tag}{}",
+        name.to_string_lossy(),
+        std::process::id()
+    )))
+}
+
+/// The error of a failed [`Staged::commit`], which has undone every rename.
+fn commit_error(path: &Path, what: String, e: std::io::Error) -> GltfError {
+    GltfError::new(
+        path,
+        ErrorKind::Io(format!(
+            "{what}: {e}; no file of the set was written (they are written all or none)"
+        )),
+    )
+}
+
+impl Staged {
+    /// The temporary file to write `path`'s content to; registers it for [`Staged::commit`].
+    pub fn temp_for(&mut self, path: &Path) -> Result<PathBuf, GltfError> {
+        let tmp = sibling(path, "staged")?;
+        self.files.push((tmp.clone(), path.to_path_buf()));
+        Ok(tmp)
+    }
+
+    /// Moves every temporary file to its final path, or, if one cannot be moved, none.
+    pub fn commit(mut self) -> Result<(), GltfError> {
+        let files = std::mem::take(&mut self.files);
+        // (final path, where its previous file was moved, if it had one), for undoing.
+        let mut done: Vec<(&Path, Option<PathBuf>)> = Vec::new();
+        let mut failure = None;
+        for (tmp, path) in &files {
+            let backup = if std::fs::symlink_metadata(path).is_ok_and(|m| m.is_file()) {
+                let b = sibling(path, "previous")?;
+                if let Err(e) = std::fs::rename(path, &b) {
+                    failure = Some(commit_error(
+                        path,
+                        "cannot move the existing file aside".into(),
+                        e,
+                    ));
+                    break;
+                }
+                Some(b)
+            } else {
+                None
+            };
+            if let Err(e) = std::fs::rename(tmp, path) {
+                if let Some(b) = &backup {
+                    let _ = std::fs::rename(b, path);
+                }
+                failure = Some(commit_error(
+                    path,
+                    format!("cannot move {} to {}", tmp.display(), path.display()),
+                    e,
+                ));
+                break;
+            }
+            done.push((path, backup));
+        }
+        match failure {
+            None => {
+                for (_, backup) in done {
+                    if let Some(b) = backup {
+                        let _ = std::fs::remove_file(b);
+                    }
+                }
+                Ok(())
+            }
+            Some(e) => {
+                for (path, backup) in done.into_iter().rev() {
+                    match backup {
+                        Some(b) => {
+                            let _ = std::fs::rename(b, path);
+                        }
+                        None => {
+                            let _ = std::fs::remove_file(path);
+                        }
+                    }
+                }
+                for (tmp, _) in &files {
+                    let _ = std::fs::remove_file(tmp);
+                }
+                Err(e)
+            }
+        }
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        for (tmp, _) in &self.files {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
 }
 
 /// Where a URI's bytes come from.
@@ -254,7 +656,7 @@ mod tests {
 
     #[test]
     fn glb_round_trip() {
-        let glb = write_glb(b"{\"asset\":{}}", &[1, 2, 3]);
+        let glb = glb_bytes(b"{\"asset\":{}}", &[1, 2, 3]);
         assert_eq!(glb.len() % 4, 0);
         let c = parse_container(&glb).unwrap();
         assert!(c.is_glb);
@@ -264,7 +666,7 @@ mod tests {
 
     #[test]
     fn truncated_glb_never_panics() {
-        let glb = write_glb(b"{\"asset\":{\"version\":\"2.0\"}}", &[7; 40]);
+        let glb = glb_bytes(b"{\"asset\":{\"version\":\"2.0\"}}", &[7; 40]);
         for n in 0..glb.len() {
             let _ = parse_container(&glb[..n]);
         }

@@ -1,13 +1,17 @@
 //! Writing the document back as a .glb with replaced meshes.
 
-use crate::container::{guess_mime, write_glb};
-use crate::doc::{fmt_json_error, ImageSource};
+use crate::container::{
+    check_not_input, document_json, float_bounds, guess_mime, BinBuilder, GlbOutput, Stream,
+};
+use crate::doc::{Doc, ImageSource};
 use crate::error::{ErrorKind, GltfError, KResult};
-use crate::import::{Asset, AttributeKind, Part, PartKind, PrimitiveInfo, WeightFormat};
+use crate::import::{
+    Asset, AttributeColumn, AttributeKind, Part, PartKind, PrimitiveInfo, WeightFormat,
+};
 use crate::normals::Crease;
 use crate::quantize::{float_weights, quantize_weights};
 use gltf::json;
-use json::accessor::{ComponentType, GenericComponentType, Type};
+use json::accessor::{ComponentType, Type};
 use json::buffer::Target;
 use json::mesh::{Mode, MorphTarget, Semantic};
 use json::validation::{Checked, USize64};
@@ -15,7 +19,7 @@ use json::Index;
 use serde_json::Value;
 use skinlod::SkinnedMesh;
 use std::collections::{BTreeMap, HashMap, HashSet};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Most influences per vertex a .glb can carry here (JOINTS_0/1 and WEIGHTS_0/1).
 pub const MAX_EXPORT_INFLUENCES: usize = 8;
@@ -57,19 +61,7 @@ fn extension_is_index_free(name: &str) -> bool {
         .contains(&name)
 }
 
-/// Vertex data waiting for its final buffer view and accessor index.
-struct Pending {
-    bytes: Vec<u8>,
-    count: usize,
-    component_type: ComponentType,
-    type_: Type,
-    normalized: bool,
-    min: Option<Value>,
-    max: Option<Value>,
-    indices: bool,
-}
-
-/// Pending accessor indices of a rebuilt primitive.
+/// Accessors of a rebuilt primitive, as indices into the list of new [`Stream`]s.
 struct Built {
     attributes: Vec<(Semantic, usize)>,
     indices: usize,
@@ -77,6 +69,7 @@ struct Built {
     triangles: usize,
 }
 
+/// A rebuilt primitive and the place in the document it replaces.
 struct NewPrimitive {
     mesh: usize,
     primitive: usize,
@@ -85,44 +78,367 @@ struct NewPrimitive {
     targets: Vec<[Option<usize>; 3]>,
 }
 
-fn floats(values: impl IntoIterator<Item = f32>) -> Vec<u8> {
-    values.into_iter().flat_map(f32::to_le_bytes).collect()
+/// The new streams of every rebuilt primitive, and the primitives left without triangles.
+#[derive(Default)]
+struct Rebuilt {
+    streams: Vec<Stream>,
+    news: Vec<NewPrimitive>,
+    removed: Vec<(usize, usize)>,
 }
 
-fn float_pending(values: Vec<f32>, comps: usize, with_bounds: bool) -> Pending {
-    let count = values.len() / comps.max(1);
-    let (min, max) = if with_bounds {
-        let mut lo = vec![f32::INFINITY; comps];
-        let mut hi = vec![f32::NEG_INFINITY; comps];
-        for row in values.chunks_exact(comps) {
-            for c in 0..comps {
-                lo[c] = lo[c].min(row[c]);
-                hi[c] = hi[c].max(row[c]);
+/// Output vertices of one triangle group: the wedge each comes from, the triangles over
+/// them, and with rebuilt normals the normal of each.
+struct Corners {
+    wedges: Vec<usize>,
+    tris: Vec<u32>,
+    rebuilt: Vec<glam::Vec3>,
+}
+
+/// The triangles of group `g` over output vertices numbered in first-use order.
+fn group_corners(m: &SkinnedMesh, g: usize, info: &PrimitiveInfo) -> Corners {
+    let group: Vec<usize> = (0..m.triangle_count())
+        .filter(|&t| m.triangle_group[t] as usize == g)
+        .collect();
+    let mut wedges: Vec<usize> = Vec::new();
+    let mut tris: Vec<u32> = Vec::new();
+    // Rebuilt normals (one per corner) split a wedge wherever the crease rule puts a hard
+    // edge; `rebuilt[i]` is the normal of output vertex `i`.
+    let mut rebuilt: Vec<glam::Vec3> = Vec::new();
+    if let Some(angle) = info.rebuilt_normals {
+        let corners: Vec<[u32; 3]> = group.iter().map(|&t| m.triangle_vertices(t)).collect();
+        let normals = Crease::new(&m.positions, &corners).normals(angle);
+        let mut local: HashMap<(u32, [u32; 3]), u32> = HashMap::new();
+        for (i, &t) in group.iter().enumerate() {
+            for (k, &w) in m.triangles[t].iter().enumerate() {
+                let n = normals[3 * i + k].as_vec3();
+                let key = (w, n.to_array().map(f32::to_bits));
+                let next = wedges.len() as u32;
+                let id = *local.entry(key).or_insert(next);
+                if id == next {
+                    wedges.push(w as usize);
+                    rebuilt.push(n);
+                }
+                tris.push(id);
             }
         }
-        let j = |v: Vec<f32>| Value::from(v.into_iter().map(|x| x as f64).collect::<Vec<_>>());
-        (Some(j(lo)), Some(j(hi)))
     } else {
-        (None, None)
-    };
-    Pending {
-        bytes: floats(values),
-        count,
-        component_type: ComponentType::F32,
-        type_: match comps {
-            1 => Type::Scalar,
-            2 => Type::Vec2,
-            3 => Type::Vec3,
-            4 => Type::Vec4,
-            9 => Type::Mat3,
-            16 => Type::Mat4,
-            _ => Type::Vec4,
-        },
-        normalized: false,
-        min,
-        max,
-        indices: false,
+        let mut local = vec![u32::MAX; m.wedge_vertex.len()];
+        for &t in &group {
+            for &w in &m.triangles[t] {
+                let w = w as usize;
+                if local[w] == u32::MAX {
+                    local[w] = wedges.len() as u32;
+                    wedges.push(w);
+                }
+                tris.push(local[w]);
+            }
+        }
     }
+    Corners {
+        wedges,
+        tris,
+        rebuilt,
+    }
+}
+
+/// Appends a stream; returns its index among the new streams.
+pub(crate) fn push_stream(streams: &mut Vec<Stream>, s: Stream) -> usize {
+    streams.push(s);
+    streams.len() - 1
+}
+
+/// A new vertex attribute stream (f32, on an array buffer view).
+fn vertex_floats(values: Vec<f32>, comps: usize, with_bounds: bool) -> Stream {
+    let s = Stream::floats(&values, comps, Some(Target::ArrayBuffer));
+    if with_bounds {
+        let (lo, hi) = float_bounds(&values, comps);
+        s.bounds(lo, hi)
+    } else {
+        s
+    }
+}
+
+/// Builds the vertex data of primitive `info` (group `g`) from a replacement mesh. Returns
+/// `None` when the group has no triangles left.
+fn build_primitive(
+    part: &Part,
+    m: &SkinnedMesh,
+    g: usize,
+    info: &PrimitiveInfo,
+    streams: &mut Vec<Stream>,
+    warn: &mut Vec<String>,
+) -> Option<Built> {
+    let corners = group_corners(m, g, info);
+    if corners.tris.is_empty() {
+        return None;
+    }
+    let mut attributes = Vec::new();
+    let pos: Vec<f32> = corners
+        .wedges
+        .iter()
+        .flat_map(|&w| {
+            let p = m.positions[m.wedge_vertex[w] as usize];
+            [p.x as f32, p.y as f32, p.z as f32]
+        })
+        .collect();
+    attributes.push((
+        Semantic::Positions,
+        push_stream(streams, vertex_floats(pos, 3, true)),
+    ));
+    let (targets, zero_normals) =
+        attribute_streams(part, m, info, &corners, streams, &mut attributes);
+    if zero_normals > 0 {
+        warn.push(format!(
+            "mesh {} '{}', primitive {}: {zero_normals} zero-length normals written as +Z",
+            part.mesh_index, part.name, info.primitive
+        ));
+    }
+    if let (PartKind::Skinned { .. }, Some(fmt)) = (&part.kind, info.weight_format) {
+        let joints_u16 = info.joints_u16 || m.bone_count > 256;
+        skin_streams(
+            m,
+            fmt,
+            joints_u16,
+            &corners.wedges,
+            streams,
+            &mut attributes,
+        );
+    }
+    let indices = push_stream(streams, index_stream(&corners.tris, corners.wedges.len()));
+    Some(Built {
+        attributes,
+        indices,
+        targets,
+        triangles: corners.tris.len() / 3,
+    })
+}
+
+/// The streams of the part's attribute columns present in the primitive, in column order:
+/// vertex attributes go to `attributes`, morph deltas to the returned targets (position,
+/// normal, tangent accessor of each). Also returns the number of zero-length normals.
+fn attribute_streams(
+    part: &Part,
+    m: &SkinnedMesh,
+    info: &PrimitiveInfo,
+    corners: &Corners,
+    streams: &mut Vec<Stream>,
+    attributes: &mut Vec<(Semantic, usize)>,
+) -> (Vec<[Option<usize>; 3]>, usize) {
+    let mut targets: Vec<[Option<usize>; 3]> = Vec::new();
+    let mut zero_normals = 0usize;
+    for (c, col) in part.layout.columns.iter().enumerate() {
+        if !info.present[c] {
+            continue;
+        }
+        let (vals, comps) = column_values(m, col, info.components[c], corners, &mut zero_normals);
+        let is_morph_pos = matches!(col.kind, AttributeKind::MorphPosition(_));
+        let acc = push_stream(streams, vertex_floats(vals, comps, is_morph_pos));
+        let mut target_slot = |t: usize, k: usize| {
+            if targets.len() <= t {
+                targets.resize(t + 1, [None; 3]);
+            }
+            targets[t][k] = Some(acc);
+        };
+        match &col.kind {
+            AttributeKind::Normal => attributes.push((Semantic::Normals, acc)),
+            AttributeKind::Tangent => attributes.push((Semantic::Tangents, acc)),
+            AttributeKind::TexCoord(i) => attributes.push((Semantic::TexCoords(*i), acc)),
+            AttributeKind::Color(i) => attributes.push((Semantic::Colors(*i), acc)),
+            AttributeKind::Custom(s) => attributes.push((Semantic::Extras(s.clone()), acc)),
+            AttributeKind::MorphPosition(t) => target_slot(*t, 0),
+            AttributeKind::MorphNormal(t) => target_slot(*t, 1),
+            AttributeKind::MorphTangent(t) => target_slot(*t, 2),
+        }
+    }
+    (targets, zero_normals)
+}
+
+/// One attribute column unpacked for every output vertex, and its component count:
+/// normals renormalised (+Z when zero, counted in `zero_normals`), tangent xyz renormalised
+/// (+X when zero) with w = ±1, colours clamped to [0, 1] with the input's 3 or 4 components,
+/// everything else as stored.
+fn column_values(
+    m: &SkinnedMesh,
+    col: &AttributeColumn,
+    components: usize,
+    corners: &Corners,
+    zero_normals: &mut usize,
+) -> (Vec<f32>, usize) {
+    let wedges = &corners.wedges;
+    let row = |w: usize| &m.attributes.row(w)[col.offset..col.offset + col.width];
+    let mut vals: Vec<f32> = Vec::with_capacity(wedges.len() * col.width);
+    let comps;
+    match &col.kind {
+        AttributeKind::Normal => {
+            comps = 3;
+            for (i, &w) in wedges.iter().enumerate() {
+                let r = row(w);
+                let v = match corners.rebuilt.get(i) {
+                    Some(&n) => n,
+                    None => glam::Vec3::new(r[0], r[1], r[2]),
+                };
+                let u = v.normalize_or_zero();
+                if u == glam::Vec3::ZERO {
+                    *zero_normals += 1;
+                }
+                let u = if u == glam::Vec3::ZERO {
+                    glam::Vec3::Z
+                } else {
+                    u
+                };
+                vals.extend([u.x, u.y, u.z]);
+            }
+        }
+        AttributeKind::Tangent => {
+            comps = 4;
+            for &w in wedges {
+                let r = row(w);
+                let u = glam::Vec3::new(r[0], r[1], r[2]).normalize_or_zero();
+                let u = if u == glam::Vec3::ZERO {
+                    glam::Vec3::X
+                } else {
+                    u
+                };
+                vals.extend([u.x, u.y, u.z, if r[3] < 0.0 { -1.0 } else { 1.0 }]);
+            }
+        }
+        AttributeKind::Color(_) => {
+            comps = components.clamp(3, 4);
+            for &w in wedges {
+                vals.extend(row(w)[..comps].iter().map(|x| x.clamp(0.0, 1.0)));
+            }
+        }
+        _ => {
+            comps = col.width;
+            for &w in wedges {
+                vals.extend_from_slice(row(w));
+            }
+        }
+    }
+    (vals, comps)
+}
+
+/// `JOINTS_n`/`WEIGHTS_n` of the output vertices (`wedges`): one set, or two when some vertex
+/// has more than 4 influences; joints u16 or u8; weights sorted by weight, stored as `fmt`,
+/// quantised so that normalised ones sum exactly to 255 / 65535.
+pub(crate) fn skin_streams(
+    m: &SkinnedMesh,
+    fmt: WeightFormat,
+    joints_u16: bool,
+    wedges: &[usize],
+    streams: &mut Vec<Stream>,
+    attributes: &mut Vec<(Semantic, usize)>,
+) {
+    let n = wedges.len();
+    let max_inf = wedges
+        .iter()
+        .map(|&w| m.influences[m.wedge_vertex[w] as usize].len())
+        .max()
+        .unwrap_or(0);
+    let sets = if max_inf > 4 { 2 } else { 1 };
+    let (joints, mut wbytes) = skin_slots(m, wedges, fmt, sets);
+    for s in 0..sets {
+        let jb: Vec<u8> = if joints_u16 {
+            joints[s]
+                .iter()
+                .flat_map(|&j| (j as u16).to_le_bytes())
+                .collect()
+        } else {
+            joints[s].iter().map(|&j| j as u8).collect()
+        };
+        let jct = if joints_u16 {
+            ComponentType::U16
+        } else {
+            ComponentType::U8
+        };
+        let ja = Stream::new(jb, n, jct, Type::Vec4, Some(Target::ArrayBuffer));
+        let ja = push_stream(streams, ja);
+        let wct = match fmt {
+            WeightFormat::Float => ComponentType::F32,
+            WeightFormat::U8 => ComponentType::U8,
+            WeightFormat::U16 => ComponentType::U16,
+        };
+        let mut wa = Stream::new(
+            std::mem::take(&mut wbytes[s]),
+            n,
+            wct,
+            Type::Vec4,
+            Some(Target::ArrayBuffer),
+        );
+        wa.normalized = fmt != WeightFormat::Float;
+        let wa = push_stream(streams, wa);
+        attributes.push((Semantic::Joints(s as u32), ja));
+        attributes.push((Semantic::Weights(s as u32), wa));
+    }
+}
+
+/// Per set of 4 slots, the joint indices and the weight bytes of every output vertex.
+fn skin_slots(
+    m: &SkinnedMesh,
+    wedges: &[usize],
+    fmt: WeightFormat,
+    sets: usize,
+) -> (Vec<Vec<u32>>, Vec<Vec<u8>>) {
+    let n = wedges.len();
+    let slots = 4 * sets;
+    let mut joints: Vec<Vec<u32>> = vec![Vec::with_capacity(n * 4); sets];
+    let mut wbytes: Vec<Vec<u8>> = vec![Vec::with_capacity(n * 16); sets];
+    for &w in wedges {
+        let inf = &m.influences[m.wedge_vertex[w] as usize].0;
+        match fmt.quantum() {
+            Some(q) => {
+                for (s, (j, u)) in quantize_weights(inf, q, slots).into_iter().enumerate() {
+                    joints[s / 4].push(j);
+                    if q == 255 {
+                        wbytes[s / 4].push(u as u8);
+                    } else {
+                        wbytes[s / 4].extend((u as u16).to_le_bytes());
+                    }
+                }
+            }
+            None => {
+                for (s, (j, x)) in float_weights(inf, slots).into_iter().enumerate() {
+                    joints[s / 4].push(j);
+                    wbytes[s / 4].extend(x.to_le_bytes());
+                }
+            }
+        }
+    }
+    (joints, wbytes)
+}
+
+/// The index stream of `tris` over `vertices` output vertices: u16 when every index fits
+/// below 65535 (the primitive-restart value, which glTF forbids as an index), else u32.
+pub(crate) fn index_stream(tris: &[u32], vertices: usize) -> Stream {
+    let (ct, bytes) = if vertices <= 65535 {
+        (
+            ComponentType::U16,
+            tris.iter()
+                .flat_map(|&i| (i as u16).to_le_bytes())
+                .collect(),
+        )
+    } else {
+        (
+            ComponentType::U32,
+            tris.iter().flat_map(|&i| i.to_le_bytes()).collect(),
+        )
+    };
+    Stream::new(
+        bytes,
+        tris.len(),
+        ct,
+        Type::Scalar,
+        Some(Target::ElementArrayBuffer),
+    )
+}
+
+/// The first vertex with more influences than [`MAX_EXPORT_INFLUENCES`], and how many.
+pub(crate) fn over_influence_limit(m: &SkinnedMesh) -> Option<(usize, usize)> {
+    m.influences
+        .iter()
+        .enumerate()
+        .find(|(_, i)| i.len() > MAX_EXPORT_INFLUENCES)
+        .map(|(v, i)| (v, i.len()))
 }
 
 fn check_replacement(part: &Part, m: &SkinnedMesh, idx: usize) -> KResult<()> {
@@ -172,287 +488,13 @@ fn check_replacement(part: &Part, m: &SkinnedMesh, idx: usize) -> KResult<()> {
         )));
     }
     if !part.is_rigid() {
-        if let Some((v, inf)) = m
-            .influences
-            .iter()
-            .enumerate()
-            .find(|(_, i)| i.len() > MAX_EXPORT_INFLUENCES)
-        {
+        if let Some((v, count)) = over_influence_limit(m) {
             return Err(ErrorKind::Output(format!(
-                "{ctx}: vertex {v} has {} influences; glTF export supports at most {MAX_EXPORT_INFLUENCES} (JOINTS_0/JOINTS_1), simplify with max_influences <= 8",
-                inf.len()
+                "{ctx}: vertex {v} has {count} influences; glTF export supports at most {MAX_EXPORT_INFLUENCES} (JOINTS_0/JOINTS_1), simplify with max_influences <= 8"
             )));
         }
     }
     Ok(())
-}
-
-/// Builds the vertex data of primitive `info` (group `g`) from a replacement mesh. Returns
-/// `None` when the group has no triangles left.
-fn build_primitive(
-    part: &Part,
-    m: &SkinnedMesh,
-    g: usize,
-    info: &PrimitiveInfo,
-    pending: &mut Vec<Pending>,
-    warn: &mut Vec<String>,
-) -> Option<Built> {
-    let group: Vec<usize> = (0..m.triangle_count())
-        .filter(|&t| m.triangle_group[t] as usize == g)
-        .collect();
-    let mut wedges: Vec<usize> = Vec::new();
-    let mut tris: Vec<u32> = Vec::new();
-    // Rebuilt normals (one per corner) split a wedge wherever the crease rule puts a hard
-    // edge; `rebuilt[i]` is the normal of output vertex `i`.
-    let mut rebuilt: Vec<glam::Vec3> = Vec::new();
-    if let Some(angle) = info.rebuilt_normals {
-        let corners: Vec<[u32; 3]> = group.iter().map(|&t| m.triangle_vertices(t)).collect();
-        let normals = Crease::new(&m.positions, &corners).normals(angle);
-        let mut local: HashMap<(u32, [u32; 3]), u32> = HashMap::new();
-        for (i, &t) in group.iter().enumerate() {
-            for (k, &w) in m.triangles[t].iter().enumerate() {
-                let n = normals[3 * i + k].as_vec3();
-                let key = (w, n.to_array().map(f32::to_bits));
-                let next = wedges.len() as u32;
-                let id = *local.entry(key).or_insert(next);
-                if id == next {
-                    wedges.push(w as usize);
-                    rebuilt.push(n);
-                }
-                tris.push(id);
-            }
-        }
-    } else {
-        let mut local = vec![u32::MAX; m.wedge_vertex.len()];
-        for &t in &group {
-            for &w in &m.triangles[t] {
-                let w = w as usize;
-                if local[w] == u32::MAX {
-                    local[w] = wedges.len() as u32;
-                    wedges.push(w);
-                }
-                tris.push(local[w]);
-            }
-        }
-    }
-    if tris.is_empty() {
-        return None;
-    }
-    let mut push = |p: Pending| {
-        pending.push(p);
-        pending.len() - 1
-    };
-    let n = wedges.len();
-    let mut attributes = Vec::new();
-    let pos: Vec<f32> = wedges
-        .iter()
-        .flat_map(|&w| {
-            let p = m.positions[m.wedge_vertex[w] as usize];
-            [p.x as f32, p.y as f32, p.z as f32]
-        })
-        .collect();
-    attributes.push((Semantic::Positions, push(float_pending(pos, 3, true))));
-
-    let mut targets: Vec<[Option<usize>; 3]> = Vec::new();
-    let mut zero_normals = 0usize;
-    for (c, col) in part.layout.columns.iter().enumerate() {
-        if !info.present[c] {
-            continue;
-        }
-        let row = |w: usize| &m.attributes.row(w)[col.offset..col.offset + col.width];
-        let mut vals: Vec<f32> = Vec::with_capacity(n * col.width);
-        let comps;
-        match &col.kind {
-            AttributeKind::Normal => {
-                comps = 3;
-                for (i, &w) in wedges.iter().enumerate() {
-                    let r = row(w);
-                    let v = match rebuilt.get(i) {
-                        Some(&n) => n,
-                        None => glam::Vec3::new(r[0], r[1], r[2]),
-                    };
-                    let u = v.normalize_or_zero();
-                    if u == glam::Vec3::ZERO {
-                        zero_normals += 1;
-                    }
-                    let u = if u == glam::Vec3::ZERO {
-                        glam::Vec3::Z
-                    } else {
-                        u
-                    };
-                    vals.extend([u.x, u.y, u.z]);
-                }
-            }
-            AttributeKind::Tangent => {
-                comps = 4;
-                for &w in &wedges {
-                    let r = row(w);
-                    let u = glam::Vec3::new(r[0], r[1], r[2]).normalize_or_zero();
-                    let u = if u == glam::Vec3::ZERO {
-                        glam::Vec3::X
-                    } else {
-                        u
-                    };
-                    vals.extend([u.x, u.y, u.z, if r[3] < 0.0 { -1.0 } else { 1.0 }]);
-                }
-            }
-            AttributeKind::Color(_) => {
-                comps = info.components[c].clamp(3, 4);
-                for &w in &wedges {
-                    vals.extend(row(w)[..comps].iter().map(|x| x.clamp(0.0, 1.0)));
-                }
-            }
-            _ => {
-                comps = col.width;
-                for &w in &wedges {
-                    vals.extend_from_slice(row(w));
-                }
-            }
-        }
-        let is_morph_pos = matches!(col.kind, AttributeKind::MorphPosition(_));
-        let acc = push(float_pending(vals, comps, is_morph_pos));
-        let mut target_slot = |t: usize, k: usize| {
-            if targets.len() <= t {
-                targets.resize(t + 1, [None; 3]);
-            }
-            targets[t][k] = Some(acc);
-        };
-        match &col.kind {
-            AttributeKind::Normal => attributes.push((Semantic::Normals, acc)),
-            AttributeKind::Tangent => attributes.push((Semantic::Tangents, acc)),
-            AttributeKind::TexCoord(i) => attributes.push((Semantic::TexCoords(*i), acc)),
-            AttributeKind::Color(i) => attributes.push((Semantic::Colors(*i), acc)),
-            AttributeKind::Custom(s) => attributes.push((Semantic::Extras(s.clone()), acc)),
-            AttributeKind::MorphPosition(t) => target_slot(*t, 0),
-            AttributeKind::MorphNormal(t) => target_slot(*t, 1),
-            AttributeKind::MorphTangent(t) => target_slot(*t, 2),
-        }
-    }
-    if zero_normals > 0 {
-        warn.push(format!(
-            "mesh {} '{}', primitive {}: {zero_normals} zero-length normals written as +Z",
-            part.mesh_index, part.name, info.primitive
-        ));
-    }
-
-    if let (PartKind::Skinned { .. }, Some(fmt)) = (&part.kind, info.weight_format) {
-        let max_inf = wedges
-            .iter()
-            .map(|&w| m.influences[m.wedge_vertex[w] as usize].len())
-            .max()
-            .unwrap_or(0);
-        let sets = if max_inf > 4 { 2 } else { 1 };
-        let slots = 4 * sets;
-        let joints_u16 = info.joints_u16 || m.bone_count > 256;
-        let mut joints: Vec<Vec<u32>> = vec![Vec::with_capacity(n * 4); sets];
-        let mut wbytes: Vec<Vec<u8>> = vec![Vec::with_capacity(n * 16); sets];
-        for &w in &wedges {
-            let inf = &m.influences[m.wedge_vertex[w] as usize].0;
-            match fmt.quantum() {
-                Some(q) => {
-                    for (s, (j, u)) in quantize_weights(inf, q, slots).into_iter().enumerate() {
-                        joints[s / 4].push(j);
-                        if q == 255 {
-                            wbytes[s / 4].push(u as u8);
-                        } else {
-                            wbytes[s / 4].extend((u as u16).to_le_bytes());
-                        }
-                    }
-                }
-                None => {
-                    for (s, (j, x)) in float_weights(inf, slots).into_iter().enumerate() {
-                        joints[s / 4].push(j);
-                        wbytes[s / 4].extend(x.to_le_bytes());
-                    }
-                }
-            }
-        }
-        for s in 0..sets {
-            let jb: Vec<u8> = if joints_u16 {
-                joints[s]
-                    .iter()
-                    .flat_map(|&j| (j as u16).to_le_bytes())
-                    .collect()
-            } else {
-                joints[s].iter().map(|&j| j as u8).collect()
-            };
-            let ja = push(Pending {
-                bytes: jb,
-                count: n,
-                component_type: if joints_u16 {
-                    ComponentType::U16
-                } else {
-                    ComponentType::U8
-                },
-                type_: Type::Vec4,
-                normalized: false,
-                min: None,
-                max: None,
-                indices: false,
-            });
-            let wa = push(Pending {
-                bytes: std::mem::take(&mut wbytes[s]),
-                count: n,
-                component_type: match fmt {
-                    WeightFormat::Float => ComponentType::F32,
-                    WeightFormat::U8 => ComponentType::U8,
-                    WeightFormat::U16 => ComponentType::U16,
-                },
-                type_: Type::Vec4,
-                normalized: fmt != WeightFormat::Float,
-                min: None,
-                max: None,
-                indices: false,
-            });
-            attributes.push((Semantic::Joints(s as u32), ja));
-            attributes.push((Semantic::Weights(s as u32), wa));
-        }
-    }
-
-    // 65535 is the primitive-restart value, which glTF forbids as an index.
-    let (ct, bytes) = if n <= 65535 {
-        (
-            ComponentType::U16,
-            tris.iter()
-                .flat_map(|&i| (i as u16).to_le_bytes())
-                .collect(),
-        )
-    } else {
-        (
-            ComponentType::U32,
-            tris.iter().flat_map(|&i| i.to_le_bytes()).collect(),
-        )
-    };
-    let indices = push(Pending {
-        bytes,
-        count: tris.len(),
-        component_type: ct,
-        type_: Type::Scalar,
-        normalized: false,
-        min: None,
-        max: None,
-        indices: true,
-    });
-    Some(Built {
-        attributes,
-        indices,
-        targets,
-        triangles: tris.len() / 3,
-    })
-}
-
-fn same_file(a: &Path, b: &Path) -> bool {
-    fn canon(p: &Path) -> Option<PathBuf> {
-        if let Ok(c) = p.canonicalize() {
-            return Some(c);
-        }
-        let parent = match p.parent() {
-            Some(x) if !x.as_os_str().is_empty() => x.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        Some(parent.canonicalize().ok()?.join(p.file_name()?))
-    }
-    a == b || matches!((canon(a), canon(b)), (Some(x), Some(y)) if x == y)
 }
 
 /// Accessor indices referenced from the JSON of an extension (`EXT_mesh_gpu_instancing`
@@ -503,15 +545,7 @@ pub fn save(
 }
 
 fn check_output(asset: &Asset, path: &Path) -> KResult<()> {
-    for src in &asset.doc.sources {
-        if same_file(src, path) {
-            return Err(ErrorKind::Output(format!(
-                "the output is the input file {} (refusing to overwrite an input)",
-                src.display()
-            )));
-        }
-    }
-    Ok(())
+    check_not_input(path, &asset.doc.sources)
 }
 
 impl Asset {
@@ -523,27 +557,64 @@ impl Asset {
     }
 }
 
+/// [`save`]'s steps: rebuild the replaced primitives, find the old data still referenced,
+/// lay out old and new data in one buffer, renumber every reference, embed external
+/// images, write.
 fn save_inner(
     asset: &Asset,
     replacements: &[(usize, &SkinnedMesh)],
     path: &Path,
 ) -> KResult<SaveReport> {
-    check_output(asset, path)?;
-    if path
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("gltf"))
-    {
-        return Err(ErrorKind::Output(
-            "the output is always a binary .glb; give it a .glb name".into(),
-        ));
-    }
+    let output = GlbOutput::new(path, &asset.doc.sources)?;
     let mut report = SaveReport::default();
     let doc = &asset.doc;
     let mut root = doc.root.clone();
+    let rebuilt = rebuild_parts(asset, replacements, &mut report)?;
+    let replaced: HashSet<(usize, usize)> = rebuilt
+        .news
+        .iter()
+        .map(|n| (n.mesh, n.primitive))
+        .chain(rebuilt.removed.iter().copied())
+        .collect();
+    let keep_all = keeps_all_data(&root, &mut report);
+    let (live_acc, live_view) = live_data(&mut root, &replaced, keep_all);
+    let mut bin = BinBuilder::default();
+    let map = Renumbering {
+        view: copy_live_views(doc, &root, &live_view, &mut bin)?,
+        accessor: renumbered(&live_acc),
+    };
+    copy_live_accessors(&root, &live_acc, &map, &mut bin);
+    let first_new = bin.accessors.len();
+    for s in rebuilt.streams {
+        bin.push(s);
+    }
+    rewrite_meshes(
+        &mut root,
+        &rebuilt.news,
+        &rebuilt.removed,
+        &replaced,
+        first_new,
+        &map,
+    );
+    rewrite_other_references(&mut root, &map);
+    embed_images(doc, &mut root, &map, &mut bin, &mut report);
+    drop_decompressed_extensions(&mut root);
+    root.accessors = std::mem::take(&mut bin.accessors);
+    root.buffer_views = std::mem::take(&mut bin.views);
+    root.buffers = bin.buffers();
+    let json = document_json(&root)?;
+    report.bytes = output.write_glb(&json, &bin.data)?;
+    Ok(report)
+}
+
+/// Checks every replacement and rebuilds the primitives of its part.
+fn rebuild_parts(
+    asset: &Asset,
+    replacements: &[(usize, &SkinnedMesh)],
+    report: &mut SaveReport,
+) -> KResult<Rebuilt> {
     let mut seen = HashSet::new();
-    let mut pending: Vec<Pending> = Vec::new();
-    let mut news: Vec<NewPrimitive> = Vec::new();
-    let mut removed: Vec<(usize, usize)> = Vec::new();
+    let mut out = Rebuilt::default();
     for &(pi, mesh) in replacements {
         let part = asset.parts.get(pi).ok_or_else(|| {
             ErrorKind::BadReplacement(format!(
@@ -558,10 +629,10 @@ fn save_inner(
         }
         check_replacement(part, mesh, pi)?;
         for (g, info) in part.primitives.iter().enumerate() {
-            match build_primitive(part, mesh, g, info, &mut pending, &mut report.warnings) {
+            match build_primitive(part, mesh, g, info, &mut out.streams, &mut report.warnings) {
                 Some(b) => {
                     report.replaced_triangles += b.triangles;
-                    news.push(NewPrimitive {
+                    out.news.push(NewPrimitive {
                         mesh: part.mesh_index,
                         primitive: info.primitive,
                         attributes: b.attributes,
@@ -574,12 +645,13 @@ fn save_inner(
                         "mesh {} '{}', primitive {}: no triangles left, the primitive is removed",
                         part.mesh_index, part.name, info.primitive
                     ));
-                    removed.push((part.mesh_index, info.primitive));
+                    out.removed.push((part.mesh_index, info.primitive));
                 }
             }
         }
         let left = part.primitives.len()
-            - removed
+            - out
+                .removed
                 .iter()
                 .filter(|(m, _)| *m == part.mesh_index)
                 .count();
@@ -590,12 +662,12 @@ fn save_inner(
             )));
         }
     }
-    let replaced: HashSet<(usize, usize)> = news
-        .iter()
-        .map(|n| (n.mesh, n.primitive))
-        .chain(removed.iter().copied())
-        .collect();
+    Ok(out)
+}
 
+/// True (with a warning) when the file uses an extension that may refer to accessors or
+/// buffer views by index, so that no old data may be dropped.
+fn keeps_all_data(root: &json::Root, report: &mut SaveReport) -> bool {
     let unknown: Vec<&String> = root
         .extensions_used
         .iter()
@@ -609,12 +681,18 @@ fn save_inner(
             unknown
         ));
     }
+    keep_all
+}
 
-    // Which old accessors and views are still referenced once the replaced primitives go.
-    let na = root.accessors.len();
-    let nv = root.buffer_views.len();
-    let mut live_acc = vec![keep_all; na];
-    let mut live_view = vec![keep_all; nv];
+/// Which old accessors and buffer views are still referenced once the replaced primitives
+/// go (all of them with `keep_all`).
+fn live_data(
+    root: &mut json::Root,
+    replaced: &HashSet<(usize, usize)>,
+    keep_all: bool,
+) -> (Vec<bool>, Vec<bool>) {
+    let mut live_acc = vec![keep_all; root.accessors.len()];
+    let mut live_view = vec![keep_all; root.buffer_views.len()];
     let mark = |i: usize, live: &mut Vec<bool>| {
         if let Some(x) = live.get_mut(i) {
             *x = true;
@@ -683,23 +761,46 @@ fn save_inner(
             mark(v.value(), &mut live_view);
         }
     }
+    (live_acc, live_view)
+}
 
-    // New numbering: live old items keep their order, new ones follow.
-    let acc_map: Vec<Option<usize>> = {
-        let mut next = 0;
-        live_acc
-            .iter()
-            .map(|&l| {
-                l.then(|| {
-                    next += 1;
-                    next - 1
-                })
+/// New numbers of old items: live ones keep their order, dropped ones have none.
+fn renumbered(live: &[bool]) -> Vec<Option<usize>> {
+    let mut next = 0;
+    live.iter()
+        .map(|&l| {
+            l.then(|| {
+                next += 1;
+                next - 1
             })
-            .collect()
-    };
-    let mut bin: Vec<u8> = Vec::new();
-    let mut views: Vec<json::buffer::View> = Vec::new();
-    let mut view_map: Vec<Option<usize>> = vec![None; nv];
+        })
+        .collect()
+}
+
+/// Old accessor and buffer view numbers to new ones.
+struct Renumbering {
+    accessor: Vec<Option<usize>>,
+    view: Vec<Option<usize>>,
+}
+
+impl Renumbering {
+    fn view(&self, v: Index<json::buffer::View>) -> Index<json::buffer::View> {
+        Index::new(self.view.get(v.value()).copied().flatten().unwrap_or(0) as u32)
+    }
+
+    fn accessor(&self, a: Index<json::Accessor>) -> Index<json::Accessor> {
+        Index::new(self.accessor.get(a.value()).copied().flatten().unwrap_or(0) as u32)
+    }
+}
+
+/// Copies the live old buffer views into the new buffer; returns their new numbers.
+fn copy_live_views(
+    doc: &Doc,
+    root: &json::Root,
+    live_view: &[bool],
+    bin: &mut BinBuilder,
+) -> KResult<Vec<Option<usize>>> {
+    let mut view_map: Vec<Option<usize>> = vec![None; live_view.len()];
     for (i, live) in live_view.iter().enumerate() {
         if !*live {
             continue;
@@ -707,130 +808,59 @@ fn save_inner(
         let bytes = doc.view_bytes(i)?;
         let old = &root.buffer_views[i];
         // Keep the old offset's residue mod 4 so accessors inside stay aligned.
-        let want = old.byte_offset.map(|o| o.0 as usize).unwrap_or(0) % 4;
-        while bin.len() % 4 != want {
-            bin.push(0);
-        }
+        bin.align(old.byte_offset.map(|o| o.0 as usize).unwrap_or(0) % 4);
         let mut v = old.clone();
         v.buffer = Index::new(0);
-        v.byte_offset = Some(USize64(bin.len() as u64));
+        v.byte_offset = Some(USize64(bin.data.len() as u64));
         v.byte_length = USize64(bytes.len() as u64);
         if let Some(e) = v.extensions.as_mut() {
             e.others.remove("EXT_meshopt_compression");
             e.others.remove("KHR_meshopt_compression");
         }
-        bin.extend_from_slice(bytes);
-        view_map[i] = Some(views.len());
-        views.push(v);
+        bin.data.extend_from_slice(bytes);
+        view_map[i] = Some(bin.views.len());
+        bin.views.push(v);
     }
-    let vmap = |v: Index<json::buffer::View>| -> Index<json::buffer::View> {
-        Index::new(view_map.get(v.value()).copied().flatten().unwrap_or(0) as u32)
-    };
-    let amap = |a: Index<json::Accessor>| -> Index<json::Accessor> {
-        Index::new(acc_map.get(a.value()).copied().flatten().unwrap_or(0) as u32)
-    };
-    let mut accessors: Vec<json::Accessor> = Vec::new();
+    Ok(view_map)
+}
+
+/// Copies the live old accessors, pointing at their views' new numbers.
+fn copy_live_accessors(
+    root: &json::Root,
+    live_acc: &[bool],
+    map: &Renumbering,
+    bin: &mut BinBuilder,
+) {
     for (i, acc) in root.accessors.iter().enumerate() {
         if !live_acc[i] {
             continue;
         }
         let mut a = acc.clone();
-        a.buffer_view = a.buffer_view.map(vmap);
+        a.buffer_view = a.buffer_view.map(|v| map.view(v));
         if let Some(s) = a.sparse.as_mut() {
-            s.indices.buffer_view = vmap(s.indices.buffer_view);
-            s.values.buffer_view = vmap(s.values.buffer_view);
+            s.indices.buffer_view = map.view(s.indices.buffer_view);
+            s.values.buffer_view = map.view(s.values.buffer_view);
         }
-        accessors.push(a);
+        bin.accessors.push(a);
     }
-    let first_new = accessors.len();
-    for p in pending {
-        while bin.len() % 4 != 0 {
-            bin.push(0);
-        }
-        let elem = p.component_type.size() * p.type_.multiplicity();
-        views.push(json::buffer::View {
-            buffer: Index::new(0),
-            byte_length: USize64(p.bytes.len() as u64),
-            byte_offset: Some(USize64(bin.len() as u64)),
-            byte_stride: (!p.indices).then_some(json::buffer::Stride(elem)),
-            name: None,
-            target: Some(Checked::Valid(if p.indices {
-                Target::ElementArrayBuffer
-            } else {
-                Target::ArrayBuffer
-            })),
-            extensions: None,
-            extras: Default::default(),
-        });
-        bin.extend_from_slice(&p.bytes);
-        accessors.push(json::Accessor {
-            buffer_view: Some(Index::new((views.len() - 1) as u32)),
-            byte_offset: None,
-            count: USize64(p.count as u64),
-            component_type: Checked::Valid(GenericComponentType(p.component_type)),
-            extensions: None,
-            extras: Default::default(),
-            type_: Checked::Valid(p.type_),
-            min: p.min,
-            max: p.max,
-            name: None,
-            normalized: p.normalized,
-            sparse: None,
-        });
-    }
+}
 
-    // Rewrite references.
+/// Points rebuilt primitives at their new accessors, renumbers the kept ones, and removes
+/// the primitives left without triangles.
+fn rewrite_meshes(
+    root: &mut json::Root,
+    news: &[NewPrimitive],
+    removed: &[(usize, usize)],
+    replaced: &HashSet<(usize, usize)>,
+    first_new: usize,
+    map: &Renumbering,
+) {
     for (m, mesh) in root.meshes.iter_mut().enumerate() {
         for (p, prim) in mesh.primitives.iter_mut().enumerate() {
             if let Some(np) = news.iter().find(|n| n.mesh == m && n.primitive == p) {
-                let na = |i: usize| Index::new((first_new + i) as u32);
-                prim.attributes = np
-                    .attributes
-                    .iter()
-                    .map(|(s, a)| (Checked::Valid(s.clone()), na(*a)))
-                    .collect::<BTreeMap<_, _>>();
-                prim.indices = Some(na(np.indices));
-                prim.mode = Checked::Valid(Mode::Triangles);
-                let old_targets = prim.targets.as_ref().map(Vec::len).unwrap_or(0);
-                if old_targets > 0 || !np.targets.is_empty() {
-                    let count = old_targets.max(np.targets.len());
-                    prim.targets = Some(
-                        (0..count)
-                            .map(|t| {
-                                let s = np.targets.get(t).copied().unwrap_or([None; 3]);
-                                MorphTarget {
-                                    positions: s[0].map(na),
-                                    normals: s[1].map(na),
-                                    tangents: s[2].map(na),
-                                }
-                            })
-                            .collect(),
-                    );
-                }
-                if let Some(e) = prim.extensions.as_mut() {
-                    e.others.remove("KHR_draco_mesh_compression");
-                }
+                set_rebuilt(prim, np, first_new);
             } else if !replaced.contains(&(m, p)) {
-                prim.attributes = std::mem::take(&mut prim.attributes)
-                    .into_iter()
-                    .map(|(s, a)| (s, amap(a)))
-                    .collect();
-                prim.indices = prim.indices.map(amap);
-                for t in prim.targets.iter_mut().flatten() {
-                    t.positions = t.positions.map(amap);
-                    t.normals = t.normals.map(amap);
-                    t.tangents = t.tangents.map(amap);
-                }
-                if let Some(Value::Object(d)) = prim
-                    .extensions
-                    .as_mut()
-                    .and_then(|e| e.others.get_mut("KHR_draco_mesh_compression"))
-                {
-                    if let Some(v) = d.get("bufferView").and_then(Value::as_u64) {
-                        let n = view_map.get(v as usize).copied().flatten().unwrap_or(0);
-                        d.insert("bufferView".into(), Value::from(n as u64));
-                    }
-                }
+                renumber_primitive(prim, map);
             }
         }
         let mut p = mesh.primitives.len();
@@ -841,20 +871,89 @@ fn save_inner(
             }
         }
     }
+}
+
+/// Gives `prim` the accessors of its rebuilt data (new accessor `i` is `first_new + i`).
+fn set_rebuilt(prim: &mut json::mesh::Primitive, np: &NewPrimitive, first_new: usize) {
+    let na = |i: usize| Index::new((first_new + i) as u32);
+    prim.attributes = np
+        .attributes
+        .iter()
+        .map(|(s, a)| (Checked::Valid(s.clone()), na(*a)))
+        .collect::<BTreeMap<_, _>>();
+    prim.indices = Some(na(np.indices));
+    prim.mode = Checked::Valid(Mode::Triangles);
+    let old_targets = prim.targets.as_ref().map(Vec::len).unwrap_or(0);
+    if old_targets > 0 || !np.targets.is_empty() {
+        let count = old_targets.max(np.targets.len());
+        prim.targets = Some(
+            (0..count)
+                .map(|t| {
+                    let s = np.targets.get(t).copied().unwrap_or([None; 3]);
+                    MorphTarget {
+                        positions: s[0].map(na),
+                        normals: s[1].map(na),
+                        tangents: s[2].map(na),
+                    }
+                })
+                .collect(),
+        );
+    }
+    if let Some(e) = prim.extensions.as_mut() {
+        e.others.remove("KHR_draco_mesh_compression");
+    }
+}
+
+/// Renumbers the references of a primitive that is kept as it was.
+fn renumber_primitive(prim: &mut json::mesh::Primitive, map: &Renumbering) {
+    prim.attributes = std::mem::take(&mut prim.attributes)
+        .into_iter()
+        .map(|(s, a)| (s, map.accessor(a)))
+        .collect();
+    prim.indices = prim.indices.map(|a| map.accessor(a));
+    for t in prim.targets.iter_mut().flatten() {
+        t.positions = t.positions.map(|a| map.accessor(a));
+        t.normals = t.normals.map(|a| map.accessor(a));
+        t.tangents = t.tangents.map(|a| map.accessor(a));
+    }
+    if let Some(Value::Object(d)) = prim
+        .extensions
+        .as_mut()
+        .and_then(|e| e.others.get_mut("KHR_draco_mesh_compression"))
+    {
+        if let Some(v) = d.get("bufferView").and_then(Value::as_u64) {
+            let n = map.view.get(v as usize).copied().flatten().unwrap_or(0);
+            d.insert("bufferView".into(), Value::from(n as u64));
+        }
+    }
+}
+
+/// Renumbers the accessors of skins, animations and instancing.
+fn rewrite_other_references(root: &mut json::Root, map: &Renumbering) {
     for s in root.skins.iter_mut() {
-        s.inverse_bind_matrices = s.inverse_bind_matrices.map(amap);
+        s.inverse_bind_matrices = s.inverse_bind_matrices.map(|a| map.accessor(a));
     }
     for a in root.animations.iter_mut() {
         for s in a.samplers.iter_mut() {
-            s.input = amap(s.input);
-            s.output = amap(s.output);
+            s.input = map.accessor(s.input);
+            s.output = map.accessor(s.output);
         }
     }
     for node in root.nodes.iter_mut() {
-        remap_instancing(node, &mut |i| acc_map.get(i).copied().flatten());
+        remap_instancing(node, &mut |i| map.accessor.get(i).copied().flatten());
     }
+}
+
+/// Renumbers the images' buffer views and embeds the external images that were read.
+fn embed_images(
+    doc: &Doc,
+    root: &mut json::Root,
+    map: &Renumbering,
+    bin: &mut BinBuilder,
+    report: &mut SaveReport,
+) {
     for (i, img) in root.images.iter_mut().enumerate() {
-        img.buffer_view = img.buffer_view.map(vmap);
+        img.buffer_view = img.buffer_view.map(|v| map.view(v));
         if let Some(ImageSource::External { path: src, bytes }) = doc.images.get(i) {
             match bytes {
                 Ok(bytes) => {
@@ -871,21 +970,8 @@ fn save_inner(
                         ));
                         continue;
                     };
-                    while bin.len() % 4 != 0 {
-                        bin.push(0);
-                    }
-                    views.push(json::buffer::View {
-                        buffer: Index::new(0),
-                        byte_length: USize64(bytes.len() as u64),
-                        byte_offset: Some(USize64(bin.len() as u64)),
-                        byte_stride: None,
-                        name: None,
-                        target: None,
-                        extensions: None,
-                        extras: Default::default(),
-                    });
-                    bin.extend_from_slice(bytes);
-                    img.buffer_view = Some(Index::new((views.len() - 1) as u32));
+                    let view = bin.view(bytes, None, None);
+                    img.buffer_view = Some(Index::new(view as u32));
                     img.mime_type = Some(json::image::MimeType(mime));
                     img.uri = None;
                 }
@@ -896,6 +982,11 @@ fn save_inner(
             }
         }
     }
+}
+
+/// Removes the compression extensions whose data was decompressed on reading (meshopt
+/// always, Draco when no kept primitive still uses it).
+fn drop_decompressed_extensions(root: &mut json::Root) {
     for list in [&mut root.extensions_used, &mut root.extensions_required] {
         list.retain(|e| e != "EXT_meshopt_compression" && e != "KHR_meshopt_compression");
     }
@@ -910,60 +1001,4 @@ fn save_inner(
         root.extensions_used
             .retain(|e| e != "KHR_draco_mesh_compression");
     }
-    root.accessors = accessors;
-    root.buffer_views = views;
-    while bin.len() % 4 != 0 {
-        bin.push(0);
-    }
-    root.buffers = if bin.is_empty() {
-        Vec::new()
-    } else {
-        vec![json::Buffer {
-            byte_length: USize64(bin.len() as u64),
-            name: None,
-            uri: None,
-            extensions: None,
-            extras: Default::default(),
-        }]
-    };
-    let json = serde_json::to_vec(&root).map_err(|e| match fmt_json_error(&e) {
-        ErrorKind::Json(m) | ErrorKind::Invalid(m) => {
-            ErrorKind::Output(format!("cannot serialise the document: {m}"))
-        }
-        other => other,
-    })?;
-    if json.len() as u64 + bin.len() as u64 + 64 > u32::MAX as u64 {
-        return Err(ErrorKind::Output(format!(
-            "the result ({} bytes) exceeds the 4 GiB limit of a .glb",
-            json.len() + bin.len()
-        )));
-    }
-    let glb = write_glb(&json, &bin);
-    report.bytes = glb.len();
-    write_atomically(path, &glb)?;
-    Ok(report)
-}
-
-pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> KResult<()> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| ErrorKind::Output("the output path has no file name".into()))?;
-    let tmp = path.with_file_name(format!(
-        ".{}.{}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| -> std::io::Result<()> {
-        use std::io::Write;
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        drop(f);
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(ErrorKind::Io(format!("cannot write: {e}")));
-    }
-    Ok(())
 }

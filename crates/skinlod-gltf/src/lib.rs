@@ -59,6 +59,7 @@ pub use anim::{
     PoseSource, SampledPoses,
 };
 pub use build::{model_clips, write_model, write_skinned, BuildOptions, BuildReport, PoseClip};
+pub use container::{write_atomic, Staged};
 pub use error::{ErrorKind, GltfError};
 pub use export::{save, SaveReport, MAX_EXPORT_INFLUENCES};
 pub use import::{
