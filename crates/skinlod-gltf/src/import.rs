@@ -409,6 +409,8 @@ struct PrimData {
     info: PrimitiveInfo,
 }
 
+/// Reads glTF mesh `m` as one part: its bone count, the attribute layout, every primitive,
+/// then the welded mesh over all of them.
 fn build_part(
     doc: &Doc,
     m: usize,
@@ -420,7 +422,67 @@ fn build_part(
     let root = &doc.root;
     let mesh = &root.meshes[m];
     let mesh_ctx = format!("mesh {m} '{name}'");
-    let bone_count = match kind {
+    let bone_count = part_bone_count(root, &kind, &mesh_ctx)?;
+    let layout = mesh_layout(root, mesh, &mesh_ctx)?;
+    let mut prims = Vec::with_capacity(mesh.primitives.len());
+    for (p, prim) in mesh.primitives.iter().enumerate() {
+        let ctx = format!("{mesh_ctx}, primitive {p}");
+        prims.push(read_primitive(
+            doc, prim, p, &ctx, &layout, &kind, warnings,
+        )?);
+    }
+    let mut welder = Welder::new(&layout, &kind, bone_count);
+    let mut infos = Vec::with_capacity(prims.len());
+    for (g, mut pd) in prims.into_iter().enumerate() {
+        let ctx = format!("{mesh_ctx}, primitive {}", pd.info.primitive);
+        let normal_col = layout
+            .columns
+            .iter()
+            .position(|c| c.kind == AttributeKind::Normal);
+        pd.info.rebuilt_normals = normal_col.and_then(|c| normal_rule(&pd, c, &layout, options));
+        let stats = welder.add_primitive(g, &pd, &ctx)?;
+        if stats.renormalised > 0 {
+            let (v, s) = stats.worst.unwrap_or((0, 1.0));
+            warnings.push(format!(
+                "{ctx}: {} vertices had skin weights not summing to 1 (worst: vertex {v}, sum {s}); renormalised",
+                stats.renormalised
+            ));
+        }
+        if stats.ignored_skin {
+            warnings.push(format!(
+                "{ctx}: has JOINTS/WEIGHTS but no node gives the mesh a skin; imported as rigid, the skin attributes are dropped on export"
+            ));
+        }
+        infos.push(pd.info);
+    }
+    let degenerate = welder.degenerate;
+    if degenerate > 0 {
+        warnings.push(format!(
+            "{mesh_ctx}: dropped {degenerate} {} degenerate after welding",
+            if degenerate == 1 {
+                "triangle that is"
+            } else {
+                "triangles that are"
+            }
+        ));
+    }
+    let skinned = welder.finish();
+    skinned
+        .validate()
+        .map_err(|e| ErrorKind::Invalid(format!("{mesh_ctx}: {e}")))?;
+    Ok(Part {
+        mesh_index: m,
+        name,
+        kind,
+        mesh: skinned,
+        layout,
+        primitives: infos,
+    })
+}
+
+/// The number of bones of a part: its skin's joints, or 1 for a rigid part.
+fn part_bone_count(root: &json::Root, kind: &PartKind, mesh_ctx: &str) -> KResult<usize> {
+    let bone_count = match *kind {
         PartKind::Skinned { skin, .. } => match root.skins.get(skin) {
             Some(s) => s.joints.len(),
             None => {
@@ -436,9 +498,12 @@ fn build_part(
             "{mesh_ctx}: its skin has an empty joints array"
         )));
     }
+    Ok(bone_count)
+}
 
-    // The layout is the sorted union over primitives, so that it does not depend on
-    // primitive order beyond what the data says.
+/// The attribute layout of a mesh: the sorted union of its primitives' columns, so that it
+/// does not depend on primitive order beyond what the data says.
+fn mesh_layout(root: &json::Root, mesh: &json::Mesh, mesh_ctx: &str) -> KResult<AttributeLayout> {
     let mut kinds: Vec<(AttributeKind, usize)> = Vec::new();
     for (p, prim) in mesh.primitives.iter().enumerate() {
         let ctx = format!("{mesh_ctx}, primitive {p}");
@@ -470,153 +535,166 @@ fn build_part(
         });
         layout.dim += w;
     }
+    Ok(layout)
+}
 
-    let mut prims = Vec::with_capacity(mesh.primitives.len());
-    for (p, prim) in mesh.primitives.iter().enumerate() {
-        let ctx = format!("{mesh_ctx}, primitive {p}");
-        prims.push(read_primitive(
-            doc, prim, p, &ctx, &layout, &kind, warnings,
-        )?);
+/// What welding one primitive found, for its warnings.
+#[derive(Default)]
+struct WeldStats {
+    /// Vertices whose weights did not sum to 1.
+    renormalised: usize,
+    /// The vertex whose weight sum was farthest from 1, and that sum.
+    worst: Option<(usize, f64)>,
+    /// A rigid part's primitive had skin attributes.
+    ignored_skin: bool,
+}
+
+/// The welded mesh of a part being built, primitive after primitive: glTF vertices with the
+/// same position and influences become one vertex, corners of one primitive with the same
+/// vertex and attribute row one wedge.
+struct Welder<'a> {
+    layout: &'a AttributeLayout,
+    kind: &'a PartKind,
+    bone_count: usize,
+    positions: Vec<DVec3>,
+    influences: Vec<Influences>,
+    wedge_vertex: Vec<u32>,
+    attr_values: Vec<f32>,
+    triangles: Vec<[u32; 3]>,
+    triangle_group: Vec<u32>,
+    vertex_of: HashMap<VertexKey, u32>,
+    wedge_of: HashMap<(u32, u32, Vec<u32>), u32>,
+    /// Triangles dropped because two corners welded into one vertex.
+    degenerate: usize,
+    /// Scratch attribute row.
+    row: Vec<f32>,
+}
+
+impl<'a> Welder<'a> {
+    fn new(layout: &'a AttributeLayout, kind: &'a PartKind, bone_count: usize) -> Welder<'a> {
+        Welder {
+            layout,
+            kind,
+            bone_count,
+            positions: Vec::new(),
+            influences: Vec::new(),
+            wedge_vertex: Vec::new(),
+            attr_values: Vec::new(),
+            triangles: Vec::new(),
+            triangle_group: Vec::new(),
+            vertex_of: HashMap::new(),
+            wedge_of: HashMap::new(),
+            degenerate: 0,
+            row: vec![0f32; layout.dim],
+        }
     }
 
-    let mut positions: Vec<DVec3> = Vec::new();
-    let mut influences: Vec<Influences> = Vec::new();
-    let mut wedge_vertex: Vec<u32> = Vec::new();
-    let mut attr_values: Vec<f32> = Vec::new();
-    let mut triangles: Vec<[u32; 3]> = Vec::new();
-    let mut triangle_group: Vec<u32> = Vec::new();
-    let mut vertex_of: HashMap<VertexKey, u32> = HashMap::new();
-    let mut wedge_of: HashMap<(u32, u32, Vec<u32>), u32> = HashMap::new();
-    let mut degenerate = 0usize;
-    let mut infos = Vec::with_capacity(prims.len());
-    let mut row = vec![0f32; layout.dim];
-
-    for (g, mut pd) in prims.into_iter().enumerate() {
-        let ctx = format!("{mesh_ctx}, primitive {}", pd.info.primitive);
-        let normal_col = layout
-            .columns
-            .iter()
-            .position(|c| c.kind == AttributeKind::Normal);
-        pd.info.rebuilt_normals = normal_col.and_then(|c| normal_rule(&pd, c, &layout, options));
-        let n = pd.positions.count;
-        let mut local: Vec<u32> = vec![u32::MAX; n];
-        let mut renormalised = 0usize;
-        let mut worst: Option<(usize, f64)> = None;
-        let mut ignored_skin = false;
+    /// Adds the triangles of primitive `pd` as triangle group `g`.
+    fn add_primitive(&mut self, g: usize, pd: &PrimData, ctx: &str) -> KResult<WeldStats> {
+        let mut local: Vec<u32> = vec![u32::MAX; pd.positions.count];
+        let mut stats = WeldStats::default();
         for tri in pd.corners.chunks_exact(3) {
             let mut w = [0u32; 3];
             for (c, &v) in tri.iter().enumerate() {
                 let v = v as usize;
                 if local[v] == u32::MAX {
-                    let p = pd.positions.get(v);
-                    let pos = DVec3::new(p[0], p[1], p[2]);
-                    if !pos.is_finite() {
-                        return Err(ErrorKind::BadPosition(format!(
-                            "{ctx}, vertex {v}: position ({}, {}, {}) is not finite",
-                            p[0], p[1], p[2]
-                        )));
-                    }
-                    let inf = match kind {
-                        PartKind::Skinned { .. } => {
-                            let (inf, sum) = vertex_influences(&pd.skin_sets, v, bone_count, &ctx)?;
-                            if (sum - 1.0).abs() > WEIGHT_SUM_WARN {
-                                renormalised += 1;
-                                if worst.is_none_or(|(_, s)| (s - 1.0).abs() < (sum - 1.0).abs()) {
-                                    worst = Some((v, sum));
-                                }
-                            }
-                            inf
-                        }
-                        PartKind::Rigid { .. } => {
-                            ignored_skin |= !pd.skin_sets.is_empty();
-                            Influences::rigid(0)
-                        }
-                    };
-                    let key = vertex_key(pos, &inf);
-                    let vid = *vertex_of.entry(key).or_insert_with(|| {
-                        positions.push(pos);
-                        influences.push(inf);
-                        (positions.len() - 1) as u32
-                    });
-                    row.iter_mut().for_each(|x| *x = 0.0);
-                    for (col, data) in &pd.columns {
-                        let column = &layout.columns[*col];
-                        let vals = data.get(v);
-                        for (i, &x) in vals.iter().enumerate().take(column.width) {
-                            row[column.offset + i] = x as f32;
-                        }
-                        if matches!(column.kind, AttributeKind::Color(_)) && vals.len() == 3 {
-                            row[column.offset + 3] = 1.0;
-                        }
-                        if pd.info.rebuilt_normals.is_some() && column.kind == AttributeKind::Normal
-                        {
-                            row[column.offset..column.offset + column.width].fill(0.0);
-                        }
-                    }
-                    let wkey = (g as u32, vid, row.iter().map(|x| x.to_bits()).collect());
-                    let wid = *wedge_of.entry(wkey).or_insert_with(|| {
-                        wedge_vertex.push(vid);
-                        attr_values.extend_from_slice(&row);
-                        (wedge_vertex.len() - 1) as u32
-                    });
-                    local[v] = wid;
+                    local[v] = self.add_vertex(g, pd, v, ctx, &mut stats)?;
                 }
                 w[c] = local[v];
             }
-            let [a, b, c] = w.map(|x| wedge_vertex[x as usize]);
+            let [a, b, c] = w.map(|x| self.wedge_vertex[x as usize]);
             if a == b || b == c || a == c {
-                degenerate += 1;
+                self.degenerate += 1;
                 continue;
             }
-            triangles.push(w);
-            triangle_group.push(g as u32);
+            self.triangles.push(w);
+            self.triangle_group.push(g as u32);
         }
-        if renormalised > 0 {
-            let (v, s) = worst.unwrap_or((0, 1.0));
-            warnings.push(format!(
-                "{ctx}: {renormalised} vertices had skin weights not summing to 1 (worst: vertex {v}, sum {s}); renormalised"
-            ));
-        }
-        if ignored_skin {
-            warnings.push(format!(
-                "{ctx}: has JOINTS/WEIGHTS but no node gives the mesh a skin; imported as rigid, the skin attributes are dropped on export"
-            ));
-        }
-        infos.push(pd.info);
+        Ok(stats)
     }
-    if degenerate > 0 {
-        warnings.push(format!(
-            "{mesh_ctx}: dropped {degenerate} {} degenerate after welding",
-            if degenerate == 1 {
-                "triangle that is"
-            } else {
-                "triangles that are"
+
+    /// The wedge of glTF vertex `v` of primitive `pd` (group `g`), added if new.
+    fn add_vertex(
+        &mut self,
+        g: usize,
+        pd: &PrimData,
+        v: usize,
+        ctx: &str,
+        stats: &mut WeldStats,
+    ) -> KResult<u32> {
+        let p = pd.positions.get(v);
+        let pos = DVec3::new(p[0], p[1], p[2]);
+        if !pos.is_finite() {
+            return Err(ErrorKind::BadPosition(format!(
+                "{ctx}, vertex {v}: position ({}, {}, {}) is not finite",
+                p[0], p[1], p[2]
+            )));
+        }
+        let inf = match self.kind {
+            PartKind::Skinned { .. } => {
+                let (inf, sum) = vertex_influences(&pd.skin_sets, v, self.bone_count, ctx)?;
+                if (sum - 1.0).abs() > WEIGHT_SUM_WARN {
+                    stats.renormalised += 1;
+                    if stats
+                        .worst
+                        .is_none_or(|(_, s)| (s - 1.0).abs() < (sum - 1.0).abs())
+                    {
+                        stats.worst = Some((v, sum));
+                    }
+                }
+                inf
             }
-        ));
+            PartKind::Rigid { .. } => {
+                stats.ignored_skin |= !pd.skin_sets.is_empty();
+                Influences::rigid(0)
+            }
+        };
+        let key = vertex_key(pos, &inf);
+        let (positions, influences) = (&mut self.positions, &mut self.influences);
+        let vid = *self.vertex_of.entry(key).or_insert_with(|| {
+            positions.push(pos);
+            influences.push(inf);
+            (positions.len() - 1) as u32
+        });
+        let row = &mut self.row;
+        row.iter_mut().for_each(|x| *x = 0.0);
+        for (col, data) in &pd.columns {
+            let column = &self.layout.columns[*col];
+            let vals = data.get(v);
+            for (i, &x) in vals.iter().enumerate().take(column.width) {
+                row[column.offset + i] = x as f32;
+            }
+            if matches!(column.kind, AttributeKind::Color(_)) && vals.len() == 3 {
+                row[column.offset + 3] = 1.0;
+            }
+            if pd.info.rebuilt_normals.is_some() && column.kind == AttributeKind::Normal {
+                row[column.offset..column.offset + column.width].fill(0.0);
+            }
+        }
+        let wkey = (g as u32, vid, row.iter().map(|x| x.to_bits()).collect());
+        let (wedge_vertex, attr_values) = (&mut self.wedge_vertex, &mut self.attr_values);
+        let wid = *self.wedge_of.entry(wkey).or_insert_with(|| {
+            wedge_vertex.push(vid);
+            attr_values.extend_from_slice(row);
+            (wedge_vertex.len() - 1) as u32
+        });
+        Ok(wid)
     }
-    let skinned = SkinnedMesh {
-        positions,
-        influences,
-        bone_count,
-        wedge_vertex,
-        attributes: Attributes {
-            dim: layout.dim,
-            values: attr_values,
-        },
-        triangles,
-        triangle_group,
-    };
-    skinned
-        .validate()
-        .map_err(|e| ErrorKind::Invalid(format!("{mesh_ctx}: {e}")))?;
-    Ok(Part {
-        mesh_index: m,
-        name,
-        kind,
-        mesh: skinned,
-        layout,
-        primitives: infos,
-    })
+
+    fn finish(self) -> SkinnedMesh {
+        SkinnedMesh {
+            positions: self.positions,
+            influences: self.influences,
+            bone_count: self.bone_count,
+            wedge_vertex: self.wedge_vertex,
+            attributes: Attributes {
+                dim: self.layout.dim,
+                values: self.attr_values,
+            },
+            triangles: self.triangles,
+            triangle_group: self.triangle_group,
+        }
+    }
 }
 
 /// The crease angle at which the primitive's normals are rebuilt on export, or `None` to
@@ -771,6 +849,8 @@ fn vertex_influences(
     Ok((norm, sum))
 }
 
+/// Reads one primitive: its triangles as corner lists, positions, the layout's columns it
+/// has and its skin attribute sets, every accessor checked.
 fn read_primitive(
     doc: &Doc,
     prim: &json::mesh::Primitive,
@@ -780,30 +860,7 @@ fn read_primitive(
     kind: &PartKind,
     warnings: &mut Vec<String>,
 ) -> KResult<PrimData> {
-    let mode = match prim.mode {
-        Checked::Valid(m) => m,
-        Checked::Invalid => {
-            return Err(ErrorKind::Invalid(format!("{ctx}: invalid primitive mode")))
-        }
-    };
-    if matches!(
-        mode,
-        Mode::Points | Mode::Lines | Mode::LineLoop | Mode::LineStrip
-    ) {
-        return Err(ErrorKind::NonTriangle(format!(
-            "{ctx}: mode {} ({mode:?}); only TRIANGLES, TRIANGLE_STRIP and TRIANGLE_FAN can be simplified",
-            mode.as_gl_enum()
-        )));
-    }
-    if prim
-        .extensions
-        .as_ref()
-        .is_some_and(|e| e.others.contains_key("KHR_draco_mesh_compression"))
-    {
-        warnings.push(format!(
-            "{ctx}: has a KHR_draco_mesh_compression fallback; the uncompressed data is used"
-        ));
-    }
+    let mode = triangle_mode(prim, ctx, warnings)?;
     let Some(pos_acc) = prim.attributes.get(&Checked::Valid(Semantic::Positions)) else {
         return Err(ErrorKind::Invalid(format!("{ctx}: no POSITION attribute")));
     };
@@ -834,6 +891,86 @@ fn read_primitive(
         columns.push((col, data));
     }
 
+    let (skin_sets, mut weight_format, joints_u16) = read_skin_sets(doc, prim, n, ctx)?;
+    match kind {
+        PartKind::Skinned { .. } if skin_sets.is_empty() => {
+            return Err(ErrorKind::Invalid(format!(
+                "{ctx}: the mesh is used with a skin but this primitive has no JOINTS_0/WEIGHTS_0"
+            )))
+        }
+        PartKind::Rigid { .. } => weight_format = None,
+        _ => {}
+    }
+    let indices = read_indices(doc, prim, n, ctx)?;
+    let corners = triangle_corners(mode, indices, ctx, warnings);
+    let info = PrimitiveInfo {
+        primitive: p,
+        present,
+        components,
+        weight_format,
+        joints_u16,
+        input_mode: mode.as_gl_enum(),
+        input_vertices: n,
+        input_triangles: corners.len() / 3,
+        rebuilt_normals: None,
+    };
+    Ok(PrimData {
+        positions,
+        columns,
+        skin_sets,
+        corners,
+        info,
+    })
+}
+
+/// The primitive's mode, refusing points and lines (and noting a Draco fallback, whose
+/// uncompressed data is what is read).
+fn triangle_mode(
+    prim: &json::mesh::Primitive,
+    ctx: &str,
+    warnings: &mut Vec<String>,
+) -> KResult<Mode> {
+    let mode = match prim.mode {
+        Checked::Valid(m) => m,
+        Checked::Invalid => {
+            return Err(ErrorKind::Invalid(format!("{ctx}: invalid primitive mode")))
+        }
+    };
+    if matches!(
+        mode,
+        Mode::Points | Mode::Lines | Mode::LineLoop | Mode::LineStrip
+    ) {
+        return Err(ErrorKind::NonTriangle(format!(
+            "{ctx}: mode {} ({mode:?}); only TRIANGLES, TRIANGLE_STRIP and TRIANGLE_FAN can be simplified",
+            mode.as_gl_enum()
+        )));
+    }
+    if prim
+        .extensions
+        .as_ref()
+        .is_some_and(|e| e.others.contains_key("KHR_draco_mesh_compression"))
+    {
+        warnings.push(format!(
+            "{ctx}: has a KHR_draco_mesh_compression fallback; the uncompressed data is used"
+        ));
+    }
+    Ok(mode)
+}
+
+/// The JOINTS_n/WEIGHTS_n pairs of a primitive of `n` vertices, with the weight format and
+/// joint width of set 0 (what export writes back).
+type SkinSets = (
+    Vec<(AccessorData, AccessorData)>,
+    Option<WeightFormat>,
+    bool,
+);
+
+fn read_skin_sets(
+    doc: &Doc,
+    prim: &json::mesh::Primitive,
+    n: usize,
+    ctx: &str,
+) -> KResult<SkinSets> {
     let mut skin_sets = Vec::new();
     let mut weight_format = None;
     let mut joints_u16 = false;
@@ -868,17 +1005,12 @@ fn read_primitive(
         }
         skin_sets.push((jd, wd));
     }
-    match kind {
-        PartKind::Skinned { .. } if skin_sets.is_empty() => {
-            return Err(ErrorKind::Invalid(format!(
-                "{ctx}: the mesh is used with a skin but this primitive has no JOINTS_0/WEIGHTS_0"
-            )))
-        }
-        PartKind::Rigid { .. } => weight_format = None,
-        _ => {}
-    }
+    Ok((skin_sets, weight_format, joints_u16))
+}
 
-    let indices: Vec<u32> = match prim.indices {
+/// The primitive's indices (0..n without an index accessor), each checked against `n`.
+fn read_indices(doc: &Doc, prim: &json::mesh::Primitive, n: usize, ctx: &str) -> KResult<Vec<u32>> {
+    Ok(match prim.indices {
         Some(acc) => {
             let d = doc.read_accessor(acc.value(), false, &format!("{ctx}, indices"))?;
             if d.comps != 1 {
@@ -896,8 +1028,18 @@ fn read_primitive(
             out
         }
         None => (0..n as u32).collect(),
-    };
-    let corners = match mode {
+    })
+}
+
+/// Three corners per triangle from the indices of a TRIANGLES, TRIANGLE_STRIP or
+/// TRIANGLE_FAN primitive.
+fn triangle_corners(
+    mode: Mode,
+    indices: Vec<u32>,
+    ctx: &str,
+    warnings: &mut Vec<String>,
+) -> Vec<u32> {
+    match mode {
         Mode::Triangles => {
             if indices.len() % 3 != 0 {
                 warnings.push(format!(
@@ -929,23 +1071,5 @@ fn read_primitive(
             }
             c
         }
-    };
-    let info = PrimitiveInfo {
-        primitive: p,
-        present,
-        components,
-        weight_format,
-        joints_u16,
-        input_mode: mode.as_gl_enum(),
-        input_vertices: n,
-        input_triangles: corners.len() / 3,
-        rebuilt_normals: None,
-    };
-    Ok(PrimData {
-        positions,
-        columns,
-        skin_sets,
-        corners,
-        info,
-    })
+    }
 }
