@@ -101,7 +101,7 @@ while IFS= read -r rel; do
       if ! cmp -s <(strip "$a") <(strip "$b"); then
         echo "DIFF $rel (JSON/stdout without timings)"; diffs=$((diffs + 1))
       fi ;;
-    *.stderr|*.md) ;; # progress and tables carry times
+    *.stderr|*.md|demo.stdout) ;; # progress and tables carry times (demo.json has the figures)
     *)
       if ! cmp -s "$a" "$b"; then echo "DIFF $rel"; diffs=$((diffs + 1)); fi ;;
   esac
