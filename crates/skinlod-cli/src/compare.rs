@@ -458,6 +458,48 @@ fn fmt_set(name: &str, s: &Option<SetSummary>) -> String {
     }
 }
 
+/// Says so when either file has morph targets, which the metric does not apply.
+fn note_morph_targets(orig: &Asset, simp: &Asset, notes: &mut Vec<String>) {
+    for (what, asset) in [("ORIG", orig), ("SIMP", simp)] {
+        let n = morph_primitives(asset);
+        if n > 0 {
+            notes.push(format!(
+                "{what} has morph targets on {n} primitive(s); they are not applied (every frame is measured on the base shapes, morph weight 0), so their accuracy is not measured"
+            ));
+        }
+    }
+}
+
+/// One record per compared frame, labelled by clip name and time (`names`: ORIG's clips).
+fn frame_records(
+    frames: &[FrameSpec],
+    results: Vec<Result<(DistanceStats, f64)>>,
+    names: &[String],
+) -> Result<Vec<FrameRecord>> {
+    let mut per_frame = Vec::with_capacity(frames.len());
+    for (f, r) in frames.iter().zip(results) {
+        let (stats, diagonal) = r?;
+        let (label, clip, time) = match f.clip {
+            Some(c) => (
+                format!("'{}' t={:.3}s", names[c], f.time),
+                Some(names[c].clone()),
+                Some(f.time),
+            ),
+            None => ("rest".to_string(), None, None),
+        };
+        per_frame.push(FrameRecord {
+            label,
+            set: f.set,
+            clip,
+            time,
+            rms: stats.rms,
+            max: stats.max,
+            diagonal,
+        });
+    }
+    Ok(per_frame)
+}
+
 /// Runs `skinlod compare`.
 pub fn run(args: &CompareArgs) -> Result<()> {
     let start = Instant::now();
@@ -473,14 +515,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
     }
     let mut notes = Vec::new();
     let (frames, selection) = select_frames(&orig, &orig_poser, args, &mut notes)?;
-    for (what, asset) in [("ORIG", &orig), ("SIMP", &simp)] {
-        let n = morph_primitives(asset);
-        if n > 0 {
-            notes.push(format!(
-                "{what} has morph targets on {n} primitive(s); they are not applied (every frame is measured on the base shapes, morph weight 0), so their accuracy is not measured"
-            ));
-        }
-    }
+    note_morph_targets(&orig, &simp, &mut notes);
 
     // ORIG clip index -> SIMP clip index.
     let mut clip_map: Vec<Option<usize>> = vec![None; orig_poser.clip_count()];
@@ -525,28 +560,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         .collect();
     bar.finish_and_clear();
 
-    let names = orig.clip_names();
-    let mut per_frame = Vec::with_capacity(frames.len());
-    for (f, r) in frames.iter().zip(results) {
-        let (stats, diagonal) = r?;
-        let (label, clip, time) = match f.clip {
-            Some(c) => (
-                format!("'{}' t={:.3}s", names[c], f.time),
-                Some(names[c].clone()),
-                Some(f.time),
-            ),
-            None => ("rest".to_string(), None, None),
-        };
-        per_frame.push(FrameRecord {
-            label,
-            set: f.set,
-            clip,
-            time,
-            rms: stats.rms,
-            max: stats.max,
-            diagonal,
-        });
-    }
+    let per_frame = frame_records(&frames, results, &orig.clip_names())?;
     let stats_of = |want: Option<Set>| -> Vec<DistanceStats> {
         per_frame
             .iter()

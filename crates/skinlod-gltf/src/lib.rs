@@ -71,11 +71,11 @@ pub use lods::{
     check_one_skin_per_mesh, file_ratio, influence_limit, lod_paths, AssetLods, AssetPlan,
     LodOptions, PlanError, Weld, DEFAULT_LOD_RATIOS, DEFAULT_MAX_INFLUENCES, DEFAULT_RATIO,
 };
+pub use quantize::{float_weights, quantize_weights};
 pub use report::{
     ErrorPair, LevelReport, LodReport, LodsReport, MeshReport, PrimitiveReport, SimplifyReport,
     WeldReport,
 };
-pub use quantize::{float_weights, quantize_weights};
 pub use scene::{posed_scene, select_clips, MeshInstance, ScenePoser, SceneSoup};
 
 /// The glTF JSON model used by [`Asset::document`] (re-exported `gltf-json`).
