@@ -97,11 +97,11 @@ while IFS= read -r rel; do
   a="$WORK/old/$rel" b="$WORK/new/$rel"
   if [[ ! -f "$b" ]]; then echo "DIFF $rel: only the old binary wrote it"; diffs=$((diffs + 1)); continue; fi
   case "$rel" in
+    *.stderr|*.md|demo.stdout) ;; # progress and tables carry times (demo.json has the figures)
     *.stdout|*.json)
       if ! cmp -s <(strip "$a") <(strip "$b"); then
         echo "DIFF $rel (JSON/stdout without timings)"; diffs=$((diffs + 1))
       fi ;;
-    *.stderr|*.md|demo.stdout) ;; # progress and tables carry times (demo.json has the figures)
     *)
       if ! cmp -s "$a" "$b"; then echo "DIFF $rel"; diffs=$((diffs + 1)); fi ;;
   esac
