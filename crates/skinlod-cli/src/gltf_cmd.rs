@@ -395,14 +395,9 @@ fn run(input: &Path, common: &CommonArgs, job: Job) -> Result<()> {
             print_simplify(&record, common.json)
         }
         Job::Chain { dir, .. } => {
-            let levels = ratios
-                .iter()
-                .zip(&paths)
-                .zip(levels)
-                .map(|((&r, p), l)| (r, p.as_path(), l))
-                .collect();
             let dir = dir.display().to_string();
-            let record = LodsReport::new(input, dir, &plan, levels, warnings, seconds);
+            let chain = (ratios.as_slice(), paths.as_slice());
+            let record = LodsReport::new(input, dir, &plan, chain, levels, warnings, seconds);
             print_lods(&record, common.json)
         }
     }

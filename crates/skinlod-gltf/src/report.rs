@@ -502,21 +502,24 @@ pub struct LodsReport {
 }
 
 impl LodsReport {
-    /// The report of `levels`: each level's ratio, where it was written and its report.
+    /// The report of `levels`, level `i` asked for `ratios[i]` and written to `paths[i]`.
     pub fn new(
         input: String,
         output_dir: String,
         plan: &AssetPlan,
-        levels: Vec<(f64, &std::path::Path, LevelReport)>,
+        (ratios, paths): (&[f64], &[std::path::PathBuf]),
+        levels: Vec<LevelReport>,
         warnings: Vec<String>,
         seconds: Option<f64>,
     ) -> LodsReport {
-        let first = levels.first().map(|(_, _, l)| l);
+        let first = levels.first();
         let fit_poses = first.map_or(0, LevelReport::fit_poses);
         let heldout_poses = first.map_or(0, LevelReport::heldout_poses);
-        let lods: Vec<LodReport> = levels
-            .into_iter()
-            .map(|(ratio, path, l)| LodReport {
+        let lods: Vec<LodReport> = ratios
+            .iter()
+            .zip(paths)
+            .zip(levels)
+            .map(|((&ratio, path), l)| LodReport {
                 ratio,
                 output: path.display().to_string(),
                 triangles_out: l.triangles_out,

@@ -689,16 +689,11 @@ fn lods_files(
         let saved = skinlod_gltf::save(asset, &lods.level(l), path).map_err(gltf_error)?;
         warnings.extend(saved.warnings);
     }
-    let levels = ratios
-        .iter()
-        .zip(&paths)
-        .zip(levels)
-        .map(|((&r, p), l)| (r, p.as_path(), l))
-        .collect();
     Ok(skinlod_gltf::LodsReport::new(
         asset.path.display().to_string(),
         dir.display().to_string(),
         &plan,
+        (ratios, &paths),
         levels,
         warnings,
         None,
