@@ -138,7 +138,7 @@ class Asset:
         writes with the same options (welded meshes together, rigid meshes static, `ratio`
         of every mesh or `triangles` of the file, default 0.5; `max_error` alone simplifies
         as far as the bound allows); returns `skinlod simplify --json`'s report without
-        `seconds`."""
+        `seconds` (its `timings` without `load`)."""
     def lods(
         self,
         dir: _Path,
@@ -156,7 +156,7 @@ class Asset:
         """Writes a LOD chain of the whole file into `dir` (created if missing), level i as
         `<stem>_lod<i>.glb`, each a further simplification of the last: byte for byte what
         `skinlod lods` writes with the same options; returns `skinlod lods --json`'s report
-        without `seconds`."""
+        without `seconds` (its `timings` without `load`)."""
 
 class Joined:
     """Meshes that share a border welded into one (`Asset.join`): simplify `mesh` with
@@ -269,6 +269,13 @@ class _WeldReport(TypedDict):
     fit: Optional[_ErrorPair]
     heldout: Optional[_ErrorPair]
 
+class _Timings(TypedDict):
+    """Seconds per stage of the run."""
+    poses: float
+    simplify: float
+    report: float
+    write: float
+
 class _SimplifyReport(TypedDict):
     input: str
     output: str
@@ -280,6 +287,7 @@ class _SimplifyReport(TypedDict):
     heldout_poses: int
     fit: Optional[_ErrorPair]
     heldout: Optional[_ErrorPair]
+    timings: _Timings
     parts: list[_MeshReport]
     groups: list[_WeldReport]
     warnings: list[str]
@@ -302,5 +310,6 @@ class _LodsReport(TypedDict):
     max_influences: int
     fit_poses: int
     heldout_poses: int
+    timings: _Timings
     lods: list[_LodReport]
     warnings: list[str]

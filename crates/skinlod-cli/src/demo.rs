@@ -180,14 +180,14 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let table = markdown_table(&records);
     println!("{table}");
     let json = serde_json::to_string_pretty(&DemoFile { results: &records })?;
-    crate::output::write_atomic(args.output.join("demo.json"), json.as_bytes())?;
+    skinlod_gltf::write_atomic(args.output.join("demo.json"), json.as_bytes())?;
     let md = format!(
         "# skinlod demo\n\nErrors are two-sided surface distances as % of the posed original's \
          bounding-box diagonal: RMS is the mean over poses, max the worst pose. `limit` is the \
          influence limit (0 = unlimited); `infl` the largest influence count in the output; \
          seconds run from the start of each method's LOD chain.\n\n{table}\n"
     );
-    crate::output::write_atomic(args.output.join("demo.md"), md.as_bytes())?;
+    skinlod_gltf::write_atomic(args.output.join("demo.md"), md.as_bytes())?;
     eprintln!(
         "wrote {} and {}",
         args.output.join("demo.json").display(),

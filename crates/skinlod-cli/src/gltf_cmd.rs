@@ -5,11 +5,12 @@
 //! and the writing of the files. `simplify` is the one-level case of `lods`.
 
 use crate::progress;
-use anyhow::{bail, Context, Result};
-use skinlod::{Method, Target};
+use anyhow::Result;
+use indicatif::ProgressBar;
+use skinlod::Method;
 use skinlod_gltf::{
-    Asset, AssetLods, AssetPlan, ClipSelector, ErrorPair, LoadOptions, LodOptions, LodsReport,
-    MeshReport, NormalPolicy, PlanError, PoseOptions, SimplifyReport,
+    Asset, ClipSelector, ErrorPair, LoadOptions, LodJob, LodOptions, LodRecord, LodsReport,
+    MeshReport, NormalPolicy, Observer, PoseOptions, SimplifyReport, Stage, Timings,
 };
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -120,16 +121,18 @@ pub struct CommonArgs {
     /// meshes are simplified together so that it stays closed.
     #[arg(long)]
     pub separate_meshes: bool,
-    /// Area-weighted samples per mesh and pose for the error report (the vertices are
-    /// sampled too), as `compare --samples`. The report measures every fit and held-out pose
-    /// of every mesh, so on a file of many small meshes it takes most of the run; fewer
-    /// samples make it faster and its per-mesh figures noisier (2,000 moves held-out RMS by ~1-2%).
+    /// Area-weighted samples per pose for the error report of the whole file (the vertices
+    /// are sampled too), as `compare --samples`: each mesh is measured with its share, in
+    /// proportion to its triangles and at least 1,000, so the file-level figures are as
+    /// precise as one mesh's with this many. The report measures every fit and held-out pose;
+    /// fewer samples make it faster and noisier (2,000 moves held-out RMS by ~1-2%).
     #[arg(long, default_value_t = LodOptions::default().samples)]
     pub samples: usize,
     /// Print the result as JSON on stdout instead of a table.
     #[arg(long)]
     pub json: bool,
-    /// No progress bar, warnings or notes.
+    /// Quiet: no progress bar, warnings, notes or table (errors still go to stderr, and
+    /// `--json` still prints its record).
     #[arg(long, short)]
     pub quiet: bool,
 }
@@ -265,12 +268,10 @@ fn print_table(parts: &[MeshReport]) {
     }
 }
 
-fn load(path: &Path, common: &CommonArgs, warnings: &mut Vec<String>) -> Result<Asset> {
-    let quiet = common.quiet;
+/// Loads the file, printing its warnings unless quiet.
+fn load(path: &Path, common: &CommonArgs) -> Result<Asset> {
     let asset = skinlod_gltf::load_with(path, &common.load_options())?;
-    skinlod_gltf::check_one_skin_per_mesh(&asset)?;
-    warnings.extend(asset.warnings.iter().cloned());
-    if !quiet {
+    if !common.quiet {
         for w in &asset.warnings {
             eprintln!("warning: {w}");
         }
@@ -278,41 +279,47 @@ fn load(path: &Path, common: &CommonArgs, warnings: &mut Vec<String>) -> Result<
     Ok(asset)
 }
 
-fn print_notes(quiet: bool, warnings: &[String], from: usize) {
-    if !quiet {
-        for w in &warnings[from..] {
-            eprintln!("note: {w}");
-        }
-    }
+/// The run as the terminal shows it: a progress bar over simplifying and measuring, notes
+/// on stderr (above the bar while it is drawn), nothing when quiet.
+struct Terminal {
+    quiet: bool,
+    bar: Option<ProgressBar>,
 }
 
-/// The anyhow error of a failed plan or simplification, worded as the CLI always has.
-fn plan_error(e: PlanError) -> anyhow::Error {
-    match e {
-        PlanError::Gltf(e) => e.into(),
-        PlanError::Simplify { what, source } => {
-            anyhow::Error::new(source).context(format!("simplifying {what}"))
+impl Observer for Terminal {
+    fn stage(&mut self, stage: Stage) {
+        match stage {
+            Stage::Planning => {}
+            Stage::Simplifying => self.bar = Some(progress::bar(self.quiet, "simplifying")),
+            Stage::Measuring => self.bar.iter().for_each(|b| b.set_message("measuring")),
+            Stage::Writing => {
+                if let Some(b) = self.bar.take() {
+                    b.finish_and_clear()
+                }
+            }
         }
     }
-}
 
-/// What a run writes: one file (`simplify`) or a chain of levels into a folder (`lods`).
-#[derive(Clone, Copy)]
-enum Job<'a> {
-    One {
-        output: &'a Path,
-        ratio: Option<f64>,
-        triangles: Option<usize>,
-    },
-    Chain {
-        dir: &'a Path,
-        ratios: &'a [f64],
-    },
+    fn progress(&mut self, fraction: f64) {
+        if let Some(b) = &self.bar {
+            b.set_position((fraction * progress::SCALE as f64) as u64)
+        }
+    }
+
+    fn note(&mut self, note: &str) {
+        if self.quiet {
+            return;
+        }
+        match &self.bar {
+            Some(b) => b.suspend(|| eprintln!("note: {note}")),
+            None => eprintln!("note: {note}"),
+        }
+    }
 }
 
 /// Runs `skinlod simplify`: one simplified .glb.
 pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
-    let job = Job::One {
+    let job = LodJob::File {
         output: &args.output,
         ratio: args.ratio,
         triangles: args.triangles,
@@ -322,135 +329,58 @@ pub fn run_simplify(args: &SimplifyArgs) -> Result<()> {
 
 /// Runs `skinlod lods`: one .glb per ratio, each level a further simplification of the last.
 pub fn run_lods(args: &LodsArgs) -> Result<()> {
-    let job = Job::Chain {
+    let job = LodJob::Chain {
         dir: &args.output,
         ratios: &args.ratios,
     };
     run(&args.input, &args.common, job)
 }
 
-/// `simplify` and `lods`, one path: load, plan, simplify to every level, measure, write,
-/// report.
-fn run(input: &Path, common: &CommonArgs, job: Job) -> Result<()> {
+/// `simplify` and `lods`, one path: load, the library's run ([`skinlod_gltf::make_lods`]),
+/// print.
+fn run(input: &Path, common: &CommonArgs, job: LodJob) -> Result<()> {
     let start = Instant::now();
-    if let Job::Chain { ratios: [], .. } = job {
-        bail!("--ratios needs at least one ratio");
-    }
-    let mut warnings = Vec::new();
-    let asset = load(input, common, &mut warnings)?;
-    if let Job::One { output, .. } = job {
-        asset.check_output(output)?;
-    }
-    let total = asset.triangle_count();
-    if total == 0 {
-        bail!("{}: no triangles to simplify", input.display());
-    }
-    let (ratios, paths) = match job {
-        Job::One {
-            output,
-            ratio,
-            triangles,
-        } => (
-            vec![skinlod_gltf::file_ratio(
-                total,
-                ratio,
-                triangles,
-                common.max_error,
-            )],
-            vec![output.to_path_buf()],
-        ),
-        Job::Chain { dir, ratios } => (
-            ratios.to_vec(),
-            skinlod_gltf::lod_paths(input, dir, ratios.len()),
-        ),
+    let asset = load(input, common)?;
+    let load_seconds = start.elapsed().as_secs_f64();
+    let mut terminal = Terminal {
+        quiet: common.quiet,
+        bar: None,
     };
-    let plan = AssetPlan::new(&asset, &common.lod_options()).map_err(plan_error)?;
-    add_notes(common.quiet, &mut warnings, &plan.notes);
-    if let Job::Chain { .. } = job {
-        for p in &paths {
-            asset.check_output(p)?;
+    let mut record = skinlod_gltf::make_lods(&asset, job, &common.lod_options(), &mut terminal)?;
+    record.set_seconds(start.elapsed().as_secs_f64(), load_seconds);
+    if common.json {
+        let text = match &record {
+            LodRecord::File(r) => serde_json::to_string_pretty(r)?,
+            LodRecord::Chain(r) => serde_json::to_string_pretty(r)?,
+        };
+        println!("{text}");
+    } else if !common.quiet {
+        match &record {
+            LodRecord::File(r) => print_simplify(r),
+            LodRecord::Chain(r) => print_lods(r),
         }
+        println!("{}", fmt_timings(&record.timings()));
     }
-    let targets: Vec<Target> = ratios.iter().map(|&r| Target::Ratio(r)).collect();
-
-    let bar = progress::bar(common.quiet, "simplifying");
-    let lods = plan
-        .simplify(&targets, &mut |at| {
-            bar.set_position((at * progress::SCALE as f64) as u64)
-        })
-        .map_err(plan_error)?;
-    bar.suspend(|| add_notes(common.quiet, &mut warnings, &lods.notes));
-    bar.set_message("measuring");
-    let levels = plan.measure(&lods);
-    bar.finish_and_clear();
-
-    write(&asset, &lods, &paths, job, common.quiet, &mut warnings)?;
-    let seconds = Some(start.elapsed().as_secs_f64());
-    let (input, mut levels) = (input.display().to_string(), levels);
-    match job {
-        Job::One { output, .. } => {
-            let level = levels.remove(0);
-            let output = output.display().to_string();
-            let record = SimplifyReport::new(input, output, &plan, level, warnings, seconds);
-            print_simplify(&record, common.json)
-        }
-        Job::Chain { dir, .. } => {
-            let dir = dir.display().to_string();
-            let chain = (ratios.as_slice(), paths.as_slice());
-            let record = LodsReport::new(input, dir, &plan, chain, levels, warnings, seconds);
-            print_lods(&record, common.json)
-        }
-    }
-}
-
-/// Adds `notes` to `warnings`, printing them unless quiet.
-fn add_notes(quiet: bool, warnings: &mut Vec<String>, notes: &[String]) {
-    let from = warnings.len();
-    warnings.extend(notes.iter().cloned());
-    print_notes(quiet, warnings, from);
-}
-
-/// Writes level `i` to `paths[i]`: one file straight (`simplify`), or a chain all or
-/// nothing: every level to a temporary file first, then all are renamed (a failure at any
-/// level leaves the folder as it was).
-fn write(
-    asset: &Asset,
-    lods: &AssetLods,
-    paths: &[PathBuf],
-    job: Job,
-    quiet: bool,
-    warnings: &mut Vec<String>,
-) -> Result<()> {
-    let dir = match job {
-        Job::One { output, .. } => {
-            let report = skinlod_gltf::save(asset, &lods.level(0), output)?;
-            add_notes(quiet, warnings, &report.warnings);
-            return Ok(());
-        }
-        Job::Chain { dir, .. } => dir,
-    };
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let mut staged = crate::output::Staged::default();
-    for (l, path) in paths.iter().enumerate() {
-        let tmp = staged.temp_for(path)?;
-        let report = skinlod_gltf::save(asset, &lods.level(l), &tmp).with_context(|| {
-            format!(
-                "cannot write level {} ({}); no level was written",
-                l + 1,
-                path.display()
-            )
-        })?;
-        add_notes(quiet, warnings, &report.warnings);
-    }
-    staged.commit()?;
     Ok(())
 }
 
-fn print_simplify(record: &SimplifyReport, json: bool) -> Result<()> {
-    if json {
-        println!("{}", serde_json::to_string_pretty(record)?);
-        return Ok(());
-    }
+/// `load 0.02 s, poses 0.10 s, ...`: where the time went.
+fn fmt_timings(t: &Timings) -> String {
+    let stages = [
+        ("load", t.load.unwrap_or(0.0)),
+        ("poses", t.poses),
+        ("simplify", t.simplify),
+        ("report", t.report),
+        ("write", t.write),
+    ];
+    let parts: Vec<String> = stages
+        .iter()
+        .map(|(name, s)| format!("{name} {s:.2} s"))
+        .collect();
+    parts.join(", ")
+}
+
+fn print_simplify(record: &SimplifyReport) {
     print_table(&record.parts);
     println!(
         "{} -> {}: {} -> {} triangles, {} ({} influences max), fit {}, held-out {}, {:.1} s",
@@ -464,14 +394,9 @@ fn print_simplify(record: &SimplifyReport, json: bool) -> Result<()> {
         fmt_err(record.heldout),
         record.seconds.unwrap_or(0.0)
     );
-    Ok(())
 }
 
-fn print_lods(record: &LodsReport, json: bool) -> Result<()> {
-    if json {
-        println!("{}", serde_json::to_string_pretty(record)?);
-        return Ok(());
-    }
+fn print_lods(record: &LodsReport) {
     for lod in &record.lods {
         println!(
             "LOD ratio {}: {} -> {} triangles, fit {}, held-out {}  ({})",
@@ -485,5 +410,4 @@ fn print_lods(record: &LodsReport, json: bool) -> Result<()> {
         print_table(&lod.parts);
     }
     println!("{:.1} s", record.seconds.unwrap_or(0.0));
-    Ok(())
 }

@@ -5,7 +5,6 @@ mod bench;
 mod compare;
 mod demo;
 mod gltf_cmd;
-mod output;
 mod peers;
 mod progress;
 

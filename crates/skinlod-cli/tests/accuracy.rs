@@ -19,6 +19,9 @@
 mod common;
 
 use common::{models_dir, Scratch};
+
+mod cli;
+use cli::{f, json_of as run_json};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -31,25 +34,6 @@ const GATE: f64 = 1.25;
 /// or 1.5% of the count, whichever is larger.
 fn close(a: usize, b: usize) -> bool {
     a.abs_diff(b) <= 2.max((b as f64 * 0.015).ceil() as usize)
-}
-
-/// `skinlod ARGS --json -q`, which must succeed, parsed.
-fn run_json(args: &[&str]) -> Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_skinlod"))
-        .args(args)
-        .args(["--json", "-q"])
-        .output()
-        .expect("run skinlod");
-    assert!(
-        out.status.success(),
-        "skinlod {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {args:?}"))
-}
-
-fn f(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
 }
 
 /// One LOD as `simplify --json` reports it.

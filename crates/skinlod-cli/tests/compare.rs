@@ -4,10 +4,9 @@
 //! their copies moved along the normals, coarser spheres, and the same geometry split into
 //! other primitive and mesh structures.
 
-use glam::{DQuat, DVec3};
+use glam::DVec3;
 use serde_json::{json, Value};
 use std::path::Path;
-use std::process::Command;
 
 // ---------------------------------------------------------------------------------------------
 // Running the binary. Scratch folders, the shared model folder and the glTF builder are the
@@ -17,27 +16,8 @@ use std::process::Command;
 mod common;
 use common::{models_dir, Bin, Scratch};
 
-struct Run {
-    ok: bool,
-    stdout: String,
-    stderr: String,
-}
-
-fn skinlod(args: &[&str]) -> Run {
-    let out = Command::new(env!("CARGO_BIN_EXE_skinlod"))
-        .args(args)
-        .output()
-        .expect("run skinlod");
-    Run {
-        ok: out.status.success(),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
+mod cli;
+use cli::{accessors, f, p, quat, run_json, skinlod, uv_sphere, Geom};
 
 /// `skinlod compare --json -q ORIG SIMP extra...`, parsed.
 fn compare(orig: &Path, simp: &Path, extra: &[&str]) -> Value {
@@ -48,73 +28,8 @@ fn compare(orig: &Path, simp: &Path, extra: &[&str]) -> Value {
     serde_json::from_str(&r.stdout).unwrap_or_else(|e| panic!("{e}: {}", r.stdout))
 }
 
-/// `skinlod CMD IN -o OUT extra... --json -q`, which must succeed, parsed.
-fn run_json(cmd: &str, input: &Path, out: &Path, extra: &[&str]) -> Value {
-    let mut args = vec![cmd, p(input), "-o", p(out)];
-    args.extend_from_slice(extra);
-    args.extend(["--json", "-q"]);
-    let r = skinlod(&args);
-    assert!(r.ok, "{cmd} {}: {}", input.display(), r.stderr);
-    serde_json::from_str(&r.stdout).unwrap_or_else(|e| panic!("{e}: {}", r.stdout))
-}
-
-fn f(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
-
 // ---------------------------------------------------------------------------------------------
 // Geometry.
-
-#[derive(Clone)]
-struct Geom {
-    positions: Vec<DVec3>,
-    triangles: Vec<[u32; 3]>,
-}
-
-/// A UV sphere of radius `r` about the origin: poles on ±Y, `rings` latitude bands,
-/// `segments` longitudes (a multiple of 4, so that the rest bounding box is the cube of side
-/// 2r).
-fn uv_sphere(r: f64, segments: usize, rings: usize) -> Geom {
-    use std::f64::consts::PI;
-    let mut positions = vec![DVec3::new(0.0, r, 0.0)];
-    for i in 1..rings {
-        let th = PI * i as f64 / rings as f64;
-        for j in 0..segments {
-            let ph = 2.0 * PI * j as f64 / segments as f64;
-            positions.push(DVec3::new(
-                r * th.sin() * ph.cos(),
-                r * th.cos(),
-                r * th.sin() * ph.sin(),
-            ));
-        }
-    }
-    positions.push(DVec3::new(0.0, -r, 0.0));
-    let south = (positions.len() - 1) as u32;
-    let ring = |i: usize, j: usize| (1 + (i - 1) * segments + j % segments) as u32;
-    let mut triangles = Vec::new();
-    for j in 0..segments {
-        triangles.push([0, ring(1, j + 1), ring(1, j)]);
-    }
-    for i in 1..rings - 1 {
-        for j in 0..segments {
-            let (a, b, c, d) = (
-                ring(i, j),
-                ring(i, j + 1),
-                ring(i + 1, j + 1),
-                ring(i + 1, j),
-            );
-            triangles.push([a, b, c]);
-            triangles.push([a, c, d]);
-        }
-    }
-    for j in 0..segments {
-        triangles.push([south, ring(rings - 1, j), ring(rings - 1, j + 1)]);
-    }
-    Geom {
-        positions,
-        triangles,
-    }
-}
 
 /// Smallest distance from the centre to a face plane, over the radius: every point of the
 /// polyhedron lies between `r * h` and `r` from the centre.
@@ -193,11 +108,6 @@ struct Layout {
     skin_copies: bool,
 }
 
-fn quat(axis: DVec3, deg: f64) -> [f32; 4] {
-    let q = DQuat::from_axis_angle(axis.normalize(), deg.to_radians());
-    [q.x as f32, q.y as f32, q.z as f32, q.w as f32]
-}
-
 /// Skin weight of joint 1 at a vertex: 0 at the bottom of a unit sphere, 1 at the top.
 fn weight1(p: DVec3) -> f32 {
     ((p.y + 1.0) / 2.0).clamp(0.0, 1.0) as f32
@@ -209,35 +119,9 @@ fn write_glb(path: &Path, layout: &Layout) {
     for m in &layout.meshes {
         let mut prims = Vec::new();
         for pr in m {
-            let flat: Vec<f32> = pr
-                .positions
-                .iter()
-                .flat_map(|v| [v.x as f32, v.y as f32, v.z as f32])
-                .collect();
-            let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
-            for c in flat.chunks(3) {
-                for k in 0..3 {
-                    lo[k] = lo[k].min(c[k]);
-                    hi[k] = hi[k].max(c[k]);
-                }
-            }
-            let pos = bin.floats(&flat, 3, "VEC3", json!({"min": lo, "max": hi}));
-            let normals: Vec<f32> = pr
-                .positions
-                .iter()
-                .flat_map(|v| {
-                    let n = v.normalize();
-                    [n.x as f32, n.y as f32, n.z as f32]
-                })
-                .collect();
-            let nrm = bin.floats(&normals, 3, "VEC3", json!({}));
-            let idx: Vec<u8> = pr
-                .triangles
-                .iter()
-                .flatten()
-                .flat_map(|i| i.to_le_bytes())
-                .collect();
-            let ind = bin.accessor(&idx, pr.triangles.len() * 3, 5125, "SCALAR", json!({}));
+            let pos = accessors::positions(&mut bin, &pr.positions);
+            let nrm = accessors::normals(&mut bin, pr.positions.iter().map(|v| v.normalize()));
+            let ind = accessors::indices(&mut bin, &pr.triangles);
             let mut attributes = json!({"POSITION": pos, "NORMAL": nrm});
             if layout.skinned {
                 let joints: Vec<u8> = pr.positions.iter().flat_map(|_| [0u8, 1, 0, 0]).collect();
@@ -403,7 +287,7 @@ fn frames(v: &Value) -> Vec<(String, f64, f64, f64)> {
 #[test]
 fn identical_files_score_exactly_zero() {
     let dir = Scratch::new("identical");
-    let g = uv_sphere(1.0, 24, 12);
+    let g = uv_sphere(DVec3::ZERO, 1.0, 24, 12);
     let a = dir.path("a.glb");
     let b = dir.path("b.glb");
     write_glb(&a, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
@@ -470,7 +354,7 @@ fn identical_files_score_exactly_zero() {
 fn offset_along_normals_gives_the_offset() {
     let dir = Scratch::new("offset");
     let (r, d) = (1.0, 0.01);
-    let g = uv_sphere(r, 48, 24);
+    let g = uv_sphere(DVec3::ZERO, r, 48, 24);
     let mut moved = g.clone();
     for v in &mut moved.positions {
         *v += v.normalize() * d;
@@ -518,8 +402,8 @@ fn offset_along_normals_gives_the_offset() {
 fn coarse_sphere_is_within_the_sagitta_bound() {
     let dir = Scratch::new("sagitta");
     let r = 1.0;
-    let fine = uv_sphere(r, 64, 32);
-    let coarse = uv_sphere(r, 12, 6);
+    let fine = uv_sphere(DVec3::ZERO, r, 64, 32);
+    let coarse = uv_sphere(DVec3::ZERO, r, 12, 6);
     let (hf, hc) = (min_face_height(&fine, r), min_face_height(&coarse, r));
     assert!(hc < hf);
     let a = dir.path("fine.glb");
@@ -576,7 +460,7 @@ fn coarse_sphere_is_within_the_sagitta_bound() {
 #[test]
 fn structure_changes_give_zero() {
     let dir = Scratch::new("structure");
-    let g = uv_sphere(1.0, 24, 12);
+    let g = uv_sphere(DVec3::ZERO, 1.0, 24, 12);
     let n = g.triangles.len();
     let orig = dir.path("orig.glb");
     write_glb(&orig, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
@@ -618,7 +502,7 @@ fn structure_changes_give_zero() {
 #[test]
 fn a_simplified_file_without_the_clip_is_an_error() {
     let dir = Scratch::new("noclip");
-    let g = uv_sphere(1.0, 12, 6);
+    let g = uv_sphere(DVec3::ZERO, 1.0, 12, 6);
     let orig = dir.path("orig.glb");
     let spin = dir.path("spin-only.glb");
     let none = dir.path("static.glb");
@@ -657,7 +541,7 @@ fn a_simplified_file_without_the_clip_is_an_error() {
 #[test]
 fn bad_inputs_fail_clearly() {
     let dir = Scratch::new("bad");
-    let g = uv_sphere(1.0, 12, 6);
+    let g = uv_sphere(DVec3::ZERO, 1.0, 12, 6);
     let good = dir.path("good.glb");
     write_glb(&good, &skinned(vec![vec![whole(&g)]], Clips::Spin));
     let missing = dir.path("missing.glb");
@@ -689,7 +573,7 @@ fn bad_inputs_fail_clearly() {
 #[test]
 fn an_empty_scene_is_infinitely_far_or_an_error() {
     let dir = Scratch::new("empty");
-    let g = uv_sphere(1.0, 12, 6);
+    let g = uv_sphere(DVec3::ZERO, 1.0, 12, 6);
     let sphere = dir.path("sphere.glb");
     let empty = dir.path("empty.glb");
     let rigid = |meshes| Layout {
@@ -903,7 +787,7 @@ fn robot_hands_stay_closed() {
 #[test]
 fn simplify_reports_every_primitive() {
     let dir = Scratch::new("primitives");
-    let g = uv_sphere(1.0, 24, 12);
+    let g = uv_sphere(DVec3::ZERO, 1.0, 24, 12);
     let n = g.triangles.len();
     let one = dir.path("one.glb");
     write_glb(&one, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
@@ -956,7 +840,7 @@ fn simplify_reports_every_primitive() {
 #[test]
 fn report_samples_change_the_report_not_the_file() {
     let dir = Scratch::new("samples");
-    let g = uv_sphere(1.0, 24, 12);
+    let g = uv_sphere(DVec3::ZERO, 1.0, 24, 12);
     let input = dir.path("ball.glb");
     write_glb(&input, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
     let run = |samples: &str| -> (Value, Vec<u8>) {
@@ -990,7 +874,7 @@ fn report_samples_change_the_report_not_the_file() {
 #[test]
 fn lods_writes_each_level_as_simplify_would() {
     let dir = Scratch::new("lods");
-    let g = uv_sphere(1.0, 24, 12);
+    let g = uv_sphere(DVec3::ZERO, 1.0, 24, 12);
     let input = dir.path("ball.glb");
     write_glb(&input, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
     let out = dir.path("levels");
@@ -1070,7 +954,7 @@ fn open_edges_of(asset: &skinlod_gltf::Asset, parts: &[usize]) -> usize {
 #[test]
 fn meshes_that_share_a_border_stay_welded() {
     let dir = Scratch::new("welded");
-    let g = uv_sphere(1.0, 48, 24);
+    let g = uv_sphere(DVec3::ZERO, 1.0, 48, 24);
     let n = g.triangles.len();
     let halves = || vec![vec![prim(&g, 0..n / 2)], vec![prim(&g, n / 2..n)]];
     let layouts = [

@@ -9,44 +9,13 @@
 
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 #[path = "../../skinlod-gltf/tests/common/mod.rs"]
 mod common;
 use common::{models_dir, write_glb, Scratch};
 
-// ---------------------------------------------------------------------------------------------
-// Running the binary.
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
-
-/// `skinlod CMD IN -o OUT extra... --json -q`, which must succeed, parsed.
-fn run_json(cmd: &str, input: &Path, out: &Path, extra: &[&str]) -> Value {
-    let mut args = vec![cmd, p(input), "-o", p(out)];
-    args.extend_from_slice(extra);
-    args.extend(["--json", "-q"]);
-    let r = Command::new(env!("CARGO_BIN_EXE_skinlod"))
-        .args(&args)
-        .output()
-        .expect("run skinlod");
-    assert!(
-        r.status.success(),
-        "skinlod {args:?}: {}",
-        String::from_utf8_lossy(&r.stderr)
-    );
-    serde_json::from_slice(&r.stdout)
-        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&r.stdout)))
-}
-
-fn f(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
-
-fn u(v: &Value) -> usize {
-    v.as_u64().unwrap_or_else(|| panic!("not a count: {v}")) as usize
-}
+mod cli;
+use cli::{f, run_json, u};
 
 /// The shared model `name`, or `None` (the test then skips, or fails under
 /// `SKINLOD_REQUIRE_SHARED=1`, in `models_dir`).

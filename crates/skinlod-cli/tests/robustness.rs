@@ -2,7 +2,7 @@
 //! folder as it was, the thread count changes nothing, `lods` on files of many meshes is
 //! `simplify` level by level, and files with several skins are handled or refused clearly.
 
-use glam::{DQuat, DVec3};
+use glam::DVec3;
 use serde_json::{json, Value};
 use std::path::Path;
 use std::process::Command;
@@ -11,112 +11,14 @@ use std::process::Command;
 mod common;
 use common::{models_dir, Bin, Scratch};
 
-struct Run {
-    ok: bool,
-    stdout: String,
-    stderr: String,
-}
-
-/// Runs the binary with `args`, optionally in folder `cwd` and with environment `env`.
-fn skinlod_in(cwd: Option<&Path>, env: &[(&str, &str)], args: &[&str]) -> Run {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_skinlod"));
-    cmd.args(args);
-    if let Some(d) = cwd {
-        cmd.current_dir(d);
-    }
-    for (k, v) in env {
-        cmd.env(k, v);
-    }
-    let out = cmd.output().expect("run skinlod");
-    Run {
-        ok: out.status.success(),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
-
-fn skinlod(args: &[&str]) -> Run {
-    skinlod_in(None, &[], args)
-}
-
-fn p(path: &Path) -> &str {
-    path.to_str().unwrap()
-}
-
-/// `skinlod CMD IN -o OUT extra... --json -q`, which must succeed, parsed.
-fn run_json(cmd: &str, input: &Path, out: &Path, extra: &[&str]) -> Value {
-    let mut args = vec![cmd, p(input), "-o", p(out)];
-    args.extend_from_slice(extra);
-    args.extend(["--json", "-q"]);
-    let r = skinlod(&args);
-    assert!(r.ok, "{cmd} {}: {}", input.display(), r.stderr);
-    serde_json::from_str(&r.stdout).unwrap_or_else(|e| panic!("{e}: {}", r.stdout))
-}
-
-fn f(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
+mod cli;
+use cli::{accessors, f, p, quat, run_json, skinlod, skinlod_in, uv_sphere, Geom, Run};
 
 // ---------------------------------------------------------------------------------------------
 // Test files: UV spheres skinned to two-joint skeletons.
 
-/// A UV sphere of radius 1 about `centre` (`segments` longitudes, `rings` latitude bands).
-struct Geom {
-    positions: Vec<DVec3>,
-    triangles: Vec<[u32; 3]>,
-    centre: DVec3,
-}
-
-fn uv_sphere(centre: DVec3, segments: usize, rings: usize) -> Geom {
-    use std::f64::consts::PI;
-    let mut positions = vec![DVec3::Y];
-    for i in 1..rings {
-        let th = PI * i as f64 / rings as f64;
-        for j in 0..segments {
-            let ph = 2.0 * PI * j as f64 / segments as f64;
-            positions.push(DVec3::new(
-                th.sin() * ph.cos(),
-                th.cos(),
-                th.sin() * ph.sin(),
-            ));
-        }
-    }
-    positions.push(-DVec3::Y);
-    let south = (positions.len() - 1) as u32;
-    let ring = |i: usize, j: usize| (1 + (i - 1) * segments + j % segments) as u32;
-    let mut triangles = Vec::new();
-    for j in 0..segments {
-        triangles.push([0, ring(1, j + 1), ring(1, j)]);
-    }
-    for i in 1..rings - 1 {
-        for j in 0..segments {
-            let (a, b, c, d) = (
-                ring(i, j),
-                ring(i, j + 1),
-                ring(i + 1, j + 1),
-                ring(i + 1, j),
-            );
-            triangles.push([a, b, c]);
-            triangles.push([a, c, d]);
-        }
-    }
-    for j in 0..segments {
-        triangles.push([south, ring(rings - 1, j), ring(rings - 1, j + 1)]);
-    }
-    Geom {
-        positions: positions.into_iter().map(|v| v + centre).collect(),
-        triangles,
-        centre,
-    }
-}
-
 /// Where joint 1 sits above joint 0.
 const JOINT1_Y: f64 = 0.5;
-
-fn quat(axis: DVec3, deg: f64) -> [f32; 4] {
-    let q = DQuat::from_axis_angle(axis.normalize(), deg.to_radians());
-    [q.x as f32, q.y as f32, q.z as f32, q.w as f32]
-}
 
 /// A node drawing mesh `mesh` with skin `skin`.
 struct Instance {
@@ -134,35 +36,12 @@ fn write_rigs(path: &Path, meshes: &[Geom], origins: &[DVec3], instances: &[Inst
     let mut bin = Bin::default();
     let mut gl_meshes = Vec::new();
     for (m, g) in meshes.iter().enumerate() {
-        let flat: Vec<f32> = g
-            .positions
-            .iter()
-            .flat_map(|v| [v.x as f32, v.y as f32, v.z as f32])
-            .collect();
-        let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
-        for c in flat.chunks(3) {
-            for k in 0..3 {
-                lo[k] = lo[k].min(c[k]);
-                hi[k] = hi[k].max(c[k]);
-            }
-        }
-        let pos = bin.floats(&flat, 3, "VEC3", json!({"min": lo, "max": hi}));
-        let normals: Vec<f32> = g
-            .positions
-            .iter()
-            .flat_map(|&v| {
-                let n = (v - g.centre).normalize();
-                [n.x as f32, n.y as f32, n.z as f32]
-            })
-            .collect();
-        let nrm = bin.floats(&normals, 3, "VEC3", json!({}));
-        let idx: Vec<u8> = g
-            .triangles
-            .iter()
-            .flatten()
-            .flat_map(|i| i.to_le_bytes())
-            .collect();
-        let ind = bin.accessor(&idx, g.triangles.len() * 3, 5125, "SCALAR", json!({}));
+        let pos = accessors::positions(&mut bin, &g.positions);
+        let nrm = accessors::normals(
+            &mut bin,
+            g.positions.iter().map(|&v| (v - g.centre).normalize()),
+        );
+        let ind = accessors::indices(&mut bin, &g.triangles);
         let joints: Vec<u8> = g.positions.iter().flat_map(|_| [0u8, 1, 0, 0]).collect();
         let j = bin.accessor(&joints, g.positions.len(), 5121, "VEC4", json!({}));
         let weights: Vec<f32> = g
@@ -286,7 +165,7 @@ fn skinlod_size_limited(blocks: u64, args: &[&str]) -> Run {
 fn ball(path: &Path, segments: usize) {
     write_rigs(
         path,
-        &[uv_sphere(DVec3::ZERO, segments, segments / 2)],
+        &[uv_sphere(DVec3::ZERO, 1.0, segments, segments / 2)],
         &[DVec3::ZERO],
         &[Instance { mesh: 0, skin: 0 }],
     );
@@ -507,11 +386,12 @@ fn lods_writes_every_level_or_none() {
 // ---------------------------------------------------------------------------------------------
 // Determinism across thread counts.
 
-/// Drops every `seconds` field (the only timing in the records), at any depth.
+/// Drops every `seconds` and `timings` field (the timing in the records), at any depth.
 fn strip_timing(v: &mut Value) {
     match v {
         Value::Object(m) => {
             m.remove("seconds");
+            m.remove("timings");
             m.values_mut().for_each(strip_timing);
         }
         Value::Array(a) => a.iter_mut().for_each(strip_timing),
@@ -781,7 +661,7 @@ fn a_mesh_drawn_with_two_skins_is_refused() {
     let shared = dir.path("shared.glb");
     write_rigs(
         &shared,
-        &[uv_sphere(DVec3::ZERO, 24, 12)],
+        &[uv_sphere(DVec3::ZERO, 1.0, 24, 12)],
         &[DVec3::ZERO, DVec3::ZERO],
         &[Instance { mesh: 0, skin: 0 }, Instance { mesh: 0, skin: 1 }],
     );
@@ -813,7 +693,7 @@ fn a_mesh_drawn_with_two_skins_is_refused() {
     let twice = dir.path("twice.glb");
     write_rigs(
         &twice,
-        &[uv_sphere(DVec3::ZERO, 24, 12)],
+        &[uv_sphere(DVec3::ZERO, 1.0, 24, 12)],
         &[DVec3::ZERO],
         &[Instance { mesh: 0, skin: 0 }, Instance { mesh: 0, skin: 0 }],
     );
@@ -836,7 +716,7 @@ fn two_characters_in_one_file_follow_their_own_skeletons() {
     let (left, right) = (DVec3::new(-2.0, 0.0, 0.0), DVec3::new(2.0, 0.0, 0.0));
     write_rigs(
         &input,
-        &[uv_sphere(left, 24, 12), uv_sphere(right, 32, 16)],
+        &[uv_sphere(left, 1.0, 24, 12), uv_sphere(right, 1.0, 32, 16)],
         &[left, right],
         &[Instance { mesh: 0, skin: 0 }, Instance { mesh: 1, skin: 1 }],
     );

@@ -11,6 +11,10 @@
 //!   per material) and [`JoinedParts`] welds them into one part to simplify, with
 //!   [`sample_poses_of`] for its poses and [`JoinedParts::split`] back to each mesh, so that
 //!   the LOD does not crack open along the border.
+//! * [`make_lods`] is the whole job of `skinlod simplify` / `skinlod lods` on a loaded file:
+//!   [`AssetPlan`] (welds, poses, the rigid rule, budgets, the influence limit, all defaults
+//!   in [`LodOptions`]), simplification to every level, the error report, the files written
+//!   (a chain all or nothing), and the report of `--json`.
 //! * [`ScenePoser`] poses the whole scene (every mesh node, skinned or rigid) in world space
 //!   at any time of any clip, as one triangle soup: what a viewer draws, independent of how
 //!   the file splits it into nodes, meshes and primitives (used by `skinlod compare`).
@@ -47,6 +51,7 @@ mod doc;
 mod error;
 mod export;
 mod import;
+mod job;
 mod join;
 mod lods;
 mod normals;
@@ -66,6 +71,7 @@ pub use import::{
     load, load_with, Asset, AttributeColumn, AttributeKind, AttributeLayout, LoadOptions,
     NormalPolicy, Part, PartKind, PrimitiveInfo, WeightFormat,
 };
+pub use job::{make_lods, LodJob, LodRecord, Observer, Stage};
 pub use join::{welded_groups, JoinedParts};
 pub use lods::{
     check_one_skin_per_mesh, file_ratio, influence_limit, lod_paths, AssetLods, AssetPlan,
@@ -73,8 +79,8 @@ pub use lods::{
 };
 pub use quantize::{float_weights, quantize_weights};
 pub use report::{
-    ErrorPair, LevelReport, LodReport, LodsReport, MeshReport, PrimitiveReport, SimplifyReport,
-    WeldReport,
+    samples_of, ErrorPair, LevelReport, LodReport, LodsReport, MeshReport, PrimitiveReport,
+    SimplifyReport, Timings, WeldReport, MIN_MESH_SAMPLES,
 };
 pub use scene::{posed_scene, select_clips, MeshInstance, ScenePoser, SceneSoup};
 

@@ -11,7 +11,8 @@
 //! animations; rigid meshes (no skin, e.g. hanging under a joint node) always with
 //! [`Method::Static`], since no pose deforms them. [`AssetPlan::new`] makes these choices once;
 //! [`AssetPlan::simplify`] then makes any number of levels in one pass per weld, and
-//! [`AssetPlan::measure`](crate::AssetPlan::measure) reports their errors.
+//! [`AssetPlan::measure`](crate::AssetPlan::measure) reports their errors. [`crate::make_lods`]
+//! runs these stages and writes the files.
 
 use crate::error::{ErrorKind, GltfError};
 use crate::{Asset, JoinedParts, PoseOptions, SampledPoses, MAX_EXPORT_INFLUENCES};
@@ -46,8 +47,8 @@ pub struct LodOptions {
     pub poses: PoseOptions,
     /// Simplify every mesh alone, also meshes that share a border (which may then crack).
     pub separate_meshes: bool,
-    /// Area-weighted samples per mesh and pose for the error report
-    /// ([`MetricOptions::samples`]).
+    /// Area-weighted samples per pose for the error report of the whole file, each mesh
+    /// measured with its share ([`crate::samples_of`]; [`MetricOptions::samples`]).
     pub samples: usize,
 }
 
@@ -116,6 +117,30 @@ pub enum PlanError {
         /// The simplifier's error.
         #[source]
         source: skinlod::Error,
+    },
+    /// The options cannot make a LOD of this file (a ratio outside `(0, 1]`, a chain of no
+    /// levels, a file without triangles); the message says which.
+    #[error("{0}")]
+    Options(String),
+    /// The output folder of a chain cannot be created.
+    #[error("cannot create {}", dir.display())]
+    CreateDir {
+        /// The folder.
+        dir: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Level `level` (from 1) of a chain could not be written; no level was.
+    #[error("cannot write level {level} ({}); no level was written", path.display())]
+    Write {
+        /// The level, from 1.
+        level: usize,
+        /// Its final path.
+        path: PathBuf,
+        /// The export's error.
+        #[source]
+        source: GltfError,
     },
 }
 

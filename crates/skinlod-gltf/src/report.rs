@@ -147,6 +147,27 @@ impl LevelReport {
     }
 }
 
+/// The fewest area samples per pose a mesh or weld of a file is measured with (unless the
+/// file's own budget is smaller).
+pub const MIN_MESH_SAMPLES: usize = 1000;
+
+/// The area samples per pose of a surface (a mesh, or a weld of meshes) of `triangles` in a
+/// file of `total`, whose report has `samples` per pose: its share, in proportion to its
+/// triangles, and at least [`MIN_MESH_SAMPLES`].
+///
+/// The file-level figures are means weighted by triangles, so with samples in the same
+/// proportion their sampling noise is that of one surface of `samples` samples, however many
+/// meshes the file has, while the report's cost stays that of `samples` samples and not of
+/// `samples` per mesh. (A mesh's own figures are as noisy as its share makes them: noise of
+/// an RMS falls as the square root of the samples.) A file of one mesh gets all of them.
+pub fn samples_of(samples: usize, triangles: usize, total: usize) -> usize {
+    if triangles >= total {
+        return samples;
+    }
+    let share = (samples as f64 * triangles as f64 / total.max(1) as f64).round() as usize;
+    share.max(MIN_MESH_SAMPLES.min(samples))
+}
+
 /// A mesh's original, prepared once for measuring any number of its LODs: the whole mesh,
 /// and for a mesh of several primitives each primitive's own triangles.
 struct MeshReference {
@@ -266,14 +287,15 @@ struct WeldReference {
 impl WeldReference {
     /// One per weld of several meshes.
     fn all(plan: &AssetPlan, samples: usize) -> Vec<WeldReference> {
-        let options = MetricOptions {
-            samples,
-            ..MetricOptions::default()
-        };
+        let total = plan.asset.triangle_count();
         (0..plan.welds.len())
             .filter(|&w| plan.welds[w].joined.members.len() > 1)
             .map(|w| {
                 let weld = &plan.welds[w];
+                let options = MetricOptions {
+                    samples: samples_of(samples, weld.joined.part.mesh.triangle_count(), total),
+                    ..MetricOptions::default()
+                };
                 WeldReference {
                     weld: w,
                     reference: Reference::new(&weld.joined.part.mesh, &weld.poses.poses, &options),
@@ -305,16 +327,20 @@ impl WeldReference {
 
 impl AssetPlan<'_> {
     /// Measures every level of `lods` against the originals on each weld's fit and held-out
-    /// poses, with `options.samples` samples per mesh and pose (the originals are prepared
+    /// poses, with `options.samples` samples per pose for the whole file, each mesh (and
+    /// weld) measured with its share of them ([`samples_of`]; the originals are prepared
     /// once for all levels).
     pub fn measure(&self, lods: &AssetLods) -> Vec<LevelReport> {
         let asset = self.asset;
-        let samples = self.options.samples;
+        let (samples, total) = (self.options.samples, asset.triangle_count());
         let references: Vec<MeshReference> = asset
             .parts
             .iter()
             .enumerate()
-            .map(|(m, part)| MeshReference::new(part, self.weld(m), samples))
+            .map(|(m, part)| {
+                let own = samples_of(samples, part.mesh.triangle_count(), total);
+                MeshReference::new(part, self.weld(m), own)
+            })
             .collect();
         let weld_references = WeldReference::all(self, samples);
         (0..lods.targets.len())
@@ -390,6 +416,22 @@ fn combine(shares: &[Share], pick: fn(&Share) -> Option<ErrorPair>) -> Option<Er
     (w > 0.0).then(|| ErrorPair { rms: rms / w, max })
 }
 
+/// Where the time of a run went, in wall-clock seconds per stage (`--json`'s `timings`).
+#[derive(Serialize, Debug, Clone, Copy, Default, PartialEq)]
+pub struct Timings {
+    /// Reading and checking the file (omitted where the caller loaded it beforehand).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub load: Option<f64>,
+    /// Welding meshes and sampling every weld's poses from the clips.
+    pub poses: f64,
+    /// Simplifying every weld through every level.
+    pub simplify: f64,
+    /// Measuring every level against the fit and held-out poses (the error report).
+    pub report: f64,
+    /// Writing the files.
+    pub write: f64,
+}
+
 /// `skinlod simplify --json`: one LOD of a file.
 #[derive(Serialize, Debug)]
 pub struct SimplifyReport {
@@ -416,6 +458,8 @@ pub struct SimplifyReport {
     /// Wall-clock seconds of the whole run (omitted where nobody timed it).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub seconds: Option<f64>,
+    /// Seconds per stage.
+    pub timings: Timings,
     /// One per glTF mesh.
     pub parts: Vec<MeshReport>,
     /// One per weld of several meshes.
@@ -446,6 +490,7 @@ impl SimplifyReport {
             fit: level.fit,
             heldout: level.heldout,
             seconds,
+            timings: Timings::default(),
             parts: level.meshes,
             groups: level.welds,
             warnings,
@@ -495,6 +540,8 @@ pub struct LodsReport {
     /// Wall-clock seconds of the whole run (omitted where nobody timed it).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub seconds: Option<f64>,
+    /// Seconds per stage.
+    pub timings: Timings,
     /// One per level, in order.
     pub lods: Vec<LodReport>,
     /// Everything worth saying: load repairs, notes of planning and simplifying, export.
@@ -539,6 +586,7 @@ impl LodsReport {
             fit_poses,
             heldout_poses,
             seconds,
+            timings: Timings::default(),
             lods,
             warnings,
         }

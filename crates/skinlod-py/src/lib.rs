@@ -34,8 +34,8 @@ use pyo3::types::PyDict;
 use skinlod::metric::{MetricOptions, Reference, Summary};
 use skinlod::{Influences, Method, Pose, PoseSet, SimplifyOptions, SkinnedMesh, Target};
 use skinlod_gltf::{
-    AssetPlan, ErrorKind, GltfError, LoadOptions, LodOptions, NormalPolicy, PlanError, PoseOptions,
-    DEFAULT_MAX_INFLUENCES,
+    ErrorKind, GltfError, LoadOptions, LodJob, LodOptions, LodRecord, NormalPolicy, PlanError,
+    PoseOptions, DEFAULT_MAX_INFLUENCES,
 };
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -470,7 +470,7 @@ impl PyAsset {
     /// the same options (byte for byte): meshes that share a border welded, poses sampled
     /// per weld, rigid meshes static, `ratio` of every mesh or `triangles` of the whole file
     /// (default 0.5; with only `max_error`, as far as the bound allows). Returns the report
-    /// of `skinlod simplify --json`, without `seconds`.
+    /// of `skinlod simplify --json`, without `seconds` (its `timings` say where the time went, without `load`).
     #[pyo3(signature = (path, ratio=None, triangles=None, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=default_samples()))]
     #[allow(clippy::too_many_arguments)]
     fn simplify(
@@ -489,9 +489,6 @@ impl PyAsset {
         separate_meshes: bool,
         samples: usize,
     ) -> PyResult<Py<PyAny>> {
-        if ratio.is_some() && triangles.is_some() {
-            return Err(value_error("give ratio or triangles, not both"));
-        }
         let poses = pose_options(frames, fit_poses, clips, all_frames);
         let options = lod_options(
             method,
@@ -501,15 +498,18 @@ impl PyAsset {
             separate_meshes,
             samples,
         )?;
-        let asset = &*self.asset;
-        let report = py.detach(|| simplify_file(asset, &path, ratio, triangles, &options))?;
-        to_python(py, &report)
+        let job = LodJob::File {
+            output: &path,
+            ratio,
+            triangles,
+        };
+        make_lods(py, &self.asset, job, &options)
     }
 
     /// Writes a LOD chain of the whole file into `dir` (created if missing), level i as
     /// `<stem>_lod<i>.glb`, each a further simplification of the last, exactly as
     /// `skinlod lods` does with the same options (byte for byte). Returns the report of
-    /// `skinlod lods --json`, without `seconds`.
+    /// `skinlod lods --json`, without `seconds` (its `timings` without `load`).
     #[pyo3(signature = (dir, ratios=skinlod_gltf::DEFAULT_LOD_RATIOS.to_vec(), method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=default_samples()))]
     #[allow(clippy::too_many_arguments)]
     fn lods(
@@ -536,9 +536,11 @@ impl PyAsset {
             separate_meshes,
             samples,
         )?;
-        let asset = &*self.asset;
-        let report = py.detach(|| lods_files(asset, &dir, &ratios, &options))?;
-        to_python(py, &report)
+        let job = LodJob::Chain {
+            dir: &dir,
+            ratios: &ratios,
+        };
+        make_lods(py, &self.asset, job, &options)
     }
 
     fn __repr__(&self) -> String {
@@ -599,105 +601,41 @@ fn lod_options(
     })
 }
 
+/// A failed run as the Python exception of its cause: `OSError` for i/o, else `ValueError`.
 fn plan_error(e: PlanError) -> PyErr {
-    match e {
-        PlanError::Gltf(e) => gltf_error(e),
-        e @ PlanError::Simplify { .. } => {
-            let cause = std::error::Error::source(&e).map(|c| c.to_string());
-            value_error(format!("{e}: {}", cause.unwrap_or_default()))
+    let text = match std::error::Error::source(&e) {
+        Some(cause) if !matches!(e, PlanError::Gltf(_)) => format!("{e}: {cause}"),
+        _ => e.to_string(),
+    };
+    let io = match &e {
+        PlanError::Gltf(g) | PlanError::Write { source: g, .. } => {
+            matches!(g.kind, ErrorKind::Io(_))
         }
+        PlanError::CreateDir { .. } => true,
+        _ => false,
+    };
+    if io {
+        PyOSError::new_err(text)
+    } else {
+        PyValueError::new_err(text)
     }
 }
 
-/// Fails on a ratio outside (0, 1] and on a file without triangles, as the CLI does.
-fn check_ratios(asset: &skinlod_gltf::Asset, ratios: &[f64]) -> PyResult<()> {
-    if let Some(r) = ratios.iter().find(|&&r| !(r > 0.0 && r <= 1.0)) {
-        return Err(value_error(format!("ratio {r} is not in (0, 1]")));
-    }
-    if asset.triangle_count() == 0 {
-        return Err(value_error(format!(
-            "{}: no triangles to simplify",
-            asset.path.display()
-        )));
-    }
-    Ok(())
-}
-
-/// `Asset.simplify`: the path of `skinlod simplify`, without printing.
-fn simplify_file(
+/// `Asset.simplify` / `Asset.lods`: the library's run, the one `skinlod simplify` /
+/// `skinlod lods` make, without progress or printing.
+fn make_lods(
+    py: Python<'_>,
     asset: &skinlod_gltf::Asset,
-    path: &std::path::Path,
-    ratio: Option<f64>,
-    triangles: Option<usize>,
+    job: LodJob,
     options: &LodOptions,
-) -> PyResult<skinlod_gltf::SimplifyReport> {
-    skinlod_gltf::check_one_skin_per_mesh(asset).map_err(gltf_error)?;
-    asset.check_output(path).map_err(gltf_error)?;
-    check_ratios(asset, ratio.as_slice())?;
-    let total = asset.triangle_count();
-    let r = skinlod_gltf::file_ratio(total, ratio, triangles, options.max_error);
-    let plan = AssetPlan::new(asset, options).map_err(plan_error)?;
-    let lods = plan
-        .simplify(&[Target::Ratio(r)], &mut |_| {})
+) -> PyResult<Py<PyAny>> {
+    let record = py
+        .detach(|| skinlod_gltf::make_lods(asset, job, options, &mut ()))
         .map_err(plan_error)?;
-    let level = plan.measure(&lods).remove(0);
-    let saved = skinlod_gltf::save(asset, &lods.level(0), path).map_err(gltf_error)?;
-    let warnings = [&asset.warnings, &plan.notes, &lods.notes, &saved.warnings]
-        .into_iter()
-        .flatten()
-        .cloned()
-        .collect();
-    Ok(skinlod_gltf::SimplifyReport::new(
-        asset.path.display().to_string(),
-        path.display().to_string(),
-        &plan,
-        level,
-        warnings,
-        None,
-    ))
-}
-
-/// `Asset.lods`: the path of `skinlod lods`, without printing (each level is written through
-/// a temporary file, one after the other).
-fn lods_files(
-    asset: &skinlod_gltf::Asset,
-    dir: &std::path::Path,
-    ratios: &[f64],
-    options: &LodOptions,
-) -> PyResult<skinlod_gltf::LodsReport> {
-    if ratios.is_empty() {
-        return Err(value_error("ratios needs at least one ratio"));
+    match record {
+        LodRecord::File(r) => to_python(py, &r),
+        LodRecord::Chain(r) => to_python(py, &r),
     }
-    skinlod_gltf::check_one_skin_per_mesh(asset).map_err(gltf_error)?;
-    check_ratios(asset, ratios)?;
-    let paths = skinlod_gltf::lod_paths(&asset.path, dir, ratios.len());
-    for p in &paths {
-        asset.check_output(p).map_err(gltf_error)?;
-    }
-    let plan = AssetPlan::new(asset, options).map_err(plan_error)?;
-    let targets: Vec<Target> = ratios.iter().map(|&r| Target::Ratio(r)).collect();
-    let lods = plan.simplify(&targets, &mut |_| {}).map_err(plan_error)?;
-    let levels = plan.measure(&lods);
-    std::fs::create_dir_all(dir)
-        .map_err(|e| PyOSError::new_err(format!("cannot create {}: {e}", dir.display())))?;
-    let mut warnings: Vec<String> = [&asset.warnings, &plan.notes, &lods.notes]
-        .into_iter()
-        .flatten()
-        .cloned()
-        .collect();
-    for (l, path) in paths.iter().enumerate() {
-        let saved = skinlod_gltf::save(asset, &lods.level(l), path).map_err(gltf_error)?;
-        warnings.extend(saved.warnings);
-    }
-    Ok(skinlod_gltf::LodsReport::new(
-        asset.path.display().to_string(),
-        dir.display().to_string(),
-        &plan,
-        (ratios, &paths),
-        levels,
-        warnings,
-        None,
-    ))
 }
 
 /// A report as Python data (dicts, lists, numbers), through its JSON.

@@ -1,5 +1,5 @@
 """`Asset.simplify` and `Asset.lods` write byte for byte what the `skinlod` CLI writes with the
-same options, and report what its `--json` reports (without `seconds`): both are the
+same options, and report what its `--json` reports (without `seconds` and the timings): both are the
 library's one file-level path (skinlod-gltf's `AssetPlan`). Needs the release CLI
 (target/release/skinlod, which test.sh builds) and the shared models."""
 import json
@@ -54,8 +54,9 @@ def test_asset_simplify_writes_the_cli_bytes(tmp_path, model, args):
     want = cli("simplify", src, "-o", tmp_path / "cli.glb", *flags)
     got = skinlod.load(src).simplify(tmp_path / "py.glb", **args)
     assert (tmp_path / "py.glb").read_bytes() == (tmp_path / "cli.glb").read_bytes()
-    assert without(got, "output") == without(want, "output", "seconds")
+    assert without(got, "output", "timings") == without(want, "output", "seconds", "timings")
     assert "seconds" not in got
+    assert set(got["timings"]) == {"poses", "simplify", "report", "write"}
 
 
 def test_asset_lods_writes_the_cli_bytes(tmp_path):
@@ -65,7 +66,7 @@ def test_asset_lods_writes_the_cli_bytes(tmp_path):
     for i in (1, 2, 3):
         name = f"Fox_lod{i}.glb"
         assert (tmp_path / "py" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
-    strip = lambda r: {**without(r, "output_dir", "seconds"), "lods": [without(l, "output") for l in r["lods"]]}
+    strip = lambda r: {**without(r, "output_dir", "seconds", "timings"), "lods": [without(l, "output") for l in r["lods"]]}
     assert strip(got) == strip(want)
 
 
@@ -74,3 +75,26 @@ def test_more_influences_than_gltf_carries_are_refused_before_any_work(tmp_path)
     with pytest.raises(ValueError, match="at most 8 influences"):
         skinlod.load(src).simplify(tmp_path / "x.glb", ratio=0.5, max_influences=9)
     assert not (tmp_path / "x.glb").exists()
+
+
+def test_asset_lods_writes_every_level_or_none(tmp_path):
+    """A level that cannot be put in place (its name is taken by a folder) fails the chain,
+    and no level is left behind: the chain is written all or nothing, as the CLI writes it."""
+    src = required(SHARED / "Fox.glb", "shared model")
+    out = tmp_path / "out"
+    (out / "Fox_lod2.glb").mkdir(parents=True)
+    with pytest.raises(OSError, match="no file of the set was written"):
+        skinlod.load(src).lods(out, [0.5, 0.25, 0.1], samples=500)
+    assert sorted(p.name for p in out.iterdir()) == ["Fox_lod2.glb"]
+    assert not any((out / "Fox_lod2.glb").iterdir())
+
+
+def test_bad_chains_are_refused_before_any_work(tmp_path):
+    asset = skinlod.load(required(SHARED / "Fox.glb", "shared model"))
+    with pytest.raises(ValueError, match="at least one level"):
+        asset.lods(tmp_path / "a", [])
+    with pytest.raises(ValueError, match=r"ratio 1.5 is not in \(0, 1\]"):
+        asset.lods(tmp_path / "b", [0.5, 1.5])
+    with pytest.raises(ValueError, match="not both"):
+        asset.simplify(tmp_path / "c.glb", ratio=0.5, triangles=100)
+    assert not any(tmp_path.iterdir())
