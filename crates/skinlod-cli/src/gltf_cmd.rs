@@ -124,7 +124,8 @@ pub struct CommonArgs {
     /// Area-weighted samples per pose for the error report of the whole file (the vertices
     /// are sampled too), as `compare --samples`: each mesh is measured with its share, in
     /// proportion to its triangles and at least 1,000, so the file-level figures are as
-    /// precise as one mesh's with this many. The report measures every fit and held-out pose;
+    /// precise as one mesh's with this many; a small mesh gets at most 10 per triangle. The
+    /// report measures every fit and held-out pose;
     /// fewer samples make it faster and noisier (2,000 moves held-out RMS by ~1-2%).
     #[arg(long, default_value_t = LodOptions::default().samples)]
     pub samples: usize,

@@ -5,10 +5,15 @@ mod bench;
 mod compare;
 mod demo;
 mod gltf_cmd;
+mod memory;
 mod peers;
 mod progress;
 
 use clap::{Parser, Subcommand};
+
+/// Counts heap bytes for `skinlod bench`'s peak memory (a relaxed atomic add per allocation).
+#[global_allocator]
+static ALLOCATOR: memory::Counting = memory::Counting;
 
 /// Makes LODs of skinned, animated meshes that stay accurate in every pose, by optimising rest
 /// positions and skin weights against example poses (Landreneau & Schaefer 2009).

@@ -23,7 +23,8 @@ pub fn meshoptimizer(mesh: &SkinnedMesh, target_triangles: usize) -> SkinnedMesh
     let out = meshopt::simplify(
         &indices,
         &adapter,
-        target_triangles * 3,
+        // meshoptimizer asserts that the target is no larger than the input.
+        (target_triangles * 3).min(indices.len()),
         1.0,
         meshopt::SimplifyOptions::None,
         None,
@@ -71,7 +72,14 @@ pub fn meshoptimizer_wedges(
         }
     }
     let start = Instant::now();
-    let out = meshopt::simplify(&indices, &adapter, target_triangles * 3, 1.0, options, None);
+    let out = meshopt::simplify(
+        &indices,
+        &adapter,
+        (target_triangles * 3).min(indices.len()),
+        1.0,
+        options,
+        None,
+    );
     let seconds = start.elapsed().as_secs_f64();
     let triangles: Vec<[u32; 3]> = out.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
     let triangle_group = triangles

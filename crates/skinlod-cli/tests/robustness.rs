@@ -770,3 +770,65 @@ fn two_characters_in_one_file_follow_their_own_skeletons() {
         assert!(e > 0.0 && e < 0.03, "compare {key} = {e}: {c}");
     }
 }
+
+/// `bench --json` has the documented shape (one row per model, method and thread count, with
+/// meshoptimizer's time and the ratio measured in the same run), and every thread count gives
+/// the same output and error. No time is asserted: a benchmark is not a test.
+#[test]
+fn bench_json_has_its_documented_shape() {
+    let r = skinlod(&[
+        "bench",
+        "--resolution",
+        "0.3",
+        "--repeat",
+        "1",
+        "--threads",
+        "1,2",
+        "--heldout",
+        "2",
+        "--json",
+    ]);
+    assert!(r.ok, "bench failed: {}", r.stderr);
+    let v: Value = serde_json::from_str(&r.stdout).unwrap_or_else(|e| panic!("{e}: {}", r.stdout));
+    let rows = v["results"].as_array().expect("results");
+    let keys = [
+        "model",
+        "triangles",
+        "poses",
+        "target",
+        "method",
+        "threads",
+        "seconds",
+        "meshoptimizer_seconds",
+        "ratio",
+        "peak_bytes",
+        "output_triangles",
+        "heldout_rms",
+    ];
+    for r in rows {
+        for k in keys {
+            assert!(!r[k].is_null(), "row without {k}: {r}");
+        }
+        let ratio = f(&r["seconds"]) / f(&r["meshoptimizer_seconds"]);
+        assert!((f(&r["ratio"]) - ratio).abs() <= 1e-9 * ratio, "{r}");
+        assert!(f(&r["heldout_rms"]) > 0.0, "{r}");
+    }
+    for model in ["column", "creature"] {
+        for method in ["static", "mohr", "articulated"] {
+            let of: Vec<&Value> = rows
+                .iter()
+                .filter(|r| r["model"] == model && r["method"] == method)
+                .collect();
+            assert_eq!(of.len(), 2, "{model} {method}: one row per thread count");
+            assert_eq!(of[0]["threads"], 1);
+            assert_eq!(of[1]["threads"], 2);
+            assert_eq!(of[0]["output_triangles"], of[1]["output_triangles"]);
+            assert_eq!(of[0]["heldout_rms"], of[1]["heldout_rms"]);
+            assert!(
+                cli::u(&of[0]["peak_bytes"]) > 0,
+                "{model} {method}: no peak counted"
+            );
+        }
+    }
+    assert!(v["slopes"].is_object());
+}

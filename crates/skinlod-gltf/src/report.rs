@@ -160,13 +160,29 @@ pub const MIN_MESH_SAMPLES: usize = 1000;
 /// meshes the file has, while the report's cost stays that of `samples` samples and not of
 /// `samples` per mesh. (A mesh's own figures are as noisy as its share makes them: noise of
 /// an RMS falls as the square root of the samples.) A file of one mesh gets all of them.
+///
+/// A small surface needs fewer: at most [`SAMPLES_PER_TRIANGLE`] per triangle of the
+/// original (still at least [`MIN_MESH_SAMPLES`]), since stratified samples, one set per
+/// triangle, already cover every triangle many times over there (a 576-triangle character
+/// measured with 20,000 samples per pose spent most of its run on the report).
 pub fn samples_of(samples: usize, triangles: usize, total: usize) -> usize {
-    if triangles >= total {
-        return samples;
-    }
-    let share = (samples as f64 * triangles as f64 / total.max(1) as f64).round() as usize;
-    share.max(MIN_MESH_SAMPLES.min(samples))
+    let share = if triangles >= total {
+        samples
+    } else {
+        let share = (samples as f64 * triangles as f64 / total.max(1) as f64).round() as usize;
+        share.max(MIN_MESH_SAMPLES.min(samples))
+    };
+    share.min((SAMPLES_PER_TRIANGLE * triangles).max(MIN_MESH_SAMPLES))
 }
+
+/// The most area samples per pose a surface gets per triangle of its original (see
+/// [`samples_of`]).
+pub const SAMPLES_PER_TRIANGLE: usize = 10;
+
+/// The fewest area samples per pose a primitive of a mesh of several is measured with. Its
+/// own figures are a diagnostic (the file-level ones come from whole meshes), so they may be
+/// noisier: at 250 samples an RMS is good to a few per cent.
+pub const MIN_PRIMITIVE_SAMPLES: usize = 250;
 
 /// A mesh's original, prepared once for measuring any number of its LODs: the whole mesh,
 /// and for a mesh of several primitives each primitive's own triangles.
@@ -190,11 +206,12 @@ impl MeshReference {
                 .map(|g| {
                     let orig = part.mesh.group(g);
                     // Samples in proportion to the primitive's share of the mesh (at least
-                    // 1,000), so that the primitives together cost about what the whole does.
+                    // MIN_PRIMITIVE_SAMPLES), so that the primitives together cost about what
+                    // the whole does, also on a mesh of 60 small primitives.
                     let share = orig.triangle_count() as f64 / total as f64;
                     let options = MetricOptions {
                         samples: ((defaults.samples as f64 * share) as usize)
-                            .max(1000.min(samples)),
+                            .max(MIN_PRIMITIVE_SAMPLES.min(samples)),
                         ..defaults
                     };
                     let n = orig.triangle_count();

@@ -290,8 +290,30 @@ impl Surface {
             return f64::INFINITY;
         };
         match nearest_squared(mesh, to_parry(p), f64::MAX) {
-            Some(d2) => self.snap_distance(d2.sqrt()),
+            Some((_, d2)) => self.snap_distance(d2.sqrt()),
             None => f64::INFINITY,
+        }
+    }
+
+    /// [`Surface::distance`] and the nearest triangle (its index in the BVH), for a valid,
+    /// non-empty surface and a finite `p`; `hint`, a triangle near `p` (the predecessor's
+    /// nearest), bounds the search by its own distance: an exact upper bound, far tighter
+    /// than the triangle inequality gives, so the traversal prunes most of the tree. The
+    /// bound only prunes: the distance is the exact minimum whatever the hint.
+    fn distance_near(&self, mesh: &TriMesh, p: DVec3, hint: Option<u32>) -> (f64, Option<u32>) {
+        let q = to_parry(p);
+        let bounded = hint.and_then(|leaf| {
+            let [a, b, c] = mesh.indices()[leaf as usize].map(|i| mesh.vertices()[i as usize]);
+            let d2 = point_triangle_squared(q, a, b, c);
+            // Slack so that rounding never excludes the hint itself.
+            let slack = d2 * (1.0 + 1e-9) + f64::MIN_POSITIVE;
+            d2.is_finite()
+                .then(|| nearest_squared(mesh, q, slack))
+                .flatten()
+        });
+        match bounded.or_else(|| nearest_squared(mesh, q, f64::MAX)) {
+            Some((leaf, d2)) => (self.snap_distance(d2.sqrt()), Some(leaf)),
+            None => (f64::INFINITY, None),
         }
     }
 
@@ -316,44 +338,35 @@ impl Surface {
 
     /// Distances from each of `points` to this surface, in order, computed in parallel.
     ///
-    /// Points are processed in fixed chunks; inside a chunk, the previous point's distance plus
-    /// the step between the points bounds the next distance (triangle inequality), which lets
-    /// the BVH traversal prune most of the tree when consecutive samples are close, as they are
-    /// (samples follow the triangle order, vertices the index order). The bound only prunes:
-    /// every distance is still the exact minimum, so results do not depend on the chunking.
+    /// Points are processed in fixed chunks; inside a chunk, the triangle nearest to the
+    /// previous point bounds the next point's distance by its own (see
+    /// [`Surface::distance_near`]), which lets the BVH traversal prune most of the tree when
+    /// consecutive samples are close, as they are (samples follow the triangle order,
+    /// vertices the index order). The bound only prunes: every distance is still the exact
+    /// minimum, so results do not depend on the chunking.
     fn distances(&self, points: &[DVec3]) -> Vec<f64> {
         let mut out = vec![0.0; points.len()];
+        let Some(mesh) = self.mesh.as_ref().filter(|_| self.valid) else {
+            for (o, &p) in out.iter_mut().zip(points) {
+                *o = self.distance(p);
+            }
+            return out;
+        };
         out.par_chunks_mut(QUERY_CHUNK)
             .zip(points.par_chunks(QUERY_CHUNK))
             .for_each(|(out, points)| {
-                let mut prev: Option<(DVec3, f64)> = None;
+                let mut hint = None;
                 for (o, &p) in out.iter_mut().zip(points) {
-                    let d = match prev {
-                        Some((q, dq)) => self.distance_bounded(p, dq + (p - q).length()),
-                        None => self.distance(p),
-                    };
+                    if !p.is_finite() {
+                        *o = f64::NAN;
+                        continue;
+                    }
+                    let (d, leaf) = self.distance_near(mesh, p, hint);
                     *o = d;
-                    prev = d.is_finite().then_some((p, d));
+                    hint = leaf;
                 }
             });
         out
-    }
-
-    /// [`Surface::distance`] given an upper bound on the answer, used to prune the BVH.
-    fn distance_bounded(&self, p: DVec3, bound: f64) -> f64 {
-        let Some(mesh) = &self.mesh else {
-            return self.distance(p);
-        };
-        if !self.valid || !p.is_finite() || !bound.is_finite() {
-            return self.distance(p);
-        }
-        // Slack so that rounding in the bound never excludes the true nearest triangle; if it
-        // still does, fall back to the unbounded query.
-        let slack = bound * (1.0 + 1e-9) + self.snap + f64::MIN_POSITIVE;
-        match nearest_squared(mesh, to_parry(p), slack * slack) {
-            Some(d2) => self.snap_distance(d2.sqrt()),
-            None => self.distance(p),
-        }
     }
 
     #[inline]
@@ -366,29 +379,27 @@ impl Surface {
     }
 }
 
-/// Squared distance from `p` to the nearest triangle of `mesh`, if one is nearer than
+/// The nearest triangle of `mesh` to `p` and its squared distance, if one is nearer than
 /// `sqrt(max_squared)`.
 ///
 /// parry's own point projection also classifies where the nearest point lies (vertex, edge,
 /// face), which a distance does not need; this walks the same BVH best-first with squared
 /// box distances and the plain closest-point test (with the refit above, `skinlod simplify`
 /// on BrainStem 5.65 -> 4.76 s, reports equal to 1e-14 relative).
-fn nearest_squared(mesh: &TriMesh, p: PVec, max_squared: f64) -> Option<f64> {
+fn nearest_squared(mesh: &TriMesh, p: PVec, max_squared: f64) -> Option<(u32, f64)> {
     let vertices = mesh.vertices();
     let indices = mesh.indices();
-    mesh.bvh()
-        .find_best(
-            max_squared,
-            |node, _| {
-                let d = (node.mins() - p).max(p - node.maxs()).max(PVec::ZERO);
-                d.length_squared()
-            },
-            |leaf, _| {
-                let [a, b, c] = indices[leaf as usize].map(|i| vertices[i as usize]);
-                Some(point_triangle_squared(p, a, b, c))
-            },
-        )
-        .map(|(_, d2)| d2)
+    mesh.bvh().find_best(
+        max_squared,
+        |node, _| {
+            let d = (node.mins() - p).max(p - node.maxs()).max(PVec::ZERO);
+            d.length_squared()
+        },
+        |leaf, _| {
+            let [a, b, c] = indices[leaf as usize].map(|i| vertices[i as usize]);
+            Some(point_triangle_squared(p, a, b, c))
+        },
+    )
 }
 
 /// Squared distance from `p` to triangle `abc`, by the Voronoi regions of its vertices,

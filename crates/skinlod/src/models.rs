@@ -198,6 +198,13 @@ struct Gait {
 /// and legs swinging, lifting and bending at the knee. The 5 fit poses and the held-out poses
 /// are draws from the same ranges.
 pub fn creature(resolution: f64, heldout: usize) -> Model {
+    creature_posed(resolution, 5, heldout)
+}
+
+/// [`creature`] with `fit` fit poses instead of 5 (the first 5 are [`creature`]'s), for
+/// measuring how the cost grows with the number of example poses (the paper's table has
+/// models of 4 to 33).
+pub fn creature_posed(resolution: f64, fit: usize, heldout: usize) -> Model {
     let segments = 12usize;
     let seg_len = 1.0;
     let na = ((128.0 * resolution).round() as u32).max(6);
@@ -242,7 +249,7 @@ pub fn creature(resolution: f64, heldout: usize) -> Model {
     };
     let pose = |g: &Gait| creature_pose(&skeleton, segments, g);
     let mut fit_rng = SplitMix64(0xF17_u64);
-    let fit: Vec<Pose> = (0..5).map(|_| pose(&draw(&mut fit_rng))).collect();
+    let fit: Vec<Pose> = (0..fit).map(|_| pose(&draw(&mut fit_rng))).collect();
     let mut held_rng = SplitMix64(0xCE_u64);
     let held: Vec<Pose> = (0..heldout).map(|_| pose(&draw(&mut held_rng))).collect();
     Model {

@@ -6,6 +6,7 @@ use super::budget::{Budget, Goal};
 use super::connectivity::Connectivity;
 use super::kinds::{self, VertexKind};
 use super::quadrics::{vertex_quadrics, QuadricWeights};
+use super::queue::Queue;
 use super::{bbox_diagonal, SimplifyOptions};
 use crate::mesh::MeshArrays;
 use crate::quadric::Quadric;
@@ -14,7 +15,6 @@ use crate::{Influences, Pose, SkinnedMesh};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 
 /// A heap entry: an edge and the cost it had when its endpoints had these versions.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -30,12 +30,14 @@ impl Eq for Entry {}
 
 impl Ord for Entry {
     fn cmp(&self, o: &Self) -> Ordering {
-        // Reversed: BinaryHeap is a max-heap and we pop the cheapest. Ties are broken by the
-        // vertex indices so the order, hence the output, is fully deterministic.
-        o.cost
-            .total_cmp(&self.cost)
-            .then_with(|| o.a.cmp(&self.a))
-            .then_with(|| o.b.cmp(&self.b))
+        // Cheapest first. Ties are broken by the vertex indices (then the versions, so that
+        // the order is total) so the order, hence the output, is fully deterministic.
+        self.cost
+            .total_cmp(&o.cost)
+            .then_with(|| self.a.cmp(&o.a))
+            .then_with(|| self.b.cmp(&o.b))
+            .then_with(|| self.va.cmp(&o.va))
+            .then_with(|| self.vb.cmp(&o.vb))
     }
 }
 
@@ -93,7 +95,7 @@ pub(super) struct Engine {
     bound_reached: bool,
     /// The largest cost of any collapse applied so far.
     pub(super) costliest_applied: f64,
-    heap: BinaryHeap<Entry>,
+    heap: Queue<Entry>,
     scratch: SolveScratch,
     /// Squared error bound in the units of `cost / weight`, if any.
     max_error2: Option<f64>,
@@ -121,15 +123,15 @@ impl Engine {
             }
         }
         let conn = welded_connectivity(mesh);
-        let posed: Vec<DVec3> = (0..nv)
-            .into_par_iter()
-            .flat_map_iter(|v| {
-                let w = &weights[v];
-                poses
-                    .iter()
-                    .map(move |p| p.skin_point(mesh.positions[v], w))
-            })
-            .collect();
+        // Filled in place: collecting a parallel iterator would hold it twice at its peak.
+        let mut posed = vec![DVec3::ZERO; nv * j];
+        if j > 0 {
+            posed.par_chunks_mut(j).enumerate().for_each(|(v, out)| {
+                for (o, p) in out.iter_mut().zip(&poses) {
+                    *o = p.skin_point(mesh.positions[v], &weights[v]);
+                }
+            });
+        }
         let budget = Budget::new(&mesh.triangle_group, part_of_group, parts, &conn.tri_alive);
         let quadric_weights = QuadricWeights {
             regularize: options.regularize_vertices,
@@ -162,7 +164,7 @@ impl Engine {
             passed_over: false,
             bound_reached: false,
             costliest_applied: 0.0,
-            heap: BinaryHeap::new(),
+            heap: Queue::default(),
             scratch: SolveScratch::default(),
             max_error2: options.max_error.map(|e| (e * diag) * (e * diag)),
             exhausted: false,
@@ -219,7 +221,7 @@ impl Engine {
                 Some(this.entry(&c))
             })
             .collect();
-        self.heap = entries.into_iter().flatten().collect();
+        self.heap = Queue::from_vec(entries.into_iter().flatten().collect());
     }
 
     /// The queue entry of collapse `c` at the current vertex versions.
@@ -407,11 +409,30 @@ impl Engine {
         for &o in &nbrs {
             kinds::reclassify(&mut self.kinds, &self.conn, o);
         }
-        for o in nbrs {
-            if let Some(c) = self.evaluate(b, o) {
-                let e = self.entry(&c);
-                self.heap.push(e);
+        // The articulated evaluations are costly enough (several microseconds each, some ten
+        // per collapse) to share between threads (the baselines' are not: measured, mohr was
+        // slower in parallel); the entries are pushed in neighbour order, so the queue, hence
+        // the output, does not depend on the thread count.
+        if self.settings.method != crate::Method::Articulated || rayon::current_num_threads() == 1 {
+            for o in nbrs {
+                if let Some(c) = self.evaluate(b, o) {
+                    let e = self.entry(&c);
+                    self.heap.push(e);
+                }
             }
+            return;
+        }
+        let this = &*self;
+        let entries: Vec<Option<Entry>> = nbrs
+            .par_iter()
+            .with_min_len(2)
+            .map_init(SolveScratch::default, |scratch, &o| {
+                let c = this.evaluate_with(b, o, scratch)?;
+                Some(this.entry(&c))
+            })
+            .collect();
+        for e in entries.into_iter().flatten() {
+            self.heap.push(e);
         }
     }
 

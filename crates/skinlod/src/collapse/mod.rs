@@ -31,6 +31,7 @@ mod engine;
 mod kinds;
 mod options;
 mod quadrics;
+mod queue;
 mod safety;
 
 use crate::{Error, Pose, SkinnedMesh};

@@ -24,10 +24,9 @@ pub(super) fn vertex_quadrics(
 ) -> Vec<Quadric> {
     let nv = conn.vertex_tris.len();
     let mut quadrics = vec![Quadric::default(); nv * j];
-    let per_tri = face_quadrics(conn, posed, j);
-    add_face_quadrics(&mut quadrics, conn, &per_tri, j);
+    let area = add_face_quadrics(&mut quadrics, conn, posed, j);
     if weights.regularize > 0.0 {
-        add_vertex_regularization(&mut quadrics, conn, posed, &per_tri, j, weights.regularize);
+        add_vertex_regularization(&mut quadrics, posed, &area, j, weights.regularize);
     }
     // `!(w <= 0)` rather than `w > 0`: a NaN weight adds (NaN) planes, as it always has.
     if !(weights.border <= 0.0) {
@@ -36,68 +35,58 @@ pub(super) fn vertex_quadrics(
     quadrics
 }
 
-/// The quadric of every triangle in every pose, `[t * J + j]` (zero for dead triangles).
-/// Computed in parallel; the callers accumulate them sequentially in triangle order so that
-/// the sums do not depend on the thread count.
-fn face_quadrics(conn: &Connectivity, posed: &[DVec3], j: usize) -> Vec<Quadric> {
-    (0..conn.triangles.len())
-        .into_par_iter()
-        .flat_map_iter(|t| {
-            let alive = conn.tri_alive[t];
-            let v = conn.tri_vertices(t as u32);
-            (0..j).map(move |pj| {
-                if !alive {
-                    return Quadric::default();
-                }
-                let p = |k: usize| posed[v[k] as usize * j + pj];
-                Quadric::from_triangle(p(0), p(1), p(2))
-            })
-        })
-        .collect()
-}
-
-/// Adds each live triangle's quadric to its three vertices, in triangle order.
-fn add_face_quadrics(quadrics: &mut [Quadric], conn: &Connectivity, per_tri: &[Quadric], j: usize) {
-    for t in 0..conn.triangles.len() {
-        if !conn.tri_alive[t] {
-            continue;
-        }
-        let v = conn.tri_vertices(t as u32);
-        for pj in 0..j {
-            let q = per_tri[t * j + pj];
-            for &vi in &v {
-                quadrics[vi as usize * j + pj] += q;
-            }
-        }
-    }
-}
-
-/// Vertex regularisation: a faint point quadric at every vertex's own position, weighted by a
-/// third of its triangles' area. On flat or ruled regions the plane quadrics are zero or
-/// singular and every collapse ties; this term then prefers merging nearby vertices with
-/// small areas, which keeps triangles evenly sized instead of growing fans (and keeps the
-/// position solve well posed). Below a deviation of about sqrt(regularize) times the edge
-/// length it is negligible next to the plane error.
-fn add_vertex_regularization(
+/// Adds every live triangle's quadric, in every pose, to its three vertices, and returns a
+/// third of each vertex's triangles' area summed over the poses.
+///
+/// In parallel over vertices, each vertex summing its own triangles in increasing order
+/// (`vertex_tris` is sorted when the engine starts), so the sums are the same whatever the
+/// thread count. A triangle's quadric is computed once for each of its corners rather than
+/// stored: a table of them, one per triangle and pose, was the largest allocation of the
+/// whole simplification (88 bytes x triangles x poses: 1.5 GB for a million triangles in 16
+/// poses, twice that while it was collected).
+fn add_face_quadrics(
     quadrics: &mut [Quadric],
     conn: &Connectivity,
     posed: &[DVec3],
-    per_tri: &[Quadric],
+    j: usize,
+) -> Vec<f64> {
+    let mut area = vec![0.0f64; conn.vertex_tris.len()];
+    if j == 0 {
+        return area;
+    }
+    quadrics
+        .par_chunks_mut(j)
+        .zip(area.par_iter_mut())
+        .enumerate()
+        .for_each(|(v, (qv, av))| {
+            let tris = &conn.vertex_tris[v];
+            debug_assert!(tris.windows(2).all(|w| w[0] < w[1]), "sorted triangles");
+            for &t in tris {
+                let tv = conn.tri_vertices(t);
+                for (pj, q) in qv.iter_mut().enumerate() {
+                    let p = |k: usize| posed[tv[k] as usize * j + pj];
+                    let face = Quadric::from_triangle(p(0), p(1), p(2));
+                    *q += face;
+                    *av += face.weight / 3.0;
+                }
+            }
+        });
+    area
+}
+
+/// Vertex regularisation: a faint point quadric at every vertex's own position, weighted by a
+/// third of its triangles' area (`area`, summed over the poses). On flat or ruled regions the
+/// plane quadrics are zero or singular and every collapse ties; this term then prefers
+/// merging nearby vertices with small areas, which keeps triangles evenly sized instead of
+/// growing fans (and keeps the position solve well posed). Below a deviation of about
+/// sqrt(regularize) times the edge length it is negligible next to the plane error.
+fn add_vertex_regularization(
+    quadrics: &mut [Quadric],
+    posed: &[DVec3],
+    area: &[f64],
     j: usize,
     regularize: f64,
 ) {
-    let mut area = vec![0.0f64; conn.vertex_tris.len()];
-    for t in 0..conn.triangles.len() {
-        if conn.tri_alive[t] {
-            let v = conn.tri_vertices(t as u32);
-            for pj in 0..j {
-                let w = per_tri[t * j + pj].weight / 3.0;
-                for &vi in &v {
-                    area[vi as usize] += w;
-                }
-            }
-        }
-    }
     for (v, &a) in area.iter().enumerate() {
         let w = regularize * a / j as f64;
         for pj in 0..j {
