@@ -196,8 +196,10 @@ def load(
     path: _Path,
     normals: Literal["auto", "keep", "rebuild"] = "auto",
     crease_angle: Optional[float] = None,
+    allow_outside_paths: bool = False,
 ) -> Asset:
-    """Loads a .glb or .gltf."""
+    """Loads a .glb or .gltf. External buffers and images are read only inside the model's
+    folder (and only regular files) unless `allow_outside_paths`."""
 
 def simplify(
     mesh: Mesh,

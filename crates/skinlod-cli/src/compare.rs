@@ -113,6 +113,9 @@ pub struct CompareArgs {
     /// No progress bar, warnings or notes.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Read external buffers and images outside each file's folder too (refused by default).
+    #[arg(long)]
+    pub allow_outside_paths: bool,
 }
 
 /// Which part of the evaluation a frame belongs to.
@@ -224,11 +227,16 @@ struct CompareRecord {
     per_frame: Vec<FrameRecord>,
 }
 
-fn load(path: &Path, what: &str, quiet: bool) -> Result<Asset> {
+fn load(path: &Path, what: &str, quiet: bool, allow_outside_paths: bool) -> Result<Asset> {
     if !path.exists() {
         bail!("{what} {}: no such file", path.display());
     }
-    let asset = skinlod_gltf::load(path).with_context(|| format!("cannot load {what}"))?;
+    let options = skinlod_gltf::LoadOptions {
+        allow_outside_paths,
+        ..Default::default()
+    };
+    let asset =
+        skinlod_gltf::load_with(path, &options).with_context(|| format!("cannot load {what}"))?;
     if !quiet {
         for w in &asset.warnings {
             eprintln!("warning: {w}");
@@ -503,8 +511,13 @@ fn frame_records(
 /// Runs `skinlod compare`.
 pub fn run(args: &CompareArgs) -> Result<()> {
     let start = Instant::now();
-    let orig = load(&args.original, "ORIG", args.quiet)?;
-    let simp = load(&args.simplified, "SIMP", args.quiet)?;
+    let orig = load(&args.original, "ORIG", args.quiet, args.allow_outside_paths)?;
+    let simp = load(
+        &args.simplified,
+        "SIMP",
+        args.quiet,
+        args.allow_outside_paths,
+    )?;
     let orig_poser = ScenePoser::new(&orig)?;
     let simp_poser = ScenePoser::new(&simp)?;
     if orig_poser.triangle_count() == 0 {

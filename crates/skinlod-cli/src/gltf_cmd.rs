@@ -114,6 +114,10 @@ pub struct CommonArgs {
     /// Crease angle in degrees for rebuilt normals (default: inferred per primitive).
     #[arg(long, value_name = "DEG", value_parser = parse_crease)]
     pub crease_angle: Option<f64>,
+    /// Read external buffers and images outside the input's folder too (refused by
+    /// default: a model must not make skinlod read other files of the machine).
+    #[arg(long)]
+    pub allow_outside_paths: bool,
     #[command(flatten)]
     pub poses: PoseArgs,
     /// Simplify every mesh on its own, also meshes that share a border (one surface written
@@ -147,6 +151,7 @@ impl CommonArgs {
                 NormalsArg::Rebuild => NormalPolicy::Rebuild,
             },
             crease_angle: self.crease_angle,
+            allow_outside_paths: self.allow_outside_paths,
         }
     }
 

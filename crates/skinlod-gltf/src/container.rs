@@ -600,6 +600,74 @@ pub(crate) fn resolve_uri(uri: &str, dir: &Path) -> KResult<UriSource> {
     Ok(UriSource::File(dir.join(decoded)))
 }
 
+/// The file a relative URI names, checked before a byte of it is read: it must exist, be a
+/// regular file (not a FIFO, a device or a folder: `/dev/zero` or a pipe would make the
+/// import read forever), and, unless `allow_outside`, lie inside `dir` once `..`, percent
+/// escapes and symbolic links are resolved, so that a model cannot make skinlod read (and
+/// embed in its output) any other file of the machine: `../../etc/passwd`, `/etc/passwd`,
+/// `%2e%2e/...` or a link out of the folder. Returns the canonical path and the file's size.
+pub(crate) fn contained_file(
+    path: &Path,
+    dir: &Path,
+    allow_outside: bool,
+) -> Result<(PathBuf, u64), String> {
+    // Dot segments go first, lexically, as URI resolution removes them (RFC 3986 5.2.4):
+    // `sub/../x` names `x` even where no `sub` exists.
+    let mut lexical = PathBuf::new();
+    for c in path.components() {
+        match c {
+            std::path::Component::CurDir => {}
+            std::path::Component::ParentDir
+                if matches!(
+                    lexical.components().next_back(),
+                    Some(std::path::Component::Normal(_))
+                ) =>
+            {
+                lexical.pop();
+            }
+            other => lexical.push(other),
+        }
+    }
+    let canonical = std::fs::canonicalize(&lexical)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    if !allow_outside {
+        let base = if dir.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            dir
+        };
+        let base = std::fs::canonicalize(base)
+            .map_err(|e| format!("cannot resolve the model's folder {}: {e}", base.display()))?;
+        if !canonical.starts_with(&base) {
+            return Err(format!(
+                "{} is outside the model's folder {} (a model may only refer to files in its own folder or below; allow_outside_paths / --allow-outside-paths reads it anyway)",
+                canonical.display(),
+                base.display()
+            ));
+        }
+    }
+    let meta = std::fs::metadata(&canonical)
+        .map_err(|e| format!("cannot read {}: {e}", canonical.display()))?;
+    if !meta.is_file() {
+        return Err(format!(
+            "{} is not a regular file (a folder, a pipe or a device); it is not read",
+            canonical.display()
+        ));
+    }
+    Ok((canonical, meta.len()))
+}
+
+/// Reads at most `limit` bytes of `path` (a buffer's declared `byteLength`: bytes past it are
+/// never used, and a huge file must not be read whole for a small buffer).
+pub(crate) fn read_at_most(path: &Path, limit: u64) -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)?
+        .take(limit)
+        .read_to_end(&mut bytes)?;
+    Ok(bytes)
+}
+
 fn percent_decode(s: &str) -> Vec<u8> {
     let b = s.as_bytes();
     let mut out = Vec::with_capacity(b.len());

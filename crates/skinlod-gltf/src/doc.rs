@@ -1,6 +1,6 @@
 //! The parsed document with its buffers, and bounds-checked accessor decoding.
 
-use crate::container::{parse_container, resolve_uri, UriSource};
+use crate::container::{contained_file, parse_container, read_at_most, resolve_uri, UriSource};
 use crate::error::{ErrorKind, KResult};
 use gltf::json;
 use json::accessor::{ComponentType, Type};
@@ -69,9 +69,30 @@ pub(crate) fn fmt_json_error(e: &serde_json::Error) -> ErrorKind {
     }
 }
 
+/// The images some texture uses: a texture's `source`, and the `source` of its extensions
+/// (`KHR_texture_basisu`, `EXT_texture_webp`, ...).
+fn used_images(root: &json::Root) -> std::collections::BTreeSet<usize> {
+    let mut used = std::collections::BTreeSet::new();
+    for t in &root.textures {
+        used.insert(t.source.value());
+        if let Some(ext) = t.extensions.as_ref() {
+            if let Ok(serde_json::Value::Object(map)) = serde_json::to_value(ext) {
+                for v in map.values() {
+                    if let Some(s) = v.get("source").and_then(serde_json::Value::as_u64) {
+                        used.insert(s as usize);
+                    }
+                }
+            }
+        }
+    }
+    used
+}
+
 impl Doc {
-    /// Reads and checks a .glb or .gltf file, loading external buffers and images.
-    pub fn load(path: &Path, warnings: &mut Vec<String>) -> KResult<Doc> {
+    /// Reads and checks a .glb or .gltf file, loading external buffers and the images some
+    /// texture uses (each only if [`contained_file`] allows it: inside the model's folder
+    /// unless `allow_outside`, and a regular file).
+    pub fn load(path: &Path, allow_outside: bool, warnings: &mut Vec<String>) -> KResult<Doc> {
         let bytes = std::fs::read(path).map_err(|e| ErrorKind::Io(format!("cannot read: {e}")))?;
         let container = parse_container(&bytes)?;
         let root: json::Root =
@@ -115,12 +136,17 @@ impl Doc {
                 Some(uri) => match resolve_uri(uri, &dir) {
                     Err(e) => Err(format!("buffer {i}: {e}")),
                     Ok(UriSource::Data(bytes)) => Ok(bytes),
-                    Ok(UriSource::File(p)) => {
-                        sources.push(p.clone());
-                        std::fs::read(&p).map_err(|e| {
-                            format!("buffer {i} (uri '{uri}'): cannot read {}: {e}", p.display())
-                        })
-                    }
+                    Ok(UriSource::File(p)) => contained_file(&p, &dir, allow_outside)
+                        .map_err(|e| format!("buffer {i} (uri '{uri}'): {e}"))
+                        .and_then(|(p, _)| {
+                            sources.push(p.clone());
+                            read_at_most(&p, b.byte_length.0).map_err(|e| {
+                                format!(
+                                    "buffer {i} (uri '{uri}'): cannot read {}: {e}",
+                                    p.display()
+                                )
+                            })
+                        }),
                 },
             };
             let data = data.and_then(|d| {
@@ -138,19 +164,40 @@ impl Doc {
         }
 
         let mut images = Vec::with_capacity(root.images.len());
+        let used = used_images(&root);
         for (i, img) in root.images.iter().enumerate() {
             let src = match (&img.uri, img.buffer_view) {
+                // An image no texture uses is carried by reference, never read (but an
+                // output must still not overwrite it).
+                (Some(uri), _) if !used.contains(&i) => {
+                    if let Ok(UriSource::File(p)) = resolve_uri(uri, &dir) {
+                        sources.push(p);
+                    }
+                    ImageSource::Internal
+                }
                 (Some(uri), _) => match resolve_uri(uri, &dir) {
                     Ok(UriSource::File(p)) => {
-                        sources.push(p.clone());
-                        let bytes = std::fs::read(&p).map_err(|e| e.to_string());
-                        if let Err(e) = &bytes {
-                            warnings.push(format!(
-                                "image {i} (uri '{uri}'): cannot read {}: {e}; export keeps the uri as it is",
-                                p.display()
-                            ));
+                        let read = contained_file(&p, &dir, allow_outside).and_then(|(p, _)| {
+                            sources.push(p.clone());
+                            std::fs::read(&p)
+                                .map(|bytes| (p.clone(), bytes))
+                                .map_err(|e| format!("cannot read {}: {e}", p.display()))
+                        });
+                        match read {
+                            Ok((path, bytes)) => ImageSource::External {
+                                path,
+                                bytes: Ok(bytes),
+                            },
+                            Err(e) => {
+                                warnings.push(format!(
+                                    "image {i} (uri '{uri}'): {e}; export keeps the uri as it is"
+                                ));
+                                ImageSource::External {
+                                    path: p,
+                                    bytes: Err(e),
+                                }
+                            }
                         }
-                        ImageSource::External { path: p, bytes }
                     }
                     Ok(UriSource::Data(_)) => ImageSource::Internal,
                     Err(e) => {

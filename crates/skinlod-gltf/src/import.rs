@@ -160,6 +160,10 @@ pub struct LoadOptions {
     /// The crease angle (degrees) for rebuilt normals; `None` infers it per primitive
     /// from the input's normals.
     pub crease_angle: Option<f64>,
+    /// Read external buffers and images outside the model's own folder too. Off by default:
+    /// a model from a stranger must not make skinlod read (and embed in its output) other
+    /// files of the machine.
+    pub allow_outside_paths: bool,
 }
 
 /// Where a part's geometry lives in the scene.
@@ -290,7 +294,8 @@ pub fn load(path: impl AsRef<Path>) -> Result<Asset, GltfError> {
 pub fn load_with(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Asset, GltfError> {
     let path = path.as_ref();
     let mut warnings = Vec::new();
-    let doc = Doc::load(path, &mut warnings).map_err(|k| GltfError::new(path, k))?;
+    let doc = Doc::load(path, options.allow_outside_paths, &mut warnings)
+        .map_err(|k| GltfError::new(path, k))?;
     let parts = build_parts(&doc, options, &mut warnings).map_err(|k| GltfError::new(path, k))?;
     if parts.iter().all(Part::is_rigid) {
         warnings.push(

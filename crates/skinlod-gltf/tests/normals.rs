@@ -172,6 +172,7 @@ fn load(
         &LoadOptions {
             normals,
             crease_angle,
+            ..Default::default()
         },
     )
     .unwrap()

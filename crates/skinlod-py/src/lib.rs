@@ -746,14 +746,16 @@ impl PyJoined {
 
 /// Loads a .glb or .gltf. `normals`: `"auto"` rebuilds hard-edged normals by a crease angle
 /// on export when that reproduces the input, `"keep"` carries them as seams, `"rebuild"`
-/// always rebuilds (at `crease_angle` degrees, default inferred).
+/// always rebuilds (at `crease_angle` degrees, default inferred). External buffers and
+/// images are read only inside the model's folder unless `allow_outside_paths`.
 #[pyfunction]
-#[pyo3(signature = (path, normals="auto", crease_angle=None))]
+#[pyo3(signature = (path, normals="auto", crease_angle=None, allow_outside_paths=false))]
 fn load(
     py: Python<'_>,
     path: PathBuf,
     normals: &str,
     crease_angle: Option<f64>,
+    allow_outside_paths: bool,
 ) -> PyResult<PyAsset> {
     let normals = match normals {
         "auto" => NormalPolicy::Auto,
@@ -768,6 +770,7 @@ fn load(
     let options = LoadOptions {
         normals,
         crease_angle,
+        allow_outside_paths,
     };
     let asset = py
         .detach(move || skinlod_gltf::load_with(&path, &options))
