@@ -98,3 +98,20 @@ def test_bad_chains_are_refused_before_any_work(tmp_path):
     with pytest.raises(ValueError, match="not both"):
         asset.simplify(tmp_path / "c.glb", ratio=0.5, triangles=100)
     assert not any(tmp_path.iterdir())
+
+
+def test_files_outside_the_models_folder_are_read_only_when_allowed(tmp_path):
+    """A .gltf whose buffer URI points out of its folder does not load (the mesh has no data)
+    unless `allow_outside_paths=True`: a model must not make skinlod read other files."""
+    src = required(SHARED / "KayKitMannequin" / "manny_med_mod.gltf", "shared model")
+    doc = json.loads(src.read_text())
+    for b in doc["buffers"]:
+        b["uri"] = str(src.parent / b["uri"])  # absolute: outside tmp_path
+    for i in doc.get("images", []):
+        i["uri"] = "../" * 12 + str(src.parent / i["uri"]).lstrip("/")
+    model = tmp_path / "model.gltf"
+    model.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match="outside the model's folder"):
+        skinlod.load(model)
+    asset = skinlod.load(model, allow_outside_paths=True)
+    assert len(asset.parts) == len(skinlod.load(src).parts)
