@@ -6,7 +6,8 @@ here are the module's.
 Defaults written `...` are the library's, kept in one place there (skinlod-gltf's
 `PoseOptions::default()` and `LodOptions::default()`), shared with the `skinlod` CLI:
 `frames` 30 per clip, `fit_poses` 8 (the bind pose included), `max_influences` 4,
-`samples` 20000, `ratios` [0.5, 0.25, 0.1]. `max_influences=0` means as many as a glTF file
+`ratios` [0.5, 0.25, 0.1]; `samples=None` is the report's default budget (20000 per pose, at
+most 10 per triangle of a mesh), a number is used as given. `max_influences=0` means as many as a glTF file
 carries (8), everywhere, so that every LOD can be saved; more than 8 cannot be written.
 """
 
@@ -132,7 +133,7 @@ class Asset:
         clips: Optional[Sequence[str]] = None,
         all_frames: bool = False,
         separate_meshes: bool = False,
-        samples: int = ...,
+        samples: Optional[int] = None,
     ) -> _SimplifyReport:
         """Writes one LOD of the whole file to `path`, byte for byte what `skinlod simplify`
         writes with the same options (welded meshes together, rigid meshes static, `ratio`
@@ -151,7 +152,7 @@ class Asset:
         clips: Optional[Sequence[str]] = None,
         all_frames: bool = False,
         separate_meshes: bool = False,
-        samples: int = ...,
+        samples: Optional[int] = None,
     ) -> _LodsReport:
         """Writes a LOD chain of the whole file into `dir` (created if missing), level i as
         `<stem>_lod<i>.glb`, each a further simplification of the last: byte for byte what

@@ -45,6 +45,9 @@ struct Lod {
     bytes: Vec<u8>,
 }
 
+/// `simplify --json` with the report at 20,000 samples per pose, uncapped: rankings near a
+/// tie need the precision (the default caps a small mesh at 10 samples per triangle, which
+/// turns RiggedFigure at 0.25, a 0.2% win, into a 0.2% loss by sampling noise alone).
 fn simplify(input: &Path, out: &Path, method: &str, target: &[&str]) -> Lod {
     let mut args = vec![
         "simplify",
@@ -53,6 +56,8 @@ fn simplify(input: &Path, out: &Path, method: &str, target: &[&str]) -> Lod {
         out.to_str().unwrap(),
         "--method",
         method,
+        "--samples",
+        "20000",
     ];
     args.extend_from_slice(target);
     let v = run_json(&args);
@@ -209,7 +214,8 @@ fn articulated_beats_static_at_equal_triangle_counts() {
     assert!(ranked >= 14, "only {ranked} cells ranked");
 }
 
-/// Today's figures (`skinlod simplify --json`, default options, fractions of the diagonal):
+/// Today's figures (`skinlod simplify --json`, default options but `--samples 20000`,
+/// fractions of the diagonal):
 /// model, ratio, articulated's triangles, fit and held-out RMS at that ratio, static's fit
 /// and held-out RMS at articulated's triangle count (at the ratio for the models without a
 /// clip, which are not ranked). Printed by the tests of this file (`--nocapture`).

@@ -832,3 +832,34 @@ fn bench_json_has_its_documented_shape() {
     }
     assert!(v["slopes"].is_object());
 }
+
+/// An output that cannot be written is refused before the simplification starts, with a
+/// message that names it: a missing folder, a `.gltf` name, a chain folder that cannot be
+/// made (a file is in its way). Nothing is left behind.
+#[test]
+fn unwritable_outputs_are_refused_before_any_work() {
+    let dir = Scratch::new("unwritable");
+    let input = dir.path("ball.glb");
+    ball(&input, 24);
+    let missing = dir.path("no-such-folder/out.glb");
+    let gltf = dir.path("out.gltf");
+    let blocker = dir.path("blocker");
+    std::fs::write(&blocker, b"a file, not a folder").unwrap();
+    let chain = dir.path("blocker/levels");
+    let cases: [(&str, &std::path::Path, &str); 3] = [
+        ("simplify", &missing, "does not exist"),
+        ("simplify", &gltf, "give it a .glb name"),
+        ("lods", &chain, "not a folder"),
+    ];
+    for (cmd, out, needle) in cases {
+        let r = skinlod(&[cmd, p(&input), "-o", p(out)]);
+        assert!(!r.ok, "{cmd} -o {} succeeded", out.display());
+        assert!(r.stderr.contains(needle), "{cmd}: {}", r.stderr);
+        assert!(r.stdout.is_empty(), "{cmd}: {}", r.stdout);
+    }
+    assert_eq!(
+        names(&dir.0),
+        ["ball.glb", "blocker"],
+        "something was written"
+    );
+}

@@ -380,6 +380,51 @@ pub(crate) fn check_not_input(path: &Path, inputs: &[PathBuf]) -> KResult<()> {
     Ok(())
 }
 
+/// Fails, before any work, where writing `path` would fail at the end: it names an input, a
+/// `.gltf`, a folder, or a file in a folder that does not exist or cannot be written (probed
+/// by creating and removing a hidden file there). A long simplification then never ends in
+/// an error about its output.
+pub(crate) fn check_writable(path: &Path, inputs: &[PathBuf]) -> KResult<()> {
+    GlbOutput::new(path, inputs)?;
+    if path.is_dir() {
+        return Err(ErrorKind::Output(
+            "the output is a folder, not a file".into(),
+        ));
+    }
+    let name = path
+        .file_name()
+        .ok_or_else(|| ErrorKind::Output("the output path has no file name".into()))?;
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    if !folder.is_dir() {
+        return Err(ErrorKind::Output(format!(
+            "the output's folder {} does not exist",
+            folder.display()
+        )));
+    }
+    let probe = folder.join(format!(
+        ".{}.probe{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(ErrorKind::Io(format!(
+            "cannot write in {}: {e}",
+            folder.display()
+        ))),
+    }
+}
+
 /// Whether two paths name one file, also when the second does not exist yet.
 fn same_file(a: &Path, b: &Path) -> bool {
     fn canon(p: &Path) -> Option<PathBuf> {

@@ -555,6 +555,15 @@ impl Asset {
         let path = path.as_ref();
         check_output(self, path).map_err(|k| GltfError::new(path, k))
     }
+
+    /// [`Asset::check_output`], and also every other way writing `path` would fail: a
+    /// `.gltf` name, a folder, a missing or unwritable folder (probed by creating and
+    /// removing a hidden file in it). What `skinlod simplify` checks before it starts.
+    pub fn check_writable(&self, path: impl AsRef<Path>) -> Result<(), GltfError> {
+        let path = path.as_ref();
+        crate::container::check_writable(path, &self.doc.sources)
+            .map_err(|k| GltfError::new(path, k))
+    }
 }
 
 /// [`save`]'s steps: rebuild the replaced primitives, find the old data still referenced,

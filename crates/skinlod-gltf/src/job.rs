@@ -132,10 +132,60 @@ fn levels_of(asset: &Asset, job: LodJob, options: &LodOptions) -> Result<Levels,
             asset.path.display()
         )));
     }
-    for p in &paths {
-        asset.check_output(p)?;
+    match job {
+        LodJob::File { output, .. } => asset.check_writable(output)?,
+        // A chain's folder is made when it is written: where it exists, its files must be
+        // writable; where it does not, its nearest existing ancestor must let it be made.
+        LodJob::Chain { dir, .. } if dir.is_dir() => {
+            for p in &paths {
+                asset.check_writable(p)?;
+            }
+        }
+        LodJob::Chain { dir, .. } => {
+            check_creatable(dir)?;
+            for p in &paths {
+                asset.check_output(p)?;
+            }
+        }
     }
     Ok(Levels { ratios, paths })
+}
+
+/// Fails when folder `dir` cannot be made: something that is not a folder is in the way, or
+/// the nearest existing ancestor cannot be written.
+fn check_creatable(dir: &Path) -> Result<(), PlanError> {
+    let mut ancestor = dir;
+    while !ancestor.exists() {
+        match ancestor.parent() {
+            Some(p) if !p.as_os_str().is_empty() => ancestor = p,
+            _ => {
+                ancestor = Path::new(".");
+                break;
+            }
+        }
+    }
+    let failed = |source: std::io::Error| PlanError::CreateDir {
+        dir: dir.to_path_buf(),
+        source,
+    };
+    if !ancestor.is_dir() {
+        return Err(failed(std::io::Error::new(
+            std::io::ErrorKind::NotADirectory,
+            format!("{} is not a folder", ancestor.display()),
+        )));
+    }
+    let probe = ancestor.join(format!(".skinlod.probe{}", std::process::id()));
+    match std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+    {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(failed(e)),
+    }
 }
 
 /// The ratio and output path of every level of a run.

@@ -16,7 +16,6 @@
 
 use crate::error::{ErrorKind, GltfError};
 use crate::{Asset, JoinedParts, PoseOptions, SampledPoses, MAX_EXPORT_INFLUENCES};
-use skinlod::metric::MetricOptions;
 use skinlod::{Method, SimplifyOptions, SkinnedMesh, Target};
 use std::path::{Path, PathBuf};
 
@@ -48,8 +47,10 @@ pub struct LodOptions {
     /// Simplify every mesh alone, also meshes that share a border (which may then crack).
     pub separate_meshes: bool,
     /// Area-weighted samples per pose for the error report of the whole file, each mesh
-    /// measured with its share ([`crate::samples_of`]; [`MetricOptions::samples`]).
-    pub samples: usize,
+    /// measured with its share ([`crate::samples_of`]). `None`: [`skinlod::metric::MetricOptions::samples`]
+    /// (20,000) and at most [`crate::SAMPLES_PER_TRIANGLE`] per triangle of a mesh, so that
+    /// small files are measured quickly; `Some(n)`: `n`, as asked, however small the meshes.
+    pub samples: Option<usize>,
 }
 
 impl Default for LodOptions {
@@ -60,7 +61,7 @@ impl Default for LodOptions {
             max_error: None,
             poses: PoseOptions::default(),
             separate_meshes: false,
-            samples: MetricOptions::default().samples,
+            samples: None,
         }
     }
 }

@@ -161,18 +161,23 @@ pub const MIN_MESH_SAMPLES: usize = 1000;
 /// `samples` per mesh. (A mesh's own figures are as noisy as its share makes them: noise of
 /// an RMS falls as the square root of the samples.) A file of one mesh gets all of them.
 ///
-/// A small surface needs fewer: at most [`SAMPLES_PER_TRIANGLE`] per triangle of the
-/// original (still at least [`MIN_MESH_SAMPLES`]), since stratified samples, one set per
-/// triangle, already cover every triangle many times over there (a 576-triangle character
-/// measured with 20,000 samples per pose spent most of its run on the report).
-pub fn samples_of(samples: usize, triangles: usize, total: usize) -> usize {
+/// With `capped` (the default budget), a small surface gets fewer: at most
+/// [`SAMPLES_PER_TRIANGLE`] per triangle of the original (still at least
+/// [`MIN_MESH_SAMPLES`]), since stratified samples already cover every triangle many times
+/// over there (a 576-triangle character measured with 20,000 samples per pose spent most of
+/// its run on the report). A budget the caller asked for is not capped.
+pub fn samples_of(samples: usize, triangles: usize, total: usize, capped: bool) -> usize {
     let share = if triangles >= total {
         samples
     } else {
         let share = (samples as f64 * triangles as f64 / total.max(1) as f64).round() as usize;
         share.max(MIN_MESH_SAMPLES.min(samples))
     };
-    share.min((SAMPLES_PER_TRIANGLE * triangles).max(MIN_MESH_SAMPLES))
+    if capped {
+        share.min((SAMPLES_PER_TRIANGLE * triangles).max(MIN_MESH_SAMPLES))
+    } else {
+        share
+    }
 }
 
 /// The most area samples per pose a surface gets per triangle of its original (see
@@ -303,14 +308,19 @@ struct WeldReference {
 
 impl WeldReference {
     /// One per weld of several meshes.
-    fn all(plan: &AssetPlan, samples: usize) -> Vec<WeldReference> {
+    fn all(plan: &AssetPlan, samples: usize, capped: bool) -> Vec<WeldReference> {
         let total = plan.asset.triangle_count();
         (0..plan.welds.len())
             .filter(|&w| plan.welds[w].joined.members.len() > 1)
             .map(|w| {
                 let weld = &plan.welds[w];
                 let options = MetricOptions {
-                    samples: samples_of(samples, weld.joined.part.mesh.triangle_count(), total),
+                    samples: samples_of(
+                        samples,
+                        weld.joined.part.mesh.triangle_count(),
+                        total,
+                        capped,
+                    ),
                     ..MetricOptions::default()
                 };
                 WeldReference {
@@ -349,17 +359,21 @@ impl AssetPlan<'_> {
     /// once for all levels).
     pub fn measure(&self, lods: &AssetLods) -> Vec<LevelReport> {
         let asset = self.asset;
-        let (samples, total) = (self.options.samples, asset.triangle_count());
+        let total = asset.triangle_count();
+        let (samples, capped) = match self.options.samples {
+            Some(n) => (n, false),
+            None => (MetricOptions::default().samples, true),
+        };
         let references: Vec<MeshReference> = asset
             .parts
             .iter()
             .enumerate()
             .map(|(m, part)| {
-                let own = samples_of(samples, part.mesh.triangle_count(), total);
+                let own = samples_of(samples, part.mesh.triangle_count(), total, capped);
                 MeshReference::new(part, self.weld(m), own)
             })
             .collect();
-        let weld_references = WeldReference::all(self, samples);
+        let weld_references = WeldReference::all(self, samples, capped);
         (0..lods.targets.len())
             .map(|level| {
                 let meshes = asset

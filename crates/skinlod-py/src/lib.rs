@@ -471,7 +471,7 @@ impl PyAsset {
     /// per weld, rigid meshes static, `ratio` of every mesh or `triangles` of the whole file
     /// (default 0.5; with only `max_error`, as far as the bound allows). Returns the report
     /// of `skinlod simplify --json`, without `seconds` (its `timings` say where the time went, without `load`).
-    #[pyo3(signature = (path, ratio=None, triangles=None, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=default_samples()))]
+    #[pyo3(signature = (path, ratio=None, triangles=None, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=None))]
     #[allow(clippy::too_many_arguments)]
     fn simplify(
         &self,
@@ -487,7 +487,7 @@ impl PyAsset {
         clips: Option<Vec<String>>,
         all_frames: bool,
         separate_meshes: bool,
-        samples: usize,
+        samples: Option<usize>,
     ) -> PyResult<Py<PyAny>> {
         let poses = pose_options(frames, fit_poses, clips, all_frames);
         let options = lod_options(
@@ -510,7 +510,7 @@ impl PyAsset {
     /// `<stem>_lod<i>.glb`, each a further simplification of the last, exactly as
     /// `skinlod lods` does with the same options (byte for byte). Returns the report of
     /// `skinlod lods --json`, without `seconds` (its `timings` without `load`).
-    #[pyo3(signature = (dir, ratios=skinlod_gltf::DEFAULT_LOD_RATIOS.to_vec(), method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=default_samples()))]
+    #[pyo3(signature = (dir, ratios=skinlod_gltf::DEFAULT_LOD_RATIOS.to_vec(), method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=None))]
     #[allow(clippy::too_many_arguments)]
     fn lods(
         &self,
@@ -525,7 +525,7 @@ impl PyAsset {
         clips: Option<Vec<String>>,
         all_frames: bool,
         separate_meshes: bool,
-        samples: usize,
+        samples: Option<usize>,
     ) -> PyResult<Py<PyAny>> {
         let poses = pose_options(frames, fit_poses, clips, all_frames);
         let options = lod_options(
@@ -563,11 +563,6 @@ fn default_fit_poses() -> usize {
     PoseOptions::default().fit_count
 }
 
-/// Report samples per mesh and pose by default, the library's.
-fn default_samples() -> usize {
-    LodOptions::default().samples
-}
-
 /// The library's options of `Asset.simplify` / `Asset.lods` (0 influences: as many as glTF
 /// allows, by the library's one rule; more than that cannot be written).
 fn lod_options(
@@ -576,7 +571,7 @@ fn lod_options(
     max_error: Option<f64>,
     poses: PoseOptions,
     separate_meshes: bool,
-    samples: usize,
+    samples: Option<usize>,
 ) -> PyResult<LodOptions> {
     if max_influences > skinlod_gltf::MAX_EXPORT_INFLUENCES {
         return Err(value_error(format!(
