@@ -78,12 +78,14 @@ def test_more_influences_than_gltf_carries_are_refused_before_any_work(tmp_path)
 
 
 def test_asset_lods_writes_every_level_or_none(tmp_path):
-    """A level that cannot be put in place (its name is taken by a folder) fails the chain,
-    and no level is left behind: the chain is written all or nothing, as the CLI writes it."""
+    """A level that cannot be written (its name is taken by a folder) fails the chain before
+    any work, and no level is left behind, as the CLI does it. (That a failure while the
+    levels are put in place undoes the others is the CLI's robustness.rs, under a file size
+    limit: the same library function.)"""
     src = required(SHARED / "Fox.glb", "shared model")
     out = tmp_path / "out"
     (out / "Fox_lod2.glb").mkdir(parents=True)
-    with pytest.raises(OSError, match="no file of the set was written"):
+    with pytest.raises(ValueError, match="Fox_lod2.glb: cannot write output: the output is a folder"):
         skinlod.load(src).lods(out, [0.5, 0.25, 0.1], samples=500)
     assert sorted(p.name for p in out.iterdir()) == ["Fox_lod2.glb"]
     assert not any((out / "Fox_lod2.glb").iterdir())
