@@ -27,6 +27,8 @@ pub(crate) struct Container {
     pub json: Vec<u8>,
     pub bin: Option<Vec<u8>>,
     pub is_glb: bool,
+    /// What was repaired on the way (a header length that left out the BIN chunk).
+    pub notes: Vec<String>,
 }
 
 fn read_u32(bytes: &[u8], at: usize) -> Option<u32> {
@@ -50,6 +52,7 @@ pub(crate) fn parse_container(bytes: &[u8]) -> KResult<Container> {
             json: text.to_vec(),
             bin: None,
             is_glb: false,
+            notes: Vec::new(),
         });
     }
     if bytes.len() < 4 && GLB_MAGIC.starts_with(bytes) {
@@ -104,10 +107,7 @@ fn parse_glb(bytes: &[u8]) -> KResult<Container> {
         let start = at + 8;
         let end = start.saturating_add(len as usize);
         if end > data.len() {
-            return Err(ErrorKind::Truncated(format!(
-                "chunk {index} at byte {at} claims {len} bytes but only {} remain",
-                data.len() - start.min(data.len())
-            )));
+            return Err(chunk_overflow(bytes, length, index, at, len));
         }
         let body = &data[start..end];
         match (index, ty) {
@@ -128,6 +128,17 @@ fn parse_glb(bytes: &[u8]) -> KResult<Container> {
     let Some(mut json) = json else {
         return Err(ErrorKind::Truncated("no JSON chunk".into()));
     };
+    let mut notes = Vec::new();
+    if bin.is_none() {
+        if let Some(found) = bin_after_header_length(bytes, length) {
+            notes.push(format!(
+                "the .glb header says the file has {length} bytes but it has {}, and a BIN chunk of {} bytes follows at byte {length}: it is read (the header's length is wrong)",
+                bytes.len(),
+                found.len()
+            ));
+            bin = Some(found);
+        }
+    }
     // Some writers pad the JSON chunk with NUL bytes, which JSON parsers reject.
     while matches!(json.last(), Some(0) | Some(b' ')) {
         json.pop();
@@ -136,7 +147,48 @@ fn parse_glb(bytes: &[u8]) -> KResult<Container> {
         json,
         bin,
         is_glb: true,
+        notes,
     })
+}
+
+/// The error of chunk `index` at byte `at` whose length `len` runs past the data. When the
+/// file is as long as its header says, it is not cut off: the chunk's length is wrong, and
+/// a length that reads as text means the chunk header is missing altogether.
+fn chunk_overflow(bytes: &[u8], length: usize, index: usize, at: usize, len: u32) -> ErrorKind {
+    let remain = length.saturating_sub(at + 8);
+    let what = if index == 0 {
+        "chunk 0 (JSON)".to_string()
+    } else {
+        format!("chunk {index}")
+    };
+    if length < bytes.len() && at + 8 + len as usize <= bytes.len() {
+        return ErrorKind::Invalid(format!(
+            "{what} at byte {at} claims {len} bytes, which end past the {length} bytes the .glb header gives the whole file, though the file has {}: the header's total length is wrong",
+            bytes.len()
+        ));
+    }
+    let field = &bytes[at..at + 4];
+    let as_text = if field.iter().all(|b| (0x20..0x7F).contains(b)) {
+        format!(
+            "; its length field reads as the text \"{}\", as if the chunk header were missing",
+            String::from_utf8_lossy(field)
+        )
+    } else {
+        String::new()
+    };
+    ErrorKind::Invalid(format!(
+        "{what} at byte {at} claims {len} bytes but only {remain} follow, although the file is as long as its header says ({length} bytes): the chunk's length is wrong, the file is not cut off{as_text}"
+    ))
+}
+
+/// A BIN chunk that starts exactly where the header's total `length` ends and fits in the
+/// rest of the file: what a writer that forgot the BIN chunk in the total leaves.
+fn bin_after_header_length(bytes: &[u8], length: usize) -> Option<Vec<u8>> {
+    let len = read_u32(bytes, length)? as usize;
+    let ty = read_u32(bytes, length + 4)?;
+    let start = length + 8;
+    (ty == CHUNK_BIN && start.checked_add(len)? <= bytes.len())
+        .then(|| bytes[start..start + len].to_vec())
 }
 
 /// Writes a .glb from JSON text and a BIN payload, padding both chunks to 4 bytes.

@@ -95,6 +95,7 @@ impl Doc {
     pub fn load(path: &Path, allow_outside: bool, warnings: &mut Vec<String>) -> KResult<Doc> {
         let bytes = std::fs::read(path).map_err(|e| ErrorKind::Io(format!("cannot read: {e}")))?;
         let container = parse_container(&bytes)?;
+        warnings.extend(container.notes.iter().cloned());
         let root: json::Root =
             serde_json::from_slice(&container.json).map_err(|e| fmt_json_error(&e))?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();

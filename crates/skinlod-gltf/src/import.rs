@@ -896,7 +896,7 @@ fn read_primitive(
         columns.push((col, data));
     }
 
-    let (skin_sets, mut weight_format, joints_u16) = read_skin_sets(doc, prim, n, ctx)?;
+    let (skin_sets, mut weight_format, joints_u16) = read_skin_sets(doc, prim, n, ctx, warnings)?;
     match kind {
         PartKind::Skinned { .. } if skin_sets.is_empty() => {
             return Err(ErrorKind::Invalid(format!(
@@ -975,15 +975,33 @@ fn read_skin_sets(
     prim: &json::mesh::Primitive,
     n: usize,
     ctx: &str,
+    warnings: &mut Vec<String>,
 ) -> KResult<SkinSets> {
     let mut skin_sets = Vec::new();
     let mut weight_format = None;
     let mut joints_u16 = false;
-    for set in 0u32.. {
+    // Every set present, in order: a file that skips a number (JOINTS_2 without JOINTS_1)
+    // breaks the spec, but its influences are still influences, so they are read, not lost.
+    let mut sets: Vec<u32> = prim
+        .attributes
+        .keys()
+        .filter_map(|s| match s {
+            Checked::Valid(Semantic::Joints(k) | Semantic::Weights(k)) => Some(*k),
+            _ => None,
+        })
+        .collect();
+    sets.sort_unstable();
+    sets.dedup();
+    if sets.iter().enumerate().any(|(i, &k)| i as u32 != k) {
+        warnings.push(format!(
+            "{ctx}: its JOINTS_n/WEIGHTS_n sets are numbered {sets:?}, with a gap (glTF numbers them from 0 without gaps); every set is read"
+        ));
+    }
+    for set in sets {
         let j = prim.attributes.get(&Checked::Valid(Semantic::Joints(set)));
         let w = prim.attributes.get(&Checked::Valid(Semantic::Weights(set)));
         let (j, w) = match (j, w) {
-            (None, None) => break,
+            (None, None) => continue,
             (Some(j), Some(w)) => (j.value(), w.value()),
             _ => {
                 return Err(ErrorKind::Invalid(format!(
@@ -1020,6 +1038,16 @@ fn read_indices(doc: &Doc, prim: &json::mesh::Primitive, n: usize, ctx: &str) ->
             let d = doc.read_accessor(acc.value(), false, &format!("{ctx}, indices"))?;
             if d.comps != 1 {
                 return Err(ErrorKind::Invalid(format!("{ctx}: indices must be SCALAR")));
+            }
+            // The spec allows unsigned integers only; a FLOAT accessor would be truncated.
+            if !matches!(
+                d.component_type,
+                Some(ComponentType::U8 | ComponentType::U16 | ComponentType::U32)
+            ) {
+                return Err(ErrorKind::Invalid(format!(
+                    "{ctx}: indices have component type {:?}; glTF allows only UNSIGNED_BYTE, UNSIGNED_SHORT and UNSIGNED_INT",
+                    d.component_type
+                )));
             }
             let mut out = Vec::with_capacity(d.count);
             for (i, &x) in d.values.iter().enumerate() {

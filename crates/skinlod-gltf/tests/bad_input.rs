@@ -68,11 +68,34 @@ fn cases() -> Vec<Case> {
     });
     let mut bad_chunk = good_glb.clone();
     bad_chunk[12..16].copy_from_slice(&(1u32 << 30).to_le_bytes());
+    // The file is as long as its header says: the chunk's length is wrong, the file is not
+    // cut off (it used to read "truncated .glb ... claims 1073741824 bytes").
     v.push(Case {
         name: "glb chunk longer than file",
         file: "chunk.glb",
         make: Make::Bytes(bad_chunk),
-        expect: &["truncated .glb", "chunk 0"],
+        expect: &[
+            "chunk 0 (JSON)",
+            "the chunk's length is wrong",
+            "not cut off",
+        ],
+    });
+    // A writer that left out the JSON chunk's header: its length field is JSON text.
+    let json_text =
+        &good_glb[20..20 + u32::from_le_bytes(good_glb[12..16].try_into().unwrap()) as usize];
+    let mut no_header = good_glb[..12].to_vec();
+    no_header.extend_from_slice(json_text);
+    let total = no_header.len() as u32;
+    no_header[8..12].copy_from_slice(&total.to_le_bytes());
+    v.push(Case {
+        name: "glb JSON chunk without its header",
+        file: "noheader.glb",
+        make: Make::Bytes(no_header),
+        expect: &[
+            "chunk 0 (JSON)",
+            "reads as the text",
+            "chunk header were missing",
+        ],
     });
     let mut v1 = good_glb.clone();
     v1[4] = 1;
@@ -593,6 +616,157 @@ fn bad_hierarchy_and_animation_fail_in_sampling() {
     let a = load(&p).unwrap();
     let err = sample_poses(&a, 0, &opts).unwrap_err();
     assert!(err.to_string().contains("inverseBindMatrices"), "{err}");
+}
+
+/// A .glb whose header's total length leaves out its BIN chunk (it used to fail with "buffer
+/// 0 ... is the .glb BIN chunk, but the file has none"): the chunk is read, with a note.
+#[test]
+fn a_header_length_that_leaves_out_the_bin_chunk_is_repaired() {
+    let dir = Scratch::new("short-header");
+    let (doc, bin) = quad();
+    let mut bytes = glb_bytes(&doc, &bin);
+    let json_len = u32::from_le_bytes(bytes[12..16].try_into().unwrap());
+    bytes[8..12].copy_from_slice(&(20 + json_len).to_le_bytes());
+    let path = dir.path("short.glb");
+    std::fs::write(&path, &bytes).unwrap();
+    let asset = load(&path).expect("the BIN chunk after the header's length is read");
+    assert_eq!(asset.parts[0].mesh.triangle_count(), 2);
+    assert!(
+        asset
+            .warnings
+            .iter()
+            .any(|w| w.contains("header's length is wrong") && w.contains("BIN chunk")),
+        "{:?}",
+        asset.warnings
+    );
+}
+
+/// One broken clip of several refuses the poses with a hint naming the others' selection,
+/// and selecting them works.
+#[test]
+fn a_broken_clip_names_the_clips_that_can_be_used_without_it() {
+    let (mut doc, bin) = skinned_quad(Some(common::AnimSpec {
+        interpolation: "LINEAR",
+        path: "rotation",
+        times: vec![0.0, 1.0],
+        values: vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.38268, 0.92388],
+    }));
+    // Clip 1 is a copy of clip 0; clip 0 then claims cubic-spline keys its data lacks.
+    let clip = doc["animations"][0].clone();
+    doc["animations"].as_array_mut().unwrap().push(clip);
+    doc["animations"][0]["samplers"][0]["interpolation"] = json!("CUBICSPLINE");
+    let dir = Scratch::new("broken-clip");
+    let path = dir.path("clips.glb");
+    write_glb(&path, &doc, &bin);
+    let asset = load(&path).expect("the file itself loads");
+    let err = sample_poses(&asset, 0, &PoseOptions::default()).expect_err("a broken clip");
+    let text = err.to_string();
+    assert!(text.contains("output values"), "{text}");
+    assert!(text.contains("--clips 1"), "no hint: {text}");
+    let only = PoseOptions {
+        clips: Some(vec![skinlod_gltf::ClipSelector::Name("1".into())]),
+        ..PoseOptions::default()
+    };
+    sample_poses(&asset, 0, &only).expect("the other clip alone");
+}
+
+/// The byte offset in the binary of accessor `a`'s data.
+fn accessor_offset(doc: &Value, a: usize) -> usize {
+    let acc = &doc["accessors"][a];
+    let view = &doc["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
+    (view["byteOffset"].as_u64().unwrap_or(0) + acc["byteOffset"].as_u64().unwrap_or(0)) as usize
+}
+
+/// FLOAT indices break the spec and were truncated to integers: refused, naming the type.
+#[test]
+fn float_indices_are_refused() {
+    let dir = Scratch::new("float-indices");
+    let (mut doc, bin) = quad();
+    let i = doc["meshes"][0]["primitives"][0]["indices"]
+        .as_u64()
+        .unwrap() as usize;
+    doc["accessors"][i]["componentType"] = json!(5126);
+    doc["accessors"][i]["count"] = json!(3);
+    let path = dir.path("float.glb");
+    write_glb(&path, &doc, &bin);
+    let err = load(&path).expect_err("float indices loaded");
+    let text = err.to_string();
+    assert!(
+        text.contains("indices") && text.contains("UNSIGNED_BYTE, UNSIGNED_SHORT and UNSIGNED_INT"),
+        "{text}"
+    );
+}
+
+/// A joint with vertices on it and an all-zero inverse bind matrix would collapse them to a
+/// point in every pose: refused when poses are sampled, naming the joint.
+#[test]
+fn a_singular_inverse_bind_matrix_of_a_used_joint_is_refused() {
+    let dir = Scratch::new("singular-ibm");
+    let (doc, mut bin) = quad();
+    let a = doc["skins"][0]["inverseBindMatrices"].as_u64().unwrap() as usize;
+    let at = accessor_offset(&doc, a) + 64; // joint 1's matrix
+    bin[at..at + 64].fill(0);
+    let path = dir.path("ibm.glb");
+    write_glb(&path, &doc, &bin);
+    let asset = load(&path).expect("the file loads");
+    let err = sample_poses(&asset, 0, &PoseOptions::default()).expect_err("singular IBM");
+    let text = err.to_string();
+    assert!(
+        text.contains("joint 1") && text.contains("singular"),
+        "{text}"
+    );
+}
+
+/// A JOINTS_2/WEIGHTS_2 set without set 1 used to be dropped silently: it is read, with a
+/// warning (the influences it carries are kept).
+#[test]
+fn a_gap_in_the_skin_sets_is_read_with_a_warning() {
+    let dir = Scratch::new("set-gap");
+    let (mut doc, mut bin) = quad();
+    // Set 0 keeps half of each vertex's weight; set 2 puts the other half on joint 1.
+    let w0 = doc["meshes"][0]["primitives"][0]["attributes"]["WEIGHTS_0"]
+        .as_u64()
+        .unwrap() as usize;
+    let at = accessor_offset(&doc, w0);
+    for v in 0..4 {
+        put_f32(&mut bin, at + 16 * v, 0.5);
+    }
+    let base = bin.len();
+    bin.extend([1u8, 0, 0, 0].repeat(4));
+    bin.extend(
+        [0.5f32, 0.0, 0.0, 0.0]
+            .repeat(4)
+            .iter()
+            .flat_map(|x| x.to_le_bytes()),
+    );
+    let views = doc["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({"buffer": 0, "byteOffset": base, "byteLength": 16}));
+    views.push(json!({"buffer": 0, "byteOffset": base + 16, "byteLength": 64}));
+    let nv = views.len();
+    let accessors = doc["accessors"].as_array_mut().unwrap();
+    accessors
+        .push(json!({"bufferView": nv - 2, "count": 4, "componentType": 5121, "type": "VEC4"}));
+    accessors
+        .push(json!({"bufferView": nv - 1, "count": 4, "componentType": 5126, "type": "VEC4"}));
+    let na = accessors.len();
+    let attributes = &mut doc["meshes"][0]["primitives"][0]["attributes"];
+    attributes["JOINTS_2"] = json!(na - 2);
+    attributes["WEIGHTS_2"] = json!(na - 1);
+    doc["buffers"][0]["byteLength"] = json!(bin.len());
+    let path = dir.path("gap.glb");
+    write_glb(&path, &doc, &bin);
+    let asset = load(&path).expect("a gap in the sets loads");
+    assert!(
+        asset
+            .warnings
+            .iter()
+            .any(|w| w.contains("with a gap") && w.contains("[0, 2]")),
+        "{:?}",
+        asset.warnings
+    );
+    // Vertex 0 is on joint 0 (set 0) and joint 1 (set 2), half each.
+    let inf = &asset.parts[0].mesh.influences[0];
+    assert_eq!(inf.len(), 2, "{inf:?}");
 }
 
 #[test]

@@ -205,6 +205,37 @@ pub(super) fn sample_inner(
     Ok(out)
 }
 
+/// `e`, the error of clip `a`, with a hint that the other `selected` clips can be sampled
+/// without it (one broken clip need not refuse a file of many).
+fn with_other_clips(e: ErrorKind, a: usize, selected: &[usize]) -> ErrorKind {
+    let others: Vec<String> = selected
+        .iter()
+        .filter(|&&c| c != a)
+        .map(|c| c.to_string())
+        .collect();
+    if others.is_empty() {
+        return e;
+    }
+    let hint = |m: String| {
+        format!(
+            "{m}; to sample the other clips without it, select them: --clips {} (Python: clips=[{}])",
+            others.join(","),
+            others
+                .iter()
+                .map(|c| format!("\"{c}\""))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
+    match e {
+        ErrorKind::Animation(m) => ErrorKind::Animation(hint(m)),
+        ErrorKind::OutOfRange(m) => ErrorKind::OutOfRange(hint(m)),
+        ErrorKind::Invalid(m) => ErrorKind::Invalid(hint(m)),
+        ErrorKind::MissingData(m) => ErrorKind::MissingData(hint(m)),
+        other => other,
+    }
+}
+
 /// Offers every sampled frame of the selected clips.
 fn sample_clips(
     doc: &Doc,
@@ -214,8 +245,9 @@ fn sample_clips(
     normalizer: &Normalizer,
     cands: &mut Candidates,
 ) -> KResult<()> {
-    for a in resolve_clips(doc, &options.clips)? {
-        let clip = load_clip(doc, a)?;
+    let selected = resolve_clips(doc, &options.clips)?;
+    for &a in &selected {
+        let clip = load_clip(doc, a).map_err(|e| with_other_clips(e, a, &selected))?;
         for t in clip.sample_times(options.frames_per_clip) {
             let mut locals = h.rest.clone();
             apply_clip(&clip, t, &mut locals);

@@ -101,12 +101,43 @@ pub(super) fn part_bones(doc: &Doc, part: &Part, h: &Hierarchy) -> KResult<Bones
         .filter(|&k| k < nodes.len())
         .collect();
     weighted.sort_unstable();
+    check_inverse_binds(&ibm, &nodes, &weighted, &ctx)?;
     Ok(Bones {
         nodes,
         ibm,
         parent_bone,
         weighted,
     })
+}
+
+/// Fails when a joint that some vertex is weighted to has an inverse bind matrix that is not
+/// finite or not invertible (all zeros, as some exporters write for joints they think
+/// unused): its vertices would collapse to a point in every pose, and every error figure
+/// measured on them would mean nothing.
+fn check_inverse_binds(
+    ibm: &[DMat4],
+    nodes: &[Option<usize>],
+    weighted: &[usize],
+    ctx: &str,
+) -> KResult<()> {
+    for &k in weighted {
+        let m = ibm[k];
+        let linear = glam::DMat3::from_mat4(m);
+        let scale = linear
+            .to_cols_array()
+            .iter()
+            .map(|x| x.abs())
+            .fold(0.0, f64::max);
+        let det = linear.determinant();
+        if !m.is_finite() || det.abs() <= 1e-12 * scale * scale * scale {
+            let node = nodes[k].map_or(String::new(), |n| format!(" (node {n})"));
+            return Err(ErrorKind::Invalid(format!(
+                "{ctx}: joint {k}{node} has vertices weighted to it but its inverse bind matrix is {} (determinant {det:e}): it cannot map the bind pose",
+                if m.is_finite() { "singular" } else { "not finite" }
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// `world(joint_k) * IBM_k` of every bone.
