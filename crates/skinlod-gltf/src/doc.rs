@@ -52,12 +52,13 @@ impl AccessorData {
 }
 
 /// Extensions that change how vertex data is stored; without a decoder for them the mesh
-/// cannot be read at all, so they are refused up front with a hint.
+/// cannot be read at all, so they are refused up front with a hint. (KHR_mesh_quantization,
+/// which gltfpack writes by default, only widens the component types an attribute may have:
+/// every accessor is decoded by its type and `normalized` flag, so it is read.)
 const GEOMETRY_EXTENSIONS: &[(&str, &str)] = &[
     ("KHR_draco_mesh_compression", "Draco-compressed geometry"),
     ("EXT_meshopt_compression", "meshopt-compressed buffers"),
     ("KHR_meshopt_compression", "meshopt-compressed buffers"),
-    ("KHR_mesh_quantization", "quantised vertex attributes"),
 ];
 
 pub(crate) fn fmt_json_error(e: &serde_json::Error) -> ErrorKind {

@@ -28,10 +28,10 @@
 //! Every failure is a [`GltfError`] that names the file and the place in it; no input
 //! makes these functions panic: every index into the document or its buffers is checked.
 //!
-//! Not supported (refused with [`ErrorKind::Unsupported`]): `KHR_draco_mesh_compression`,
-//! `EXT_meshopt_compression` and `KHR_mesh_quantization` when required (decompress with
-//! gltfpack or gltf-transform first), and URIs with a scheme other than `data:`. Sparse
-//! accessors are supported.
+//! Not supported (refused with [`ErrorKind::Unsupported`]): `KHR_draco_mesh_compression`
+//! and `EXT_meshopt_compression` when required (decompress with gltfpack or gltf-transform
+//! first), and URIs with a scheme other than `data:`. `KHR_mesh_quantization` (gltfpack's
+//! default output) and sparse accessors are read.
 //!
 //! ```no_run
 //! let asset = skinlod_gltf::load("Fox.glb")?;

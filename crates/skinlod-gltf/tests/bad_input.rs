@@ -287,7 +287,6 @@ fn cases() -> Vec<Case> {
     for (ext, file) in [
         ("KHR_draco_mesh_compression", "draco.glb"),
         ("EXT_meshopt_compression", "meshopt.glb"),
-        ("KHR_mesh_quantization", "quant.glb"),
     ] {
         let mut d = doc.clone();
         d["extensionsUsed"] = json!([ext]);
@@ -303,10 +302,7 @@ fn cases() -> Vec<Case> {
                     "gltfpack",
                     "gltf-transform",
                 ],
-                "EXT_meshopt_compression" => {
-                    &["unsupported", "EXT_meshopt_compression", "decompress"]
-                }
-                _ => &["unsupported", "KHR_mesh_quantization", "decompress"],
+                _ => &["unsupported", "EXT_meshopt_compression", "decompress"],
             },
         });
     }
@@ -675,6 +671,53 @@ fn accessor_offset(doc: &Value, a: usize) -> usize {
     let acc = &doc["accessors"][a];
     let view = &doc["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
     (view["byteOffset"].as_u64().unwrap_or(0) + acc["byteOffset"].as_u64().unwrap_or(0)) as usize
+}
+
+/// KHR_mesh_quantization (what gltfpack writes by default) only widens the component types:
+/// a file that requires it loads, its integer positions decoded exactly, and saves.
+#[test]
+fn quantized_positions_load() {
+    let dir = Scratch::new("quantized");
+    let (mut doc, mut bin) = quad();
+    let p = doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+        .as_u64()
+        .unwrap() as usize;
+    // The quad's corners scaled by 2 are integers: store them as SHORT (with 2 bytes of
+    // padding per vertex, as the extension's alignment asks).
+    let corners: [[i16; 3]; 4] = [[-1, 0, 0], [1, 0, 0], [1, 4, 0], [-1, 4, 0]];
+    let base = bin.len();
+    for c in corners {
+        for x in c {
+            bin.extend(x.to_le_bytes());
+        }
+        bin.extend([0u8, 0]);
+    }
+    let views = doc["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({"buffer": 0, "byteOffset": base, "byteLength": 32, "byteStride": 8}));
+    let view = views.len() - 1;
+    doc["accessors"][p] = json!({
+        "bufferView": view, "count": 4, "componentType": 5122, "type": "VEC3",
+        "min": [-1, 0, 0], "max": [1, 4, 0]
+    });
+    doc["buffers"][0]["byteLength"] = json!(bin.len());
+    doc["extensionsUsed"] = json!(["KHR_mesh_quantization"]);
+    doc["extensionsRequired"] = json!(["KHR_mesh_quantization"]);
+    let path = dir.path("quantized.glb");
+    write_glb(&path, &doc, &bin);
+    let asset = load(&path).expect("a file requiring KHR_mesh_quantization loads");
+    let mut got: Vec<[f64; 3]> = asset.parts[0]
+        .mesh
+        .positions
+        .iter()
+        .map(|v| [v.x, v.y, v.z])
+        .collect();
+    got.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let mut want: Vec<[f64; 3]> = corners.iter().map(|c| c.map(f64::from)).collect();
+    want.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    assert_eq!(got, want);
+    let out = dir.path("out.glb");
+    save(&asset, &[], &out).expect("saves");
+    load(&out).expect("the output loads");
 }
 
 /// FLOAT indices break the spec and were truncated to integers: refused, naming the type.
