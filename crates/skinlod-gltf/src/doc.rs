@@ -23,9 +23,15 @@ pub(crate) enum ImageSource {
     },
 }
 
+/// The most values (components of accessor elements) the import may decode from one file,
+/// 2^26 (512 MiB as f64): about six times what a two-million-triangle skinned mesh needs.
+pub(crate) const MAX_IMPORT_VALUES: u64 = 1 << 26;
+
 /// The glTF JSON document plus the bytes of every buffer.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub(crate) struct Doc {
+    /// Values the import may still decode ([`MAX_IMPORT_VALUES`] at the start).
+    budget: std::sync::atomic::AtomicU64,
     pub root: json::Root,
     /// Buffer bytes, or why they are not available. Errors are raised only when a buffer is
     /// actually needed, so an unused broken buffer does not block the whole file.
@@ -87,6 +93,20 @@ fn used_images(root: &json::Root) -> std::collections::BTreeSet<usize> {
         }
     }
     used
+}
+
+impl Clone for Doc {
+    fn clone(&self) -> Self {
+        Doc {
+            budget: std::sync::atomic::AtomicU64::new(
+                self.budget.load(std::sync::atomic::Ordering::Relaxed),
+            ),
+            root: self.root.clone(),
+            buffers: self.buffers.clone(),
+            images: self.images.clone(),
+            sources: self.sources.clone(),
+        }
+    }
 }
 
 impl Doc {
@@ -212,6 +232,7 @@ impl Doc {
             images.push(src);
         }
         Ok(Doc {
+            budget: std::sync::atomic::AtomicU64::new(MAX_IMPORT_VALUES),
             root,
             buffers,
             images,
@@ -247,6 +268,28 @@ impl Doc {
             )));
         }
         Ok(&data[off as usize..end as usize])
+    }
+
+    /// Takes `values` decoded values from the import's budget ([`MAX_IMPORT_VALUES`]), or
+    /// fails naming the accessor: a small file whose primitives read the same large (or
+    /// sparse, dataless) accessor again and again must not decode to gigabytes.
+    fn spend(&self, values: u64, ctx: &str, idx: usize) -> KResult<()> {
+        use std::sync::atomic::Ordering::Relaxed;
+        let left = self.budget.load(Relaxed);
+        if values > left {
+            return Err(ErrorKind::Unsupported(format!(
+                "{ctx}: accessor {idx} ({values} values) would take the values decoded from this file past {MAX_IMPORT_VALUES} (512 MiB as f64), the import's limit: its primitives read more data than any real mesh needs (large accessors shared by many primitives, or sparse accessors over no data)"
+            )));
+        }
+        self.budget.store(left - values, Relaxed);
+        Ok(())
+    }
+
+    /// Lifts the import's budget once the meshes are read: poses re-read the clips for every
+    /// weld, which is legitimate repetition (its own limits are separate).
+    pub(crate) fn end_import_budget(&self) {
+        self.budget
+            .store(u64::MAX, std::sync::atomic::Ordering::Relaxed);
     }
 
     /// Decodes an accessor to `f64`, applying `normalized` when `apply_normalized`, and the
@@ -298,6 +341,7 @@ impl Doc {
         };
         let elem = cols * col_bytes;
         let count64 = acc.count.0;
+        self.spend(count64.saturating_mul(comps as u64), ctx, idx)?;
         let normalized = apply_normalized && acc.normalized;
         let mut out = AccessorData {
             count: 0,

@@ -297,6 +297,7 @@ pub fn load_with(path: impl AsRef<Path>, options: &LoadOptions) -> Result<Asset,
     let doc = Doc::load(path, options.allow_outside_paths, &mut warnings)
         .map_err(|k| GltfError::new(path, k))?;
     let parts = build_parts(&doc, options, &mut warnings).map_err(|k| GltfError::new(path, k))?;
+    doc.end_import_budget();
     if parts.iter().all(Part::is_rigid) {
         warnings.push(
             "no mesh has a skin (the file has no skins or no node uses them): every mesh is rigid and will be simplified statically".into(),

@@ -720,6 +720,62 @@ fn quantized_positions_load() {
     load(&out).expect("the output loads");
 }
 
+/// A small file whose primitives all read one large accessor (here one without data, all
+/// zeros: a few hundred bytes) used to decode it once per primitive, gigabytes in all; the
+/// import's decode budget refuses it, naming the limit.
+#[test]
+fn a_file_that_decodes_to_gigabytes_is_refused() {
+    let dir = Scratch::new("decode-bomb");
+    let (mut doc, mut bin) = quad();
+    let base = bin.len();
+    bin.extend([0u16, 1, 2].iter().flat_map(|i| i.to_le_bytes()));
+    bin.extend([0u8, 0]);
+    bin.extend([0u8; 12]);
+    doc["buffers"][0]["byteLength"] = json!(bin.len());
+    let views = doc["bufferViews"].as_array_mut().unwrap();
+    views.push(json!({"buffer": 0, "byteOffset": base, "byteLength": 6}));
+    views.push(json!({"buffer": 0, "byteOffset": base + 8, "byteLength": 12}));
+    let (view, values) = (views.len() - 2, views.len() - 1);
+    let accessors = doc["accessors"].as_array_mut().unwrap();
+    // 2^20 positions from a sparse accessor without a buffer view (zeros but one): 12 MiB of
+    // f32 from 18 bytes.
+    let sparse = json!({"count": 1, "indices": {"bufferView": view, "componentType": 5123},
+        "values": {"bufferView": values}});
+    accessors.push(
+        json!({"count": 1 << 20, "componentType": 5126, "type": "VEC3",
+        "min": [0, 0, 0], "max": [0, 0, 0], "sparse": sparse}),
+    );
+    let indices = json!({"bufferView": view, "count": 3, "componentType": 5123, "type": "SCALAR"});
+    accessors.push(indices);
+    let (big, idx) = (accessors.len() - 2, accessors.len() - 1);
+    let primitives: Vec<Value> = (0..32)
+        .map(|_| json!({"attributes": {"POSITION": big}, "indices": idx}))
+        .collect();
+    doc["meshes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"primitives": primitives}));
+    let mesh = doc["meshes"].as_array().unwrap().len() - 1;
+    doc["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"mesh": mesh}));
+    let node = doc["nodes"].as_array().unwrap().len() - 1;
+    doc["scenes"][0]["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!(node));
+    let path = dir.path("bomb.glb");
+    write_glb(&path, &doc, &bin);
+    assert!(std::fs::metadata(&path).unwrap().len() < 4096);
+    let err = load(&path).expect_err("32 x 3M values decoded");
+    let text = err.to_string();
+    assert!(
+        text.contains("the import's limit") && text.contains("POSITION"),
+        "{text}"
+    );
+}
+
 /// FLOAT indices break the spec and were truncated to integers: refused, naming the type.
 #[test]
 fn float_indices_are_refused() {
