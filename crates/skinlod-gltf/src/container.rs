@@ -456,25 +456,20 @@ pub(crate) fn check_writable(path: &Path, inputs: &[PathBuf]) -> KResult<()> {
             folder.display()
         )));
     }
-    let probe = folder.join(format!(
-        ".{}.probe{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    match std::fs::OpenOptions::new()
+    probe_writable(folder, &name.to_string_lossy())
+        .map_err(|e| ErrorKind::Io(format!("cannot write in {}: {e}", folder.display())))
+}
+
+/// Whether a file can be made in `folder`: creates the hidden file `.<tag>.probe<pid>` there
+/// and removes it.
+pub(crate) fn probe_writable(folder: &Path, tag: &str) -> std::io::Result<()> {
+    let probe = folder.join(format!(".{tag}.probe{}", std::process::id()));
+    std::fs::OpenOptions::new()
         .write(true)
         .create_new(true)
-        .open(&probe)
-    {
-        Ok(_) => {
-            let _ = std::fs::remove_file(&probe);
-            Ok(())
-        }
-        Err(e) => Err(ErrorKind::Io(format!(
-            "cannot write in {}: {e}",
-            folder.display()
-        ))),
-    }
+        .open(&probe)?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
 }
 
 /// Whether two paths name one file, also when the second does not exist yet.

@@ -174,18 +174,7 @@ fn check_creatable(dir: &Path) -> Result<(), PlanError> {
             format!("{} is not a folder", ancestor.display()),
         )));
     }
-    let probe = ancestor.join(format!(".skinlod.probe{}", std::process::id()));
-    match std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .open(&probe)
-    {
-        Ok(_) => {
-            let _ = std::fs::remove_file(&probe);
-            Ok(())
-        }
-        Err(e) => Err(failed(e)),
-    }
+    crate::container::probe_writable(ancestor, "skinlod").map_err(failed)
 }
 
 /// The ratio and output path of every level of a run.
