@@ -95,6 +95,65 @@ fn used_images(root: &json::Root) -> std::collections::BTreeSet<usize> {
     used
 }
 
+/// The images of `root` some texture uses, read (inside `dir` unless `allow_outside`, regular
+/// files only) so that export can embed them; the others are carried by reference. Every
+/// file named is added to `sources`.
+fn load_images(
+    root: &json::Root,
+    dir: &Path,
+    allow_outside: bool,
+    sources: &mut Vec<PathBuf>,
+    warnings: &mut Vec<String>,
+) -> Vec<ImageSource> {
+    let mut images = Vec::with_capacity(root.images.len());
+    let used = used_images(root);
+    for (i, img) in root.images.iter().enumerate() {
+        let src = match (&img.uri, img.buffer_view) {
+            // An image no texture uses is carried by reference, never read (but an
+            // output must still not overwrite it).
+            (Some(uri), _) if !used.contains(&i) => {
+                if let Ok(UriSource::File(p)) = resolve_uri(uri, dir) {
+                    sources.push(p);
+                }
+                ImageSource::Internal
+            }
+            (Some(uri), _) => match resolve_uri(uri, dir) {
+                Ok(UriSource::File(p)) => {
+                    let read = contained_file(&p, dir, allow_outside).and_then(|(p, _)| {
+                        sources.push(p.clone());
+                        std::fs::read(&p)
+                            .map(|bytes| (p.clone(), bytes))
+                            .map_err(|e| format!("cannot read {}: {e}", p.display()))
+                    });
+                    match read {
+                        Ok((path, bytes)) => ImageSource::External {
+                            path,
+                            bytes: Ok(bytes),
+                        },
+                        Err(e) => {
+                            warnings.push(format!(
+                                "image {i} (uri '{uri}'): {e}; export keeps the uri as it is"
+                            ));
+                            ImageSource::External {
+                                path: p,
+                                bytes: Err(e),
+                            }
+                        }
+                    }
+                }
+                Ok(UriSource::Data(_)) => ImageSource::Internal,
+                Err(e) => {
+                    warnings.push(format!("image {i}: {e}; export keeps the uri as it is"));
+                    ImageSource::Internal
+                }
+            },
+            _ => ImageSource::Internal,
+        };
+        images.push(src);
+    }
+    images
+}
+
 impl Clone for Doc {
     fn clone(&self) -> Self {
         Doc {
@@ -185,52 +244,7 @@ impl Doc {
             buffers.push(data);
         }
 
-        let mut images = Vec::with_capacity(root.images.len());
-        let used = used_images(&root);
-        for (i, img) in root.images.iter().enumerate() {
-            let src = match (&img.uri, img.buffer_view) {
-                // An image no texture uses is carried by reference, never read (but an
-                // output must still not overwrite it).
-                (Some(uri), _) if !used.contains(&i) => {
-                    if let Ok(UriSource::File(p)) = resolve_uri(uri, &dir) {
-                        sources.push(p);
-                    }
-                    ImageSource::Internal
-                }
-                (Some(uri), _) => match resolve_uri(uri, &dir) {
-                    Ok(UriSource::File(p)) => {
-                        let read = contained_file(&p, &dir, allow_outside).and_then(|(p, _)| {
-                            sources.push(p.clone());
-                            std::fs::read(&p)
-                                .map(|bytes| (p.clone(), bytes))
-                                .map_err(|e| format!("cannot read {}: {e}", p.display()))
-                        });
-                        match read {
-                            Ok((path, bytes)) => ImageSource::External {
-                                path,
-                                bytes: Ok(bytes),
-                            },
-                            Err(e) => {
-                                warnings.push(format!(
-                                    "image {i} (uri '{uri}'): {e}; export keeps the uri as it is"
-                                ));
-                                ImageSource::External {
-                                    path: p,
-                                    bytes: Err(e),
-                                }
-                            }
-                        }
-                    }
-                    Ok(UriSource::Data(_)) => ImageSource::Internal,
-                    Err(e) => {
-                        warnings.push(format!("image {i}: {e}; export keeps the uri as it is"));
-                        ImageSource::Internal
-                    }
-                },
-                _ => ImageSource::Internal,
-            };
-            images.push(src);
-        }
+        let images = load_images(&root, &dir, allow_outside, &mut sources, warnings);
         Ok(Doc {
             budget: std::sync::atomic::AtomicU64::new(MAX_IMPORT_VALUES),
             root,
