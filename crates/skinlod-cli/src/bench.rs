@@ -32,7 +32,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', value_parser = parse_method)]
     pub methods: Option<Vec<Method>>,
     /// Also the scale series (sizes up to 1,087,716 triangles, 4 to 33 poses) and its slopes;
-    /// takes minutes and several GB.
+    /// takes a few minutes and about 2 GB.
     #[arg(long)]
     pub scale: bool,
     /// Held-out poses for the accuracy column.
