@@ -194,22 +194,24 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             }
             rows.push(row);
         };
-        let row =
-            |method: &'static str, threads: usize, seconds: f64, peak, lod: &SkinnedMesh| Row {
-                model: case.model.into(),
-                triangles: model.mesh.triangle_count(),
-                poses: model.poses.fit.len(),
-                target: case.target,
-                method,
-                threads,
-                seconds,
-                meshoptimizer_seconds: base,
-                ratio: seconds / base,
-                peak_bytes: peak,
-                output_triangles: lod.triangle_count(),
-                heldout_rms: reference.evaluate(lod).heldout.rms,
-            };
-        emit(row("meshoptimizer", 1, base, 0, &lod));
+        // `heldout_rms` is the LOD's, measured once per LOD (it is the same whatever the
+        // thread count).
+        let row = |method: &'static str, threads, seconds: f64, peak, lod: &SkinnedMesh, rms| Row {
+            model: case.model.into(),
+            triangles: model.mesh.triangle_count(),
+            poses: model.poses.fit.len(),
+            target: case.target,
+            method,
+            threads,
+            seconds,
+            meshoptimizer_seconds: base,
+            ratio: seconds / base,
+            peak_bytes: peak,
+            output_triangles: lod.triangle_count(),
+            heldout_rms: rms,
+        };
+        let rms = reference.evaluate(&lod).heldout.rms;
+        emit(row("meshoptimizer", 1, base, 0, &lod, rms));
         for &method in &methods {
             let options = SimplifyOptions {
                 method,
@@ -240,9 +242,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                     Some((m, rms)) if *m == lod => *rms,
                     _ => reference.evaluate(&lod).heldout.rms,
                 };
-                let mut r = row(method.name(), used, secs, peak, &lod);
-                r.heldout_rms = rms;
-                emit(r);
+                emit(row(method.name(), used, secs, peak, &lod, rms));
                 measured = Some((lod, rms));
             }
         }

@@ -356,11 +356,7 @@ fn run(input: &Path, common: &CommonArgs, job: LodJob) -> Result<()> {
     let mut record = skinlod_gltf::make_lods(&asset, job, &common.lod_options(), &mut terminal)?;
     record.set_seconds(start.elapsed().as_secs_f64(), load_seconds);
     if common.json {
-        let text = match &record {
-            LodRecord::File(r) => serde_json::to_string_pretty(r)?,
-            LodRecord::Chain(r) => serde_json::to_string_pretty(r)?,
-        };
-        println!("{text}");
+        println!("{}", serde_json::to_string_pretty(&record)?);
     } else if !common.quiet {
         match &record {
             LodRecord::File(r) => print_simplify(r),

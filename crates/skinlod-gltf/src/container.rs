@@ -697,12 +697,12 @@ pub(crate) fn resolve_uri(uri: &str, dir: &Path) -> KResult<UriSource> {
 /// import read forever), and, unless `allow_outside`, lie inside `dir` once `..`, percent
 /// escapes and symbolic links are resolved, so that a model cannot make skinlod read (and
 /// embed in its output) any other file of the machine: `../../etc/passwd`, `/etc/passwd`,
-/// `%2e%2e/...` or a link out of the folder. Returns the canonical path and the file's size.
+/// `%2e%2e/...` or a link out of the folder. Returns the canonical path.
 pub(crate) fn contained_file(
     path: &Path,
     dir: &Path,
     allow_outside: bool,
-) -> Result<(PathBuf, u64), String> {
+) -> Result<PathBuf, String> {
     // Dot segments go first, lexically, as URI resolution removes them (RFC 3986 5.2.4):
     // `sub/../x` names `x` even where no `sub` exists.
     let mut lexical = PathBuf::new();
@@ -746,7 +746,7 @@ pub(crate) fn contained_file(
             canonical.display()
         ));
     }
-    Ok((canonical, meta.len()))
+    Ok(canonical)
 }
 
 /// Reads at most `limit` bytes of `path` (a buffer's declared `byteLength`: bytes past it are

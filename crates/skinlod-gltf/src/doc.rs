@@ -119,7 +119,7 @@ fn load_images(
             }
             (Some(uri), _) => match resolve_uri(uri, dir) {
                 Ok(UriSource::File(p)) => {
-                    let read = contained_file(&p, dir, allow_outside).and_then(|(p, _)| {
+                    let read = contained_file(&p, dir, allow_outside).and_then(|p| {
                         sources.push(p.clone());
                         std::fs::read(&p)
                             .map(|bytes| (p.clone(), bytes))
@@ -219,7 +219,7 @@ impl Doc {
                     Ok(UriSource::Data(bytes)) => Ok(bytes),
                     Ok(UriSource::File(p)) => contained_file(&p, &dir, allow_outside)
                         .map_err(|e| format!("buffer {i} (uri '{uri}'): {e}"))
-                        .and_then(|(p, _)| {
+                        .and_then(|p| {
                             sources.push(p.clone());
                             read_at_most(&p, b.byte_length.0).map_err(|e| {
                                 format!(
@@ -289,13 +289,14 @@ impl Doc {
     /// sparse, dataless) accessor again and again must not decode to gigabytes.
     fn spend(&self, values: u64, ctx: &str, idx: usize) -> KResult<()> {
         use std::sync::atomic::Ordering::Relaxed;
-        let left = self.budget.load(Relaxed);
-        if values > left {
+        let spent = self
+            .budget
+            .fetch_update(Relaxed, Relaxed, |left| left.checked_sub(values));
+        if spent.is_err() {
             return Err(ErrorKind::Unsupported(format!(
                 "{ctx}: accessor {idx} ({values} values) would take the values decoded from this file past {MAX_IMPORT_VALUES} (512 MiB as f64), the import's limit: its primitives read more data than any real mesh needs (large accessors shared by many primitives, or sparse accessors over no data)"
             )));
         }
-        self.budget.store(left - values, Relaxed);
         Ok(())
     }
 

@@ -67,8 +67,9 @@ pub trait Observer {
 
 impl Observer for () {}
 
-/// The report of a run, as `--json` prints it.
-#[derive(Debug)]
+/// The report of a run, as `--json` prints it (serialised as the report it holds).
+#[derive(Debug, serde::Serialize)]
+#[serde(untagged)]
 pub enum LodRecord {
     /// Of a [`LodJob::File`].
     File(SimplifyReport),
@@ -80,10 +81,7 @@ impl LodRecord {
     /// Sets the wall-clock seconds of the whole run, and of loading the file, as the caller
     /// measured them (its clock starts before loading).
     pub fn set_seconds(&mut self, seconds: f64, load: f64) {
-        let (total, timings) = match self {
-            LodRecord::File(r) => (&mut r.seconds, &mut r.timings),
-            LodRecord::Chain(r) => (&mut r.seconds, &mut r.timings),
-        };
+        let (total, timings) = self.clock();
         *total = Some(seconds);
         timings.load = Some(load);
     }
@@ -93,6 +91,14 @@ impl LodRecord {
         match self {
             LodRecord::File(r) => r.timings,
             LodRecord::Chain(r) => r.timings,
+        }
+    }
+
+    /// The report's total seconds and stage timings.
+    fn clock(&mut self) -> (&mut Option<f64>, &mut Timings) {
+        match self {
+            LodRecord::File(r) => (&mut r.seconds, &mut r.timings),
+            LodRecord::Chain(r) => (&mut r.seconds, &mut r.timings),
         }
     }
 }
@@ -255,10 +261,7 @@ pub fn make_lods(
             None,
         )),
     };
-    match &mut record {
-        LodRecord::File(r) => r.timings = timings,
-        LodRecord::Chain(r) => r.timings = timings,
-    }
+    *record.clock().1 = timings;
     Ok(record)
 }
 

@@ -34,8 +34,8 @@ use pyo3::types::PyDict;
 use skinlod::metric::{MetricOptions, Reference, Summary};
 use skinlod::{Influences, Method, Pose, PoseSet, SimplifyOptions, SkinnedMesh, Target};
 use skinlod_gltf::{
-    ErrorKind, GltfError, LoadOptions, LodJob, LodOptions, LodRecord, NormalPolicy, PlanError,
-    PoseOptions, DEFAULT_MAX_INFLUENCES,
+    ErrorKind, GltfError, LoadOptions, LodJob, LodOptions, NormalPolicy, PlanError, PoseOptions,
+    DEFAULT_MAX_INFLUENCES,
 };
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -627,10 +627,7 @@ fn make_lods(
     let record = py
         .detach(|| skinlod_gltf::make_lods(asset, job, options, &mut ()))
         .map_err(plan_error)?;
-    match record {
-        LodRecord::File(r) => to_python(py, &r),
-        LodRecord::Chain(r) => to_python(py, &r),
-    }
+    to_python(py, &record)
 }
 
 /// A report as Python data (dicts, lists, numbers), through its JSON.
