@@ -225,7 +225,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                     .build()
                     .context("cannot start the thread pool")?;
                 let used = pool.current_num_threads();
-                let base_bytes = crate::memory::reset_peak();
+                let base_bytes = skinlod_gltf::batch::heap::reset_peak();
                 let (secs, lod) = pool.install(|| {
                     fastest(repeat, || {
                         simplify(
@@ -236,7 +236,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                         )
                     })
                 });
-                let peak = crate::memory::peak_since(base_bytes);
+                let peak = skinlod_gltf::batch::heap::peak_since(base_bytes);
                 let lod = lod?;
                 let rms = match &measured {
                     Some((m, rms)) if *m == lod => *rms,

@@ -8,6 +8,7 @@ use crate::progress;
 use anyhow::Result;
 use indicatif::ProgressBar;
 use skinlod::Method;
+use skinlod_gltf::batch::BatchOptions;
 use skinlod_gltf::{
     Asset, ClipSelector, ErrorPair, LoadOptions, LodJob, LodOptions, LodRecord, LodsReport,
     MeshReport, NormalPolicy, Observer, PoseOptions, SimplifyReport, Stage, Timings,
@@ -154,6 +155,36 @@ impl CommonArgs {
             crease_angle: self.crease_angle,
             allow_outside_paths: self.allow_outside_paths,
         }
+    }
+
+    /// A batch's record of these flags with its levels (`ratio`, else `ratios`), so that
+    /// `skinlod batch` makes what `simplify` / `lods` make with the same flags.
+    pub(crate) fn batch_options(&self, ratio: Option<f64>, ratios: Option<&[f64]>) -> BatchOptions {
+        let mut o = BatchOptions {
+            ratio,
+            method: self.method.name().into(),
+            max_influences: self.max_influences,
+            max_error: self.max_error,
+            normals: match self.normals {
+                NormalsArg::Auto => "auto",
+                NormalsArg::Keep => "keep",
+                NormalsArg::Rebuild => "rebuild",
+            }
+            .into(),
+            crease_angle: self.crease_angle,
+            allow_outside_paths: self.allow_outside_paths,
+            frames: self.poses.frames,
+            fit_poses: self.poses.fit_poses,
+            clips: self.poses.clips.clone(),
+            all_frames: self.poses.all_frames,
+            separate_meshes: self.separate_meshes,
+            samples: self.samples,
+            ..BatchOptions::default()
+        };
+        if let Some(r) = ratios {
+            o.ratios = r.to_vec();
+        }
+        o.normalized()
     }
 
     /// The library's options for these flags.

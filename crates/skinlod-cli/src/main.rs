@@ -1,19 +1,20 @@
 //! `skinlod`: levels of detail for skinned, animated characters that stay accurate while they
 //! animate. See the README for a tour.
 
+mod batch;
 mod bench;
 mod compare;
 mod demo;
 mod gltf_cmd;
-mod memory;
 mod peers;
 mod progress;
 
 use clap::{Parser, Subcommand};
 
-/// Counts heap bytes for `skinlod bench`'s peak memory (a relaxed atomic add per allocation).
+/// Counts heap bytes for `skinlod bench`'s peak memory (a relaxed atomic add per allocation)
+/// and enforces `skinlod batch --max-memory` in its workers.
 #[global_allocator]
-static ALLOCATOR: memory::Counting = memory::Counting;
+static ALLOCATOR: skinlod_gltf::batch::heap::Counting = skinlod_gltf::batch::heap::Counting;
 
 /// Makes LODs of skinned, animated meshes that stay accurate in every pose, by optimising rest
 /// positions and skin weights against example poses (Landreneau & Schaefer 2009).
@@ -32,6 +33,13 @@ enum Command {
     Simplify(gltf_cmd::SimplifyArgs),
     /// Write a LOD chain of a skinned glTF/GLB, one .glb per level.
     Lods(gltf_cmd::LodsArgs),
+    /// LOD chains of every model under a folder, in parallel, with a manifest a re-run
+    /// resumes from (files already done with the same options are skipped) and a report.
+    Batch(batch::BatchArgs),
+    /// One file of `skinlod batch`, in its own process (request on stdin, manifest line on
+    /// stdout).
+    #[command(name = "batch-worker", hide = true)]
+    BatchWorker,
     /// Compare a simplified glTF/GLB (made by any tool) with its original in motion: RMS and
     /// maximum surface distance at the original's animation frames, per frame and in summary.
     Compare(compare::CompareArgs),
@@ -54,6 +62,8 @@ fn main() {
         Some(Command::Demo(a)) => demo::run(&a),
         Some(Command::Simplify(a)) => gltf_cmd::run_simplify(&a),
         Some(Command::Lods(a)) => gltf_cmd::run_lods(&a),
+        Some(Command::Batch(a)) => batch::run(&a),
+        Some(Command::BatchWorker) => batch::run_worker(),
         Some(Command::Compare(a)) => compare::run(&a),
         Some(Command::Bench(a)) => bench::run(&a),
         Some(Command::PeerMeshopt(a)) => peers::run_meshopt(&a),

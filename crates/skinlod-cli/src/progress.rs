@@ -26,3 +26,17 @@ pub fn fraction(first: usize, last: usize, live: usize) -> u64 {
     let done = first.saturating_sub(live) as f64;
     ((done / span).clamp(0.0, 1.0) * SCALE as f64) as u64
 }
+
+/// A bar over the `files` of a batch (`3/12 files`), hidden when `quiet`.
+pub fn files_bar(quiet: bool, files: u64) -> ProgressBar {
+    let bar = ProgressBar::new(files);
+    if quiet {
+        bar.set_draw_target(ProgressDrawTarget::hidden());
+    }
+    bar.set_style(
+        ProgressStyle::with_template("batch [{bar:40}] {pos}/{len} files {elapsed_precise}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar
+}

@@ -45,6 +45,7 @@
 #![warn(missing_docs)]
 
 mod anim;
+pub mod batch;
 mod build;
 mod container;
 mod doc;
@@ -58,6 +59,10 @@ mod normals;
 mod quantize;
 mod report;
 mod scene;
+
+/// The version of skinlod that writes the files (in a batch's manifest: another version may
+/// write other bytes, so a re-run redoes the files).
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
 pub use anim::{
     node_trs_at, sample_poses, sample_poses_of, skin_matrices_at, ClipSelector, PoseOptions,

@@ -5,12 +5,12 @@
 
 use crate::lods::{AssetLods, AssetPlan, Weld};
 use crate::{Asset, Part};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use skinlod::metric::{MetricOptions, Reference, Summary};
 use skinlod::SkinnedMesh;
 
 /// `{"rms": .., "max": ..}`, fractions of the posed original's bounding-box diagonal.
-#[derive(Serialize, Clone, Copy, Debug, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
 pub struct ErrorPair {
     /// Area-weighted RMS surface distance, averaged over the poses.
     pub rms: f64,
@@ -448,7 +448,7 @@ fn combine(shares: &[Share], pick: fn(&Share) -> Option<ErrorPair>) -> Option<Er
 }
 
 /// Where the time of a run went, in wall-clock seconds per stage (`--json`'s `timings`).
-#[derive(Serialize, Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, Default, PartialEq)]
 pub struct Timings {
     /// Reading and checking the file (omitted where the caller loaded it beforehand).
     #[serde(skip_serializing_if = "Option::is_none")]
