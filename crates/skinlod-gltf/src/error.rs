@@ -65,9 +65,6 @@ pub enum ErrorKind {
     /// An accessor, buffer view or index reaches past the data it refers to.
     #[error("out of range: {0}")]
     OutOfRange(String),
-    /// A primitive whose mode is POINTS or a LINES variant.
-    #[error("non-triangle primitive: {0}")]
-    NonTriangle(String),
     /// A vertex position that is NaN or infinite.
     #[error("bad vertex position: {0}")]
     BadPosition(String),

@@ -636,6 +636,11 @@ fn rebuild_parts(
                 "part {pi} is replaced twice"
             )));
         }
+        // A mesh of points or lines only has no triangle primitive to rebuild: it is
+        // written back as it was, like every primitive that is not a part's.
+        if part.primitives.is_empty() && mesh.triangle_count() == 0 {
+            continue;
+        }
         check_replacement(part, mesh, pi)?;
         for (g, info) in part.primitives.iter().enumerate() {
             match build_primitive(part, mesh, g, info, &mut out.streams, &mut report.warnings) {

@@ -276,7 +276,8 @@ impl Asset {
 /// skin are welded across the mesh's primitives; every distinct (primitive, attributes) pair
 /// is a wedge, so UV and normal seams and material borders become wedges of one vertex.
 /// TRIANGLE_STRIP and TRIANGLE_FAN are converted to triangles; POINTS and LINES primitives are
-/// rejected with [`ErrorKind::NonTriangle`], since they cannot be simplified as surfaces.
+/// no surface to simplify: they are left out of the part (a mesh of nothing else is a part
+/// without triangles) and [`save`](crate::save) writes them back unchanged, with a warning.
 /// Triangles that welding makes degenerate (two corners on one vertex) are dropped with a
 /// warning. Skin weights are renormalised (with a warning beyond 1e-3); weights that are
 /// NaN, negative or sum below 1e-6, and nonzero weights on joints outside the skin, are
@@ -429,9 +430,16 @@ fn build_part(
     let mesh = &root.meshes[m];
     let mesh_ctx = format!("mesh {m} '{name}'");
     let bone_count = part_bone_count(root, &kind, &mesh_ctx)?;
-    let layout = mesh_layout(root, mesh, &mesh_ctx)?;
-    let mut prims = Vec::with_capacity(mesh.primitives.len());
-    for (p, prim) in mesh.primitives.iter().enumerate() {
+    // Points and lines are no surface to simplify; they stay in the file as they are (the
+    // export keeps every primitive that is not a part's), so a file with a wireframe or a
+    // point cloud beside its character is still made into LODs.
+    let surfaces: Vec<usize> = (0..mesh.primitives.len())
+        .filter(|&p| !carried_unchanged(&mesh.primitives[p], &format!("{mesh_ctx}, primitive {p}"), warnings))
+        .collect();
+    let layout = mesh_layout(root, mesh, &surfaces, &mesh_ctx)?;
+    let mut prims = Vec::with_capacity(surfaces.len());
+    for &p in &surfaces {
+        let prim = &mesh.primitives[p];
         let ctx = format!("{mesh_ctx}, primitive {p}");
         prims.push(read_primitive(
             doc, prim, p, &ctx, &layout, &kind, warnings,
@@ -509,9 +517,15 @@ fn part_bone_count(root: &json::Root, kind: &PartKind, mesh_ctx: &str) -> KResul
 
 /// The attribute layout of a mesh: the sorted union of its primitives' columns, so that it
 /// does not depend on primitive order beyond what the data says.
-fn mesh_layout(root: &json::Root, mesh: &json::Mesh, mesh_ctx: &str) -> KResult<AttributeLayout> {
+fn mesh_layout(
+    root: &json::Root,
+    mesh: &json::Mesh,
+    surfaces: &[usize],
+    mesh_ctx: &str,
+) -> KResult<AttributeLayout> {
     let mut kinds: Vec<(AttributeKind, usize)> = Vec::new();
-    for (p, prim) in mesh.primitives.iter().enumerate() {
+    for &p in surfaces {
+        let prim = &mesh.primitives[p];
         let ctx = format!("{mesh_ctx}, primitive {p}");
         for (k, acc) in primitive_columns(prim) {
             let comps = match root.accessors.get(acc).map(|a| a.type_) {
@@ -929,8 +943,27 @@ fn read_primitive(
     })
 }
 
-/// The primitive's mode, refusing points and lines (and noting a Draco fallback, whose
-/// uncompressed data is what is read).
+/// Whether a primitive is points or lines, which are carried into the output unchanged
+/// (noted in `warnings`); an invalid mode is left to [`triangle_mode`] to refuse.
+fn carried_unchanged(prim: &json::mesh::Primitive, ctx: &str, warnings: &mut Vec<String>) -> bool {
+    let Checked::Valid(mode) = prim.mode else {
+        return false;
+    };
+    let carried = matches!(
+        mode,
+        Mode::Points | Mode::Lines | Mode::LineLoop | Mode::LineStrip
+    );
+    if carried {
+        warnings.push(format!(
+            "{ctx}: mode {} ({mode:?}) is carried into the output unchanged (only triangles are simplified)",
+            mode.as_gl_enum()
+        ));
+    }
+    carried
+}
+
+/// The mode of a triangle primitive (noting a Draco fallback, whose uncompressed data is
+/// what is read).
 fn triangle_mode(
     prim: &json::mesh::Primitive,
     ctx: &str,
@@ -942,15 +975,6 @@ fn triangle_mode(
             return Err(ErrorKind::Invalid(format!("{ctx}: invalid primitive mode")))
         }
     };
-    if matches!(
-        mode,
-        Mode::Points | Mode::Lines | Mode::LineLoop | Mode::LineStrip
-    ) {
-        return Err(ErrorKind::NonTriangle(format!(
-            "{ctx}: mode {} ({mode:?}); only TRIANGLES, TRIANGLE_STRIP and TRIANGLE_FAN can be simplified",
-            mode.as_gl_enum()
-        )));
-    }
     if prim
         .extensions
         .as_ref()

@@ -171,26 +171,6 @@ fn cases() -> Vec<Case> {
         make: Make::Gltf(d),
         expect: &["base64"],
     });
-    let mut d = doc.clone();
-    d["meshes"][0]["primitives"][0]["mode"] = json!(1);
-    v.push(Case {
-        name: "non-triangle primitive",
-        file: "lines.glb",
-        make: Make::Glb(d, bin.clone()),
-        expect: &[
-            "non-triangle primitive",
-            "mode 1",
-            "mesh 0 'quad', primitive 0",
-        ],
-    });
-    let mut d = doc.clone();
-    d["meshes"][0]["primitives"][0]["mode"] = json!(0);
-    v.push(Case {
-        name: "points primitive",
-        file: "points.glb",
-        make: Make::Glb(d, bin.clone()),
-        expect: &["non-triangle primitive", "mode 0"],
-    });
     let mut b = bin.clone();
     put_f32(&mut b, POS + 12, f32::NAN);
     v.push(Case {
