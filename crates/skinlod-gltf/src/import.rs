@@ -124,8 +124,9 @@ pub struct PrimitiveInfo {
     pub input_mode: u32,
     /// Number of glTF vertices (accessor count) in the input.
     pub input_vertices: usize,
-    /// Number of triangles in the input (after strip/fan conversion, before dropping
-    /// triangles that welding made degenerate).
+    /// Number of triangles in the input (after strip/fan conversion, whose joining
+    /// triangles, a corner repeated, are no triangles; before dropping triangles that
+    /// welding made degenerate).
     pub input_triangles: usize,
     /// The crease angle in degrees when the primitive's normals are rebuilt rather than
     /// carried (see [`NormalPolicy`]): 0 for a flat-shaded primitive. Such normals are not
@@ -778,19 +779,21 @@ fn normal_rule(
     if !normal_only_split && options.normals == NormalPolicy::Auto {
         return None;
     }
-    let triangles: Vec<[u32; 3]> = pd
-        .corners
-        .chunks_exact(3)
-        .map(|t| [0, 1, 2].map(|k| vertex_of[t[k] as usize]))
-        .collect();
-    let input: Vec<DVec3> = pd
-        .corners
-        .iter()
-        .map(|&v| {
+    // Triangles with two corners at one position have no face normal to judge a corner
+    // by (and the welder drops them): the rule looks at the others only.
+    let mut triangles: Vec<[u32; 3]> = Vec::with_capacity(pd.corners.len() / 3);
+    let mut input: Vec<DVec3> = Vec::with_capacity(pd.corners.len());
+    for t in pd.corners.chunks_exact(3) {
+        let w = [0, 1, 2].map(|k| vertex_of[t[k] as usize]);
+        if w[0] == w[1] || w[1] == w[2] || w[0] == w[2] {
+            continue;
+        }
+        triangles.push(w);
+        input.extend(t.iter().map(|&v| {
             let n = normals.get(v as usize);
             DVec3::new(n[0], n[1], n[2]).normalize_or_zero()
-        })
-        .collect();
+        }));
+    }
     let crease = Crease::new(&positions, &triangles);
     let (angle, changed) = match options.crease_angle {
         Some(a) => (a, crease.changed_share(a, &input)),
@@ -1110,14 +1113,20 @@ fn triangle_corners(
             c.truncate(c.len() / 3 * 3);
             c
         }
+        // A strip (or fan) joins its runs with triangles that repeat a corner: they are
+        // how the format is written, not geometry, so they go here, silently, before
+        // anything (the crease rule, the welder's count of degenerate triangles) sees them.
         Mode::TriangleStrip => {
             let mut c = Vec::with_capacity(indices.len().saturating_sub(2) * 3);
             for i in 0..indices.len().saturating_sub(2) {
                 // glTF 3.7.2.1: odd triangles swap their first two corners to keep winding.
-                if i % 2 == 0 {
-                    c.extend([indices[i], indices[i + 1], indices[i + 2]]);
+                let t = if i % 2 == 0 {
+                    [indices[i], indices[i + 1], indices[i + 2]]
                 } else {
-                    c.extend([indices[i + 1], indices[i], indices[i + 2]]);
+                    [indices[i + 1], indices[i], indices[i + 2]]
+                };
+                if t[0] != t[1] && t[1] != t[2] && t[0] != t[2] {
+                    c.extend(t);
                 }
             }
             c
@@ -1125,7 +1134,10 @@ fn triangle_corners(
         _ => {
             let mut c = Vec::with_capacity(indices.len().saturating_sub(2) * 3);
             for i in 1..indices.len().saturating_sub(1) {
-                c.extend([indices[i], indices[i + 1], indices[0]]);
+                let t = [indices[i], indices[i + 1], indices[0]];
+                if t[0] != t[1] && t[1] != t[2] && t[0] != t[2] {
+                    c.extend(t);
+                }
             }
             c
         }

@@ -425,3 +425,60 @@ fn robot_hands_are_no_longer_locked_by_hard_edges() {
     }
     assert_eq!(hands, 4, "RobotExpressive has four skinned hand meshes");
 }
+
+/// The cylinder's triangles as one TRIANGLE_STRIP, each triangle joined to the next by
+/// zero-area triangles (its last corner twice, the next one's first twice: the usual
+/// stitching, which keeps every real triangle at an even place so its winding holds).
+fn as_strip(doc: &mut Value, bin: &mut Vec<u8>) {
+    let acc = doc["meshes"][0]["primitives"][0]["indices"].as_u64().unwrap() as usize;
+    let a = &doc["accessors"][acc];
+    let view = &doc["bufferViews"][a["bufferView"].as_u64().unwrap() as usize];
+    let start = view["byteOffset"].as_u64().unwrap_or(0) as usize;
+    let count = a["count"].as_u64().unwrap() as usize;
+    let list: Vec<u16> = (0..count)
+        .map(|i| u16::from_le_bytes([bin[start + 2 * i], bin[start + 2 * i + 1]]))
+        .collect();
+    let mut strip: Vec<u16> = Vec::new();
+    for t in list.chunks_exact(3) {
+        if let Some(&last) = strip.last() {
+            strip.extend([last, last, t[0]]);
+        }
+        strip.extend_from_slice(t);
+    }
+    let mut b = Bin {
+        data: std::mem::take(bin),
+        views: doc["bufferViews"].as_array().unwrap().clone(),
+        accessors: doc["accessors"].as_array().unwrap().clone(),
+    };
+    let bytes: Vec<u8> = strip.iter().flat_map(|i| i.to_le_bytes()).collect();
+    let i = b.accessor(&bytes, strip.len(), 5123, "SCALAR", json!({}));
+    doc["meshes"][0]["primitives"][0]["indices"] = json!(i);
+    doc["meshes"][0]["primitives"][0]["mode"] = json!(5);
+    doc["accessors"] = Value::from(b.accessors);
+    doc["bufferViews"] = Value::from(b.views);
+    doc["buffers"][0]["byteLength"] = json!(b.data.len());
+    *bin = b.data;
+}
+
+/// A strip's zero-area joining triangles are dropped before the crease rule looks at the
+/// normals, so the strip is recognised as the list is (same angle, same part, same LOD):
+/// they used to make the rule fail and keep the hard rim as a seam.
+#[test]
+fn a_strip_is_read_as_its_triangle_list() {
+    let s = Scratch::new("normals-strip");
+    let list = write(&s, "list.glb", Normals::HardRim, false);
+    let (mut doc, mut bin) = cylinder(Normals::HardRim, false);
+    as_strip(&mut doc, &mut bin);
+    let strip = s.path("strip.glb");
+    common::write_glb(&strip, &doc, &bin);
+    let a = load(&list, NormalPolicy::Auto, None);
+    let b = load(&strip, NormalPolicy::Auto, None);
+    let (pa, pb) = (&a.parts[0], &b.parts[0]);
+    assert_eq!(pb.primitives[0].input_mode, 5);
+    assert_eq!(pb.primitives[0].rebuilt_normals, pa.primitives[0].rebuilt_normals);
+    assert!(pb.primitives[0].rebuilt_normals.is_some());
+    assert_eq!(pb.mesh.triangles, pa.mesh.triangles, "the same triangles, in order");
+    assert_eq!(pb.mesh.positions, pa.mesh.positions);
+    let (la, lb) = (static_lod(&pa.mesh, 0.25), static_lod(&pb.mesh, 0.25));
+    assert_eq!(la.triangles, lb.triangles);
+}
