@@ -251,7 +251,14 @@ impl Worker {
             out: self.out.clone(),
             max_memory: self.max_memory,
         };
-        let exe = std::env::current_exe().context("cannot find the skinlod binary")?;
+        // This very binary: on Linux through /proc, which still names it after a rebuild
+        // has replaced the file on disk in the middle of a batch.
+        let proc_exe = std::path::Path::new("/proc/self/exe");
+        let exe = if proc_exe.exists() {
+            proc_exe.to_path_buf()
+        } else {
+            std::env::current_exe().context("cannot find the skinlod binary")?
+        };
         let mut child = Command::new(exe)
             .arg("batch-worker")
             .env("RAYON_NUM_THREADS", self.threads.to_string())

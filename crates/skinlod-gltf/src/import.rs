@@ -435,7 +435,13 @@ fn build_part(
     // export keeps every primitive that is not a part's), so a file with a wireframe or a
     // point cloud beside its character is still made into LODs.
     let surfaces: Vec<usize> = (0..mesh.primitives.len())
-        .filter(|&p| !carried_unchanged(&mesh.primitives[p], &format!("{mesh_ctx}, primitive {p}"), warnings))
+        .filter(|&p| {
+            !carried_unchanged(
+                &mesh.primitives[p],
+                &format!("{mesh_ctx}, primitive {p}"),
+                warnings,
+            )
+        })
         .collect();
     let layout = mesh_layout(root, mesh, &surfaces, &mesh_ctx)?;
     let mut prims = Vec::with_capacity(surfaces.len());

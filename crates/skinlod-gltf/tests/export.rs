@@ -358,12 +358,17 @@ fn quad_with_lines_and_points() -> (Value, Vec<u8>) {
         "VEC3",
         json!({"min": [0.0, 3.0, 0.0], "max": [2.0, 3.0, 0.0]}),
     );
-    doc["meshes"]
+    doc["meshes"].as_array_mut().unwrap().push(
+        json!({"name": "cloud", "primitives": [{"attributes": {"POSITION": cloud}, "mode": 0}]}),
+    );
+    doc["nodes"]
         .as_array_mut()
         .unwrap()
-        .push(json!({"name": "cloud", "primitives": [{"attributes": {"POSITION": cloud}, "mode": 0}]}));
-    doc["nodes"].as_array_mut().unwrap().push(json!({"name": "cloud", "mesh": 1}));
-    doc["scenes"][0]["nodes"].as_array_mut().unwrap().push(json!(3));
+        .push(json!({"name": "cloud", "mesh": 1}));
+    doc["scenes"][0]["nodes"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!(3));
     doc["accessors"] = Value::from(b.accessors);
     doc["bufferViews"] = Value::from(b.views);
     doc["buffers"][0]["byteLength"] = json!(b.data.len());
@@ -376,7 +381,10 @@ fn accessor_bytes(doc: &Value, bin: &[u8], a: usize) -> Vec<u8> {
     let view = &doc["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
     let start = view["byteOffset"].as_u64().unwrap_or(0) as usize
         + acc["byteOffset"].as_u64().unwrap_or(0) as usize;
-    let size = match (acc["componentType"].as_u64().unwrap(), acc["type"].as_str().unwrap()) {
+    let size = match (
+        acc["componentType"].as_u64().unwrap(),
+        acc["type"].as_str().unwrap(),
+    ) {
         (5123, "SCALAR") => 2,
         (5125, "SCALAR") => 4,
         (5126, "VEC3") => 12,
@@ -398,32 +406,70 @@ fn points_and_lines_are_carried_unchanged() {
     let asset = load(&input).unwrap();
     assert_eq!(asset.parts.len(), 2, "a part per mesh");
     assert_eq!(asset.parts[0].mesh.triangle_count(), 2);
-    assert_eq!(asset.parts[0].primitives.len(), 1, "only the triangles are the part's");
+    assert_eq!(
+        asset.parts[0].primitives.len(),
+        1,
+        "only the triangles are the part's"
+    );
     assert_eq!(asset.parts[1].mesh.triangle_count(), 0);
-    for what in ["primitive 1: mode 1 (Lines)", "primitive 0: mode 0 (Points)"] {
+    for what in [
+        "primitive 1: mode 1 (Lines)",
+        "primitive 0: mode 0 (Points)",
+    ] {
         assert!(
-            asset.warnings.iter().any(|w| w.contains(what) && w.contains("unchanged")),
+            asset
+                .warnings
+                .iter()
+                .any(|w| w.contains(what) && w.contains("unchanged")),
             "{what}: {:?}",
             asset.warnings
         );
     }
     let out = dir.path("out.glb");
-    let job = skinlod_gltf::LodJob::File { output: &out, ratio: Some(0.5), triangles: None };
+    let job = skinlod_gltf::LodJob::File {
+        output: &out,
+        ratio: Some(0.5),
+        triangles: None,
+    };
     skinlod_gltf::make_lods(&asset, job, &Default::default(), &mut ()).unwrap();
     let (written, wbin) = read_json(&out);
     let prims = written["meshes"][0]["primitives"].as_array().unwrap();
     assert_eq!(prims.len(), 2);
     assert_eq!(prims[1]["mode"], json!(1));
-    let lines_in = accessor_bytes(&doc, &bin, doc["meshes"][0]["primitives"][1]["indices"].as_u64().unwrap() as usize);
-    let lines_out = accessor_bytes(&written, &wbin, prims[1]["indices"].as_u64().unwrap() as usize);
+    let lines_in = accessor_bytes(
+        &doc,
+        &bin,
+        doc["meshes"][0]["primitives"][1]["indices"]
+            .as_u64()
+            .unwrap() as usize,
+    );
+    let lines_out = accessor_bytes(
+        &written,
+        &wbin,
+        prims[1]["indices"].as_u64().unwrap() as usize,
+    );
     assert_eq!(lines_in, lines_out, "the outline's indices");
     let pos = |d: &Value, b: &[u8], m: usize, p: usize| {
-        accessor_bytes(d, b, d["meshes"][m]["primitives"][p]["attributes"]["POSITION"].as_u64().unwrap() as usize)
+        accessor_bytes(
+            d,
+            b,
+            d["meshes"][m]["primitives"][p]["attributes"]["POSITION"]
+                .as_u64()
+                .unwrap() as usize,
+        )
     };
-    assert_eq!(pos(&doc, &bin, 0, 1), pos(&written, &wbin, 0, 1), "the outline's positions");
+    assert_eq!(
+        pos(&doc, &bin, 0, 1),
+        pos(&written, &wbin, 0, 1),
+        "the outline's positions"
+    );
     let cloud = &written["meshes"][1]["primitives"][0];
     assert_eq!(cloud["mode"], json!(0));
-    assert_eq!(pos(&doc, &bin, 1, 0), pos(&written, &wbin, 1, 0), "the point cloud");
+    assert_eq!(
+        pos(&doc, &bin, 1, 0),
+        pos(&written, &wbin, 1, 0),
+        "the point cloud"
+    );
     assert!(load(&out).is_ok(), "the output loads again");
 
     let only_lines = dir.path("lines.glb");
@@ -431,7 +477,11 @@ fn points_and_lines_are_carried_unchanged() {
     d["meshes"][0]["primitives"][0]["mode"] = json!(1);
     write_glb(&only_lines, &d, &b);
     let asset = load(&only_lines).unwrap();
-    let job = skinlod_gltf::LodJob::File { output: &out, ratio: Some(0.5), triangles: None };
+    let job = skinlod_gltf::LodJob::File {
+        output: &out,
+        ratio: Some(0.5),
+        triangles: None,
+    };
     let e = skinlod_gltf::make_lods(&asset, job, &Default::default(), &mut ()).unwrap_err();
     assert!(e.to_string().contains("no triangles to simplify"), "{e}");
 }

@@ -430,7 +430,9 @@ fn robot_hands_are_no_longer_locked_by_hard_edges() {
 /// zero-area triangles (its last corner twice, the next one's first twice: the usual
 /// stitching, which keeps every real triangle at an even place so its winding holds).
 fn as_strip(doc: &mut Value, bin: &mut Vec<u8>) {
-    let acc = doc["meshes"][0]["primitives"][0]["indices"].as_u64().unwrap() as usize;
+    let acc = doc["meshes"][0]["primitives"][0]["indices"]
+        .as_u64()
+        .unwrap() as usize;
     let a = &doc["accessors"][acc];
     let view = &doc["bufferViews"][a["bufferView"].as_u64().unwrap() as usize];
     let start = view["byteOffset"].as_u64().unwrap_or(0) as usize;
@@ -475,9 +477,15 @@ fn a_strip_is_read_as_its_triangle_list() {
     let b = load(&strip, NormalPolicy::Auto, None);
     let (pa, pb) = (&a.parts[0], &b.parts[0]);
     assert_eq!(pb.primitives[0].input_mode, 5);
-    assert_eq!(pb.primitives[0].rebuilt_normals, pa.primitives[0].rebuilt_normals);
+    assert_eq!(
+        pb.primitives[0].rebuilt_normals,
+        pa.primitives[0].rebuilt_normals
+    );
     assert!(pb.primitives[0].rebuilt_normals.is_some());
-    assert_eq!(pb.mesh.triangles, pa.mesh.triangles, "the same triangles, in order");
+    assert_eq!(
+        pb.mesh.triangles, pa.mesh.triangles,
+        "the same triangles, in order"
+    );
     assert_eq!(pb.mesh.positions, pa.mesh.positions);
     let (la, lb) = (static_lod(&pa.mesh, 0.25), static_lod(&pb.mesh, 0.25));
     assert_eq!(la.triangles, lb.triangles);

@@ -1,7 +1,10 @@
 //! # skinlod for Python
 //!
 //! The module `skinlod`: the engine and the glTF layer with numpy arrays, for pipelines
-//! that script their LODs. A file goes through in four calls:
+//! that script their LODs. This crate is its extension, `skinlod._skinlod`; the package
+//! (python/skinlod/) re-exports it and adds `skinlod.batch`, a whole folder locally or on a
+//! Ray cluster (`python -m skinlod.batch`), on the private functions of `batch.rs`. A
+//! file goes through in four calls:
 //!
 //! ```python
 //! import skinlod
@@ -40,6 +43,8 @@ use skinlod_gltf::{
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Arc;
+
+mod batch;
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -967,9 +972,11 @@ fn model(m: skinlod::models::Model) -> (PyMesh, PyPoses) {
     (PyMesh { mesh: m.mesh }, poses)
 }
 
-/// The Python module.
+/// The extension module, `skinlod._skinlod`: everything the package `skinlod`
+/// (python/skinlod/__init__.py) re-exports, plus the private functions of
+/// `skinlod.batch` (see the `batch` module here).
 #[pymodule]
-#[pyo3(name = "skinlod")]
+#[pyo3(name = "_skinlod")]
 fn skinlod_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyMesh>()?;
     m.add_class::<PyPoses>()?;
@@ -983,5 +990,6 @@ fn skinlod_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(column, m)?)?;
     m.add_function(wrap_pyfunction!(creature, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    batch::register(m)?;
     Ok(())
 }

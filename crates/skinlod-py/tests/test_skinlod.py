@@ -170,11 +170,17 @@ def test_meshes_that_share_a_border_are_simplified_together(tmp_path, shared):
 
 
 def _stub_params(fn):
-    """(name, default) pairs of a stub function's parameters, `self` left out."""
+    """(name, default) pairs of a stub function's parameters, `self` left out (keyword-only
+    ones and `**kwargs` after the others, as inspect.signature lists them)."""
     args = [a.arg for a in fn.args.args]
     defaults = [ast.literal_eval(d) for d in fn.args.defaults]
     defaults = [inspect.Parameter.empty] * (len(args) - len(defaults)) + defaults
-    return [(a, d) for a, d in zip(args, defaults) if a != "self"]
+    params = list(zip(args, defaults))
+    for a, d in zip(fn.args.kwonlyargs, fn.args.kw_defaults):
+        params.append((a.arg, inspect.Parameter.empty if d is None else ast.literal_eval(d)))
+    if fn.args.kwarg:
+        params.append((fn.args.kwarg.arg, inspect.Parameter.empty))
+    return [(a, d) for a, d in params if a != "self"]
 
 
 def _live_params(f):
@@ -182,9 +188,10 @@ def _live_params(f):
 
 
 def test_type_stubs_describe_the_module():
-    """skinlod.pyi (shipped as the package's __init__.pyi) names every public function,
-    class, method and property of the module, with the module's parameters and defaults."""
-    tree = ast.parse((pathlib.Path(__file__).resolve().parents[1] / "skinlod.pyi").read_text())
+    """python/skinlod/__init__.pyi names every public function, class, method and property
+    of the package, with the package's parameters and defaults."""
+    stub = pathlib.Path(__file__).resolve().parents[1] / "python" / "skinlod" / "__init__.pyi"
+    tree = ast.parse(stub.read_text())
     funcs = {n.name: n for n in tree.body if isinstance(n, ast.FunctionDef)}
     classes = {n.name: n for n in tree.body if isinstance(n, ast.ClassDef) and not n.name.startswith("_")}
     public = {k for k in dir(skinlod) if not k.startswith("_") and not inspect.ismodule(getattr(skinlod, k))}

@@ -1,7 +1,8 @@
-"""Type stubs for the skinlod extension module (pose-aware LODs of skinned meshes).
+"""Type stubs for the skinlod package (pose-aware LODs of skinned meshes): the extension
+`skinlod._skinlod` it re-exports, and `batch` (skinlod/batch/).
 
 Kept by hand next to src/lib.rs; tests/test_skinlod.py checks that the names and parameters
-here are the module's.
+here are the package's.
 
 Defaults written `...` are the library's, kept in one place there (skinlod-gltf's
 `PoseOptions::default()` and `LodOptions::default()`), shared with the `skinlod` CLI:
@@ -234,6 +235,37 @@ def column(resolution: float = 1.0, heldout: int = 8) -> tuple[Mesh, Poses]:
 
 def creature(resolution: float = 1.0, heldout: int = 8) -> tuple[Mesh, Poses]:
     """The built-in creature (197,504 triangles at resolution 1, 60 bones)."""
+
+class _BatchSummary(TypedDict, total=False):
+    files: int
+    ok: int
+    skipped: int
+    failed: int
+    manifest: str
+    report: str
+    jobs: int
+    threads_per_job: int
+    seconds: float
+    ray_nodes: dict[str, int]
+
+def batch(
+    src: _Path,
+    out: _Path,
+    *,
+    ratios: Optional[Union[Sequence[float], str]] = None,
+    ratio: Optional[float] = None,
+    jobs: Optional[int] = None,
+    timeout: Optional[float] = None,
+    max_memory: Optional[Union[int, str]] = None,
+    ray: Optional[Union[str, bool]] = None,
+    progress: bool = True,
+    **options: object,
+) -> _BatchSummary:
+    """Every .glb/.gltf under `src` simplified into `out` as `skinlod batch` does (same
+    files, same manifest.jsonl), locally (`jobs` processes) or on the Ray cluster at `ray`;
+    `options` are the CLI's by flag name (`method`, `max_influences`, `frames`, ...). A file
+    that fails (its error, `timeout` seconds, `max_memory` bytes or "2G") fails alone, in the
+    manifest; returns the counts, paths and seconds (`ray_nodes`: files per Ray node)."""
 
 class _ErrorPair(TypedDict):
     rms: float

@@ -1,0 +1,7 @@
+"""`python -m skinlod.batch SRC -o OUT ...`: see `skinlod.batch.main`."""
+import sys
+
+from . import main
+
+if __name__ == "__main__":
+    sys.exit(main())
