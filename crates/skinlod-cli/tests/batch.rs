@@ -437,3 +437,70 @@ fn bad_batches_are_refused_up_front() {
     let r = skinlod(&["batch", "--help"]);
     assert!(r.ok && r.stdout.contains("--max-memory") && r.stdout.contains("--jobs"));
 }
+
+/// A worker killed from outside (as the OOM killer or a crash would end it) fails its
+/// file with the signal in the message; the batch goes on and the other file succeeds.
+#[test]
+fn a_worker_that_dies_fails_its_file_alone() {
+    let dir = Scratch::new("batch-crash");
+    let src = dir.path("src");
+    std::fs::create_dir_all(&src).unwrap();
+    skinlod_gltf::write_model(
+        &src.join("big.glb"),
+        &skinlod::models::column(1.0, 3),
+        &Default::default(),
+    )
+    .unwrap();
+    let (doc, bin) = skinned_quad(None);
+    write_glb(&src.join("quad.glb"), &doc, &bin);
+    let out = dir.path("out");
+    let mut batch = Command::new(env!("CARGO_BIN_EXE_skinlod"))
+        .args([
+            "batch",
+            p(&src),
+            "-o",
+            p(&out),
+            "--ratio",
+            "0.5",
+            "--jobs",
+            "1",
+            "-q",
+            "--samples",
+            "1000",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The first worker (the big file: largest first) is a child of one of the batch's
+    // threads; kill it.
+    let tasks = PathBuf::from(format!("/proc/{}/task", batch.id()));
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let worker = loop {
+        let children: String = std::fs::read_dir(&tasks)
+            .map(|d| {
+                d.flatten()
+                    .map(|t| std::fs::read_to_string(t.path().join("children")).unwrap_or_default())
+                    .collect()
+            })
+            .unwrap_or_default();
+        if let Some(pid) = children.split_whitespace().next() {
+            break pid.to_string();
+        }
+        assert!(Instant::now() < deadline, "no worker started");
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    std::thread::sleep(Duration::from_millis(200));
+    let killed = Command::new("kill").args(["-9", &worker]).status().unwrap();
+    assert!(killed.success());
+    let exit = batch.wait().unwrap();
+    assert!(!exit.success(), "a failed file fails the batch");
+    let lines = manifest(&out);
+    let e = lines["big.glb"]["error"].as_str().unwrap();
+    assert!(
+        e.contains("big.glb") && e.contains("signal 9") && e.contains("nothing was written"),
+        "{e}"
+    );
+    assert_eq!(status(&lines["quad.glb"]), "ok");
+    assert!(!out.join("big.glb").exists());
+}

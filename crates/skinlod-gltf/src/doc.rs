@@ -40,6 +40,9 @@ pub(crate) struct Doc {
     /// Files the document was read from (the file itself, external buffers and images), so
     /// that export can refuse to overwrite any of them.
     pub sources: Vec<PathBuf>,
+    /// The node hierarchy, read once for every part that samples poses (a file of 10,000
+    /// meshes on 10,000 nodes used to read all of it again for each mesh).
+    hierarchy: std::sync::OnceLock<KResult<crate::anim::Hierarchy>>,
 }
 
 /// A decoded accessor: `count` elements of `comps` components each, as `f64`.
@@ -164,6 +167,7 @@ impl Clone for Doc {
             buffers: self.buffers.clone(),
             images: self.images.clone(),
             sources: self.sources.clone(),
+            hierarchy: std::sync::OnceLock::new(),
         }
     }
 }
@@ -251,7 +255,16 @@ impl Doc {
             buffers,
             images,
             sources,
+            hierarchy: std::sync::OnceLock::new(),
         })
+    }
+
+    /// The document's node hierarchy ([`crate::anim::Hierarchy::new`]), read on first use.
+    pub(crate) fn hierarchy(&self) -> KResult<&crate::anim::Hierarchy> {
+        self.hierarchy
+            .get_or_init(|| crate::anim::Hierarchy::new(&self.root))
+            .as_ref()
+            .map_err(Clone::clone)
     }
 
     /// The bytes of a buffer view, after checking that the view lies inside its buffer.

@@ -11,7 +11,7 @@ use crate::import::{AttributeColumn, AttributeLayout, Part, PartKind};
 use crate::Asset;
 use gltf::json::animation::Property;
 use gltf::json::validation::Checked;
-use skinlod::join::{contacts, JoinedMesh};
+use skinlod::join::{weld_groups, JoinedMesh};
 use skinlod::SkinnedMesh;
 
 /// The coordinate frame a part's rest positions live in. Parts share a frame when the same
@@ -77,33 +77,13 @@ fn frame(asset: &Asset, part: &Part) -> Option<Frame> {
 /// groups list their parts in increasing order and are ordered by their first part, so a file
 /// without welded meshes gives `[[0], [1], ...]`.
 pub fn welded_groups(asset: &Asset) -> Vec<Vec<usize>> {
-    let n = asset.parts.len();
     let frames: Vec<Option<Frame>> = asset.parts.iter().map(|p| frame(asset, p)).collect();
     let meshes: Vec<&SkinnedMesh> = asset.parts.iter().map(|p| &p.mesh).collect();
-    let contacts = contacts(&meshes);
-    // Each part's group, as a list of parts, merged pair by pair.
-    let mut group: Vec<usize> = (0..n).collect();
-    let mut members: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
-    for (i, j) in contacts.meeting {
-        let (gi, gj) = (group[i], group[j]);
-        let joinable = gi != gj
-            && frames[i].is_some()
+    weld_groups(&meshes, |i, j| {
+        frames[i].is_some()
             && frames[i] == frames[j]
             && asset.parts[i].mesh.bone_count == asset.parts[j].mesh.bone_count
-            && !contacts.overlapping.iter().any(|&(x, y)| {
-                (group[x] == gi && group[y] == gj) || (group[x] == gj && group[y] == gi)
-            });
-        if joinable {
-            let (keep, gone) = (gi.min(gj), gi.max(gj));
-            let moved = std::mem::take(&mut members[gone]);
-            for &m in &moved {
-                group[m] = keep;
-            }
-            members[keep].extend(moved);
-            members[keep].sort_unstable();
-        }
-    }
-    members.into_iter().filter(|m| !m.is_empty()).collect()
+    })
 }
 
 /// Parts welded into one for simplification, and the way back to each part.

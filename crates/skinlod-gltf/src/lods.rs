@@ -286,7 +286,13 @@ impl<'a> AssetPlan<'a> {
             let part = &joined.part;
             let poses = crate::sample_poses_of(asset, part, &options.poses)?;
             if !part.is_rigid() {
-                for n in poses.notes.iter().filter(|n| n.contains("generated")) {
+                // Generated poses, and clips sampled at fewer frames than asked, change
+                // what the LOD is fitted to: worth the user's eye (the other notes of
+                // sampling are bookkeeping).
+                let worth = |n: &&String| {
+                    n.contains("generated") || n.contains("frames a part is sampled at")
+                };
+                for n in poses.notes.iter().filter(worth) {
                     notes.push(format!("{}: {n}", weld_label(asset, &members)));
                 }
             }

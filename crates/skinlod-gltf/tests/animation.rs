@@ -285,3 +285,39 @@ fn no_animation_generates_poses() {
     }
     assert_eq!(sample_poses(&asset, 0, &opts).unwrap(), s);
 }
+
+/// A file of very many clips is sampled within a frame budget (fewer frames per clip, then
+/// evenly spaced clips), with a note saying how; it used to take minutes.
+#[test]
+fn many_clips_are_sampled_within_the_frame_budget() {
+    let dir = Scratch::new("many-clips");
+    let half = |deg: f32| (deg.to_radians() / 2.0).sin_cos();
+    let (s, c) = half(60.0);
+    let (mut doc, bin) = skinned_quad(Some(AnimSpec {
+        interpolation: "LINEAR",
+        path: "rotation",
+        times: vec![0.0, 1.0],
+        values: vec![0.0, 0.0, 0.0, 1.0, 0.0, 0.0, s, c],
+    }));
+    for (n, expect) in [
+        (300, "300 clips x 30 frames is more than the 4096 frames a part is sampled at: every clip sampled at 13 frames"),
+        (3000, "3000 clips x 30 frames is more than the 4096 frames a part is sampled at: 2048 of them, evenly spaced, sampled at 2 frames"),
+    ] {
+        let clip = doc["animations"][0].clone();
+        doc["animations"] = serde_json::Value::from(
+            (0..n)
+                .map(|i| {
+                    let mut c = clip.clone();
+                    c["name"] = serde_json::json!(format!("clip{i}"));
+                    c
+                })
+                .collect::<Vec<_>>(),
+        );
+        let path = dir.path(&format!("clips{n}.glb"));
+        write_glb(&path, &doc, &bin);
+        let asset = load(&path).unwrap();
+        let poses = sample_poses(&asset, 0, &PoseOptions::default()).unwrap();
+        assert!(poses.notes.iter().any(|x| x == expect), "{n}: {:?}", poses.notes);
+        assert!(poses.poses.fit.len() >= 2, "{n}: the clip's poses are still found");
+    }
+}

@@ -142,9 +142,22 @@ pub struct Contacts {
     pub overlapping: Vec<(usize, usize)>,
 }
 
-/// The [`Contacts`] of `meshes`.
-pub fn contacts(meshes: &[&SkinnedMesh]) -> Contacts {
-    // Every distinct key gets an id; each mesh's vertices map to ids.
+/// The most meshes one vertex may be shared by and still pair them up as candidates to
+/// weld. A surface cut into pieces has a handful of pieces at any vertex; hundreds of meshes
+/// piled on one point (10,000 one-triangle meshes sharing one set of positions) are no
+/// surface, and pairing them would take time and memory quadratic in their number. Such a
+/// vertex is not a reason to weld (the meshes may still meet elsewhere).
+pub const MAX_MESHES_AT_A_VERTEX: usize = 64;
+
+/// What welding looks at: every vertex's id (equal [`VertexKey`]s, one id), the candidate
+/// pairs (meshes with a vertex in common, in increasing order), and each mesh's triangles
+/// per edge.
+struct Shared {
+    pairs: Vec<(usize, usize)>,
+    edge_use: Vec<HashMap<(u32, u32), u32>>,
+}
+
+fn shared(meshes: &[&SkinnedMesh]) -> Shared {
     let mut ids: HashMap<VertexKey, u32> = HashMap::new();
     let mut owners: Vec<Vec<usize>> = Vec::new();
     let vertex_ids: Vec<Vec<u32>> = meshes
@@ -169,6 +182,7 @@ pub fn contacts(meshes: &[&SkinnedMesh]) -> Contacts {
         .collect();
     let mut pairs: Vec<(usize, usize)> = owners
         .iter()
+        .filter(|list| list.len() <= MAX_MESHES_AT_A_VERTEX)
         .flat_map(|list| {
             list.iter()
                 .enumerate()
@@ -177,8 +191,7 @@ pub fn contacts(meshes: &[&SkinnedMesh]) -> Contacts {
         .collect();
     pairs.sort_unstable();
     pairs.dedup();
-    // Triangles per edge of each mesh, by vertex ids.
-    let edge_use: Vec<HashMap<(u32, u32), u32>> = meshes
+    let edge_use = meshes
         .iter()
         .zip(&vertex_ids)
         .map(|(m, ids)| {
@@ -193,13 +206,84 @@ pub fn contacts(meshes: &[&SkinnedMesh]) -> Contacts {
             count
         })
         .collect();
+    Shared { pairs, edge_use }
+}
+
+/// Whether welding two surfaces with these triangles per edge keeps every edge at two
+/// triangles or fewer (`small` is looked up in `large`, so put the smaller first).
+fn stays_manifold(small: &HashMap<(u32, u32), u32>, large: &HashMap<(u32, u32), u32>) -> bool {
+    small
+        .iter()
+        .all(|(e, &n)| large.get(e).is_none_or(|&m| m + n <= 2))
+}
+
+/// The [`Contacts`] of `meshes` (vertices shared by more than [`MAX_MESHES_AT_A_VERTEX`]
+/// meshes make no pairs).
+pub fn contacts(meshes: &[&SkinnedMesh]) -> Contacts {
+    let Shared { pairs, edge_use } = shared(meshes);
     let (meeting, overlapping) = pairs.into_iter().partition(|&(i, j)| {
-        edge_use[j]
-            .iter()
-            .all(|(e, &n)| edge_use[i].get(e).is_none_or(|&m| m + n <= 2))
+        let (a, b) = (&edge_use[i], &edge_use[j]);
+        if a.len() <= b.len() {
+            stays_manifold(a, b)
+        } else {
+            stays_manifold(b, a)
+        }
     });
     Contacts {
         meeting,
         overlapping,
     }
+}
+
+/// The groups of `meshes` to weld: the [`contacts`] candidates, in increasing order, merge
+/// two groups when `joinable(i, j)` (the caller's rule: one skeleton, one frame) and the
+/// welded group stays a manifold, counted over the whole group, not the pair alone (three
+/// copies of one triangle meet pairwise, yet would put three triangles on each edge). Every
+/// mesh is in one group; groups list their meshes in increasing order and are ordered by
+/// their first. Near linear in the meshes: each merge looks up the smaller group's edges in
+/// the larger's.
+pub fn weld_groups(
+    meshes: &[&SkinnedMesh],
+    mut joinable: impl FnMut(usize, usize) -> bool,
+) -> Vec<Vec<usize>> {
+    let Shared { pairs, edge_use } = shared(meshes);
+    let n = meshes.len();
+    // Group of each mesh (its representative), and each group's members and edge use.
+    let mut group: Vec<usize> = (0..n).collect();
+    let mut members: Vec<Vec<usize>> = (0..n).map(|i| vec![i]).collect();
+    let mut edges = edge_use;
+    for (i, j) in pairs {
+        let (gi, gj) = (group[i], group[j]);
+        if gi == gj || !joinable(i, j) {
+            continue;
+        }
+        let (big, small) = if members[gi].len() >= members[gj].len() {
+            (gi, gj)
+        } else {
+            (gj, gi)
+        };
+        let fits = if edges[small].len() <= edges[big].len() {
+            stays_manifold(&edges[small], &edges[big])
+        } else {
+            stays_manifold(&edges[big], &edges[small])
+        };
+        if !fits {
+            continue;
+        }
+        let moved = std::mem::take(&mut members[small]);
+        for &m in &moved {
+            group[m] = big;
+        }
+        members[big].extend(moved);
+        let gone = std::mem::take(&mut edges[small]);
+        for (e, c) in gone {
+            *edges[big].entry(e).or_insert(0) += c;
+        }
+    }
+    let mut out: Vec<Vec<usize>> = members.into_iter().filter(|m| !m.is_empty()).collect();
+    for m in &mut out {
+        m.sort_unstable();
+    }
+    out.sort_unstable();
+    out
 }

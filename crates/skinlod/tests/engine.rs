@@ -921,3 +921,156 @@ fn a_double_sided_copy_overlaps_rather_than_meets() {
     assert_eq!(c.meeting, vec![(0, 1), (1, 2)]);
     assert_eq!(c.overlapping, vec![(0, 2)]);
 }
+
+/// `mesh` cut into `k` pieces by the angle of each triangle's centre about the Y axis.
+fn sectors(mesh: &SkinnedMesh, k: u32) -> Vec<SkinnedMesh> {
+    let mut tagged = mesh.clone();
+    tagged.triangle_group = (0..mesh.triangle_count())
+        .map(|t| {
+            let c: DVec3 = mesh
+                .triangle_vertices(t)
+                .iter()
+                .map(|&v| mesh.positions[v as usize])
+                .sum();
+            let a = c.z.atan2(c.x) + std::f64::consts::PI;
+            ((a / std::f64::consts::TAU * k as f64) as u32).min(k - 1)
+        })
+        .collect();
+    (0..k)
+        .map(|g| {
+            let mut piece = tagged.group(g);
+            piece.triangle_group.fill(0);
+            piece
+        })
+        .collect()
+}
+
+/// The welding rule of [`skinlod::join::weld_groups`] done the slow, obvious way: pairs of
+/// meshes with a common vertex (at most `MAX_MESHES_AT_A_VERTEX` meshes there) in order,
+/// merged when joinable and when the triangles per edge of the merged group, counted from
+/// scratch, are all two or fewer.
+fn weld_groups_by_brute_force(
+    meshes: &[SkinnedMesh],
+    joinable: impl Fn(usize, usize) -> bool,
+) -> Vec<Vec<usize>> {
+    type Key = ([u64; 3], Vec<(u32, u64)>);
+    let key = |m: &SkinnedMesh, v: u32| -> Key {
+        skinlod::join::vertex_key(m.positions[v as usize], &m.influences[v as usize])
+    };
+    let keys: Vec<std::collections::BTreeSet<Key>> = meshes
+        .iter()
+        .map(|m| (0..m.vertex_count() as u32).map(|v| key(m, v)).collect())
+        .collect();
+    let n = meshes.len();
+    let mut pairs = Vec::new();
+    for i in 0..n {
+        for j in i + 1..n {
+            let crowded = |k: &Key| {
+                keys.iter().filter(|s| s.contains(k)).count()
+                    > skinlod::join::MAX_MESHES_AT_A_VERTEX
+            };
+            if keys[i].iter().any(|k| keys[j].contains(k) && !crowded(k)) {
+                pairs.push((i, j));
+            }
+        }
+    }
+    let mut group: Vec<usize> = (0..n).collect();
+    for (i, j) in pairs {
+        let (gi, gj) = (group[i], group[j]);
+        if gi == gj || !joinable(i, j) {
+            continue;
+        }
+        let mut count: std::collections::HashMap<(Key, Key), usize> = Default::default();
+        for m in (0..n).filter(|&m| group[m] == gi || group[m] == gj) {
+            let mesh = &meshes[m];
+            for t in 0..mesh.triangle_count() {
+                let v = mesh.triangle_vertices(t);
+                for k in 0..3 {
+                    let (a, b) = (key(mesh, v[k]), key(mesh, v[(k + 1) % 3]));
+                    *count
+                        .entry(if a < b { (a, b) } else { (b, a) })
+                        .or_default() += 1;
+                }
+            }
+        }
+        if count.values().all(|&c| c <= 2) {
+            for g in group.iter_mut() {
+                if *g == gj {
+                    *g = gi;
+                }
+            }
+        }
+    }
+    let mut out: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+    for (m, g) in group.into_iter().enumerate() {
+        out.entry(g).or_default().push(m);
+    }
+    let mut groups: Vec<Vec<usize>> = out.into_values().collect();
+    groups.sort();
+    groups
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// Pieces of a surface, some of them repeated as they are or reversed (a double-sided
+    /// copy), in any order, under a rule that keeps some apart: the groups equal the brute
+    /// force's, and no group has an edge of more than two triangles.
+    #[test]
+    fn weld_groups_match_the_brute_force(
+        seed in 0u64..1000,
+        k in 2u32..6,
+        copies in proptest::collection::vec((0usize..6, proptest::bool::ANY), 0..5),
+        order in proptest::collection::vec(0usize..100, 12),
+        apart in 0usize..12,
+    ) {
+        let mesh = noisy_sphere(6, 12, 2, seed);
+        let mut meshes = sectors(&mesh, k);
+        for (c, reversed) in copies {
+            let mut m = meshes[c % k as usize].clone();
+            if reversed {
+                m.triangles.iter_mut().for_each(|t| t.swap(1, 2));
+            }
+            meshes.push(m);
+        }
+        let n = meshes.len();
+        let mut idx: Vec<usize> = (0..n).collect();
+        idx.sort_by_key(|&i| (order[i % order.len()], i));
+        let meshes: Vec<SkinnedMesh> = idx.into_iter().map(|i| meshes[i].clone()).collect();
+        let joinable = |i: usize, j: usize| i != apart && j != apart;
+        let refs: Vec<&SkinnedMesh> = meshes.iter().collect();
+        let fast = skinlod::join::weld_groups(&refs, joinable);
+        prop_assert_eq!(&fast, &weld_groups_by_brute_force(&meshes, joinable));
+        let mut seen: Vec<usize> = fast.iter().flatten().copied().collect();
+        seen.sort_unstable();
+        prop_assert_eq!(seen, (0..n).collect::<Vec<_>>());
+        if n == k as usize && apart >= n {
+            prop_assert_eq!(fast, vec![(0..n).collect::<Vec<_>>()], "the pieces alone weld into one");
+        }
+    }
+}
+
+/// Copies of one triangle, each its own mesh: pairwise two copies meet (two triangles per
+/// edge), but a third would make three, so they pair up and no further; a pile of more
+/// copies than `MAX_MESHES_AT_A_VERTEX` makes no pairs at all (and no quadratic work).
+#[test]
+fn copies_of_a_triangle_pair_up_and_piles_stay_apart() {
+    let tri = SkinnedMesh::from_vertices(
+        vec![DVec3::ZERO, DVec3::X, DVec3::Y],
+        vec![Influences::from_pairs([(0, 1.0)]); 3],
+        1,
+        vec![[0, 1, 2]],
+    );
+    let few: Vec<&SkinnedMesh> = std::iter::repeat_n(&tri, 5).collect();
+    assert_eq!(
+        skinlod::join::weld_groups(&few, |_, _| true),
+        vec![vec![0, 1], vec![2, 3], vec![4]]
+    );
+    let pile: Vec<&SkinnedMesh> =
+        std::iter::repeat_n(&tri, skinlod::join::MAX_MESHES_AT_A_VERTEX + 1).collect();
+    let groups = skinlod::join::weld_groups(&pile, |_, _| true);
+    assert_eq!(groups.len(), pile.len(), "{groups:?}");
+    assert!(skinlod::join::contacts(&pile).meeting.is_empty());
+    let many: Vec<&SkinnedMesh> = std::iter::repeat_n(&tri, 20_000).collect();
+    assert_eq!(skinlod::join::weld_groups(&many, |_, _| true).len(), 20_000);
+}

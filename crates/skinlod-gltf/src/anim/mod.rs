@@ -181,7 +181,7 @@ pub fn node_trs_at(
     t: f64,
 ) -> Result<(DVec3, DQuat, DVec3), GltfError> {
     let inner = || -> KResult<(DVec3, DQuat, DVec3)> {
-        let h = Hierarchy::new(&asset.doc.root)?;
+        let h = asset.doc.hierarchy()?;
         if node >= h.rest.len() {
             return Err(ErrorKind::Invalid(format!("node {node} does not exist")));
         }
@@ -211,8 +211,8 @@ pub fn skin_matrices_at(
             .parts
             .get(part)
             .ok_or_else(|| ErrorKind::Invalid(format!("part {part} does not exist")))?;
-        let h = Hierarchy::new(&asset.doc.root)?;
-        let bones = part_bones(&asset.doc, p, &h)?;
+        let h = asset.doc.hierarchy()?;
+        let bones = part_bones(&asset.doc, p, h)?;
         let mut locals = h.rest.clone();
         if let Some(c) = clip {
             if c >= asset.doc.root.animations.len() {

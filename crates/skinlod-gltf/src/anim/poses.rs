@@ -16,6 +16,14 @@ use std::collections::HashSet;
 /// Minimum number of distinct animated poses below which generated poses are added.
 const MIN_ANIMATED_POSES: usize = 4;
 
+/// The most frames a part's clips are sampled at in all. Every candidate frame is compared
+/// with the distinct ones kept before it (and the fit poses are picked among them), so
+/// their number must stay bounded: the time grew as the square of the clips (800 clips
+/// at 30 frames each took 2 s, 2,000 tens of seconds). Past it, each clip gets fewer frames (at least 2, its ends), and past
+/// 2 frames per clip, clips are taken evenly spaced; a note says so. 136 clips of 30 frames
+/// fit.
+pub(crate) const MAX_SAMPLED_FRAMES: usize = 4096;
+
 fn rotation_of(m: DMat3) -> DQuat {
     let x = m.x_axis.normalize_or_zero();
     let y0 = m.y_axis - x * x.dot(m.y_axis);
@@ -140,12 +148,11 @@ pub(super) fn sample_inner(
     options: &PoseOptions,
 ) -> KResult<SampledPoses> {
     let doc = &asset.doc;
-    let h = Hierarchy::new(&doc.root)?;
-    let bones = part_bones(doc, part, &h)?;
+    let h = doc.hierarchy()?;
+    let bones = part_bones(doc, part, h)?;
     let bone_count = part.mesh.bone_count;
     let diag = bbox_diagonal(part);
-    let rest_world = h.world(&h.rest);
-    let rest_skin = skin_matrices(&bones, &rest_world);
+    let rest_skin = skin_matrices(&bones, &h.rest_world);
     let (g, gnote) = normalization(part, &bones, &rest_skin, diag);
     let normalizer = Normalizer {
         gi: g.inverse(),
@@ -168,7 +175,7 @@ pub(super) fn sample_inner(
     };
     let moving = bones.nodes.iter().any(Option::is_some);
     if moving {
-        sample_clips(doc, &h, &bones, options, &normalizer, &mut cands)?;
+        sample_clips(doc, h, &bones, options, &normalizer, &mut cands, &mut notes)?;
     }
     if part.is_rigid() && !cands.list.is_empty() {
         let similar = cands.list.iter().all(|(_, s)| is_similarity(&s[0]));
@@ -183,7 +190,7 @@ pub(super) fn sample_inner(
     let mut synthetic = false;
     if !part.is_rigid() && cands.list.len() < MIN_ANIMATED_POSES {
         let found = cands.list.len();
-        let count = generate_poses(&h, &bones, options, &normalizer, &mut cands);
+        let count = generate_poses(h, &bones, options, &normalizer, &mut cands);
         synthetic = true;
         notes.push(format!(
             "the selected animations give {found} distinct pose(s) for this part; {count} poses were generated from the skeleton (rest pose with random joint rotations up to {}°)",
@@ -244,11 +251,25 @@ fn sample_clips(
     options: &PoseOptions,
     normalizer: &Normalizer,
     cands: &mut Candidates,
+    notes: &mut Vec<String>,
 ) -> KResult<()> {
     let selected = resolve_clips(doc, &options.clips)?;
-    for &a in &selected {
+    let (clips, frames) = frame_budget(&selected, options.frames_per_clip);
+    if clips.len() < selected.len() || frames < options.frames_per_clip {
+        let which = if clips.len() == selected.len() {
+            "every clip".to_string()
+        } else {
+            format!("{} of them, evenly spaced,", clips.len())
+        };
+        notes.push(format!(
+            "{} clips x {} frames is more than the {MAX_SAMPLED_FRAMES} frames a part is sampled at: {which} sampled at {frames} frames",
+            selected.len(),
+            options.frames_per_clip,
+        ));
+    }
+    for &a in &clips {
         let clip = load_clip(doc, a).map_err(|e| with_other_clips(e, a, &selected))?;
-        for t in clip.sample_times(options.frames_per_clip) {
+        for t in clip.sample_times(frames) {
             let mut locals = h.rest.clone();
             apply_clip(&clip, t, &mut locals);
             let skin = normalizer.apply(skin_matrices(bones, &h.world(&locals)));
@@ -257,6 +278,22 @@ fn sample_clips(
         }
     }
     Ok(())
+}
+
+/// The clips to sample and the frames per clip, within [`MAX_SAMPLED_FRAMES`] in all:
+/// every clip at `frames_per_clip` when that fits, else fewer frames each (not under 2),
+/// else 2 frames of evenly spaced clips.
+fn frame_budget(selected: &[usize], frames_per_clip: usize) -> (Vec<usize>, usize) {
+    let n = selected.len().max(1);
+    if n * frames_per_clip <= MAX_SAMPLED_FRAMES {
+        return (selected.to_vec(), frames_per_clip);
+    }
+    let frames = (MAX_SAMPLED_FRAMES / n).clamp(2, frames_per_clip.max(2));
+    let keep = (MAX_SAMPLED_FRAMES / frames).min(selected.len());
+    let clips = (0..keep)
+        .map(|i| selected[i * selected.len() / keep])
+        .collect();
+    (clips, frames)
 }
 
 /// Offers `frames_per_clip` poses made from the rest pose by rotating every joint of the
@@ -382,5 +419,33 @@ fn split_poses(
         notes: Vec::new(),
         synthetic: false,
         normalization: DAffine3::IDENTITY,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{frame_budget, MAX_SAMPLED_FRAMES};
+
+    /// Within the budget nothing changes; past it, frames per clip go down to 2, then clips
+    /// are taken evenly spaced, in order, never twice, the first one always.
+    #[test]
+    fn the_frame_budget_holds() {
+        let clips = |n: usize| (0..n).collect::<Vec<_>>();
+        assert_eq!(frame_budget(&clips(136), 30), (clips(136), 30));
+        assert_eq!(frame_budget(&clips(137), 30), (clips(137), 29));
+        assert_eq!(frame_budget(&clips(2000), 30), (clips(2000), 2));
+        for n in [2049, 5000, 100_000] {
+            let (kept, frames) = frame_budget(&clips(n), 30);
+            assert_eq!(frames, 2);
+            assert_eq!(kept.len(), MAX_SAMPLED_FRAMES / 2);
+            assert_eq!(kept[0], 0);
+            assert!(kept.windows(2).all(|w| w[0] < w[1]), "{n}");
+            assert!(kept.len() * frames <= MAX_SAMPLED_FRAMES);
+        }
+        for (n, f) in [(1, 30), (10, 500), (300, 30), (4096, 1), (7, 2)] {
+            let (kept, frames) = frame_budget(&clips(n), f);
+            assert!(kept.len() * frames <= MAX_SAMPLED_FRAMES, "{n} x {f}");
+            assert!(frames >= 2.min(f) && frames <= f.max(2));
+        }
     }
 }

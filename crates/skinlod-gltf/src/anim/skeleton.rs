@@ -56,10 +56,13 @@ impl Local {
 }
 
 /// The node hierarchy: parents, an order with parents first, and rest transforms.
+#[derive(Debug)]
 pub(crate) struct Hierarchy {
     pub(crate) parents: Vec<Option<usize>>,
     order: Vec<usize>,
     pub(super) rest: Vec<Local>,
+    /// World matrices of the rest pose (every part starts from them).
+    pub(super) rest_world: Vec<DMat4>,
 }
 
 impl Hierarchy {
@@ -119,11 +122,14 @@ impl Hierarchy {
                 }
             })
             .collect();
-        Ok(Hierarchy {
+        let mut h = Hierarchy {
             parents,
             order,
             rest,
-        })
+            rest_world: Vec::new(),
+        };
+        h.rest_world = h.world(&h.rest);
+        Ok(h)
     }
 
     /// World matrices of every node with `clip` applied at time `t` (`None` = rest pose).
