@@ -38,6 +38,10 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
+/// The most keyframes `--frames all` measures: each is a full posing and surface distance
+/// of both files, and a small file can hold a clip of ten million keys.
+const MAX_ALL_FRAMES: usize = 20_000;
+
 /// What `compare --help` says about morph targets, after the options.
 const MORPH_HELP: &str = "Morph targets are not measured: both files are posed from their base shapes (morph weight 0; \
 default mesh weights and the clips' weights channels are ignored), so wrong or missing morph targets in SIMP do not \
@@ -392,9 +396,22 @@ fn select_frames(
         }
     }
     if !split {
-        for &c in &clips {
-            for time in poser.keyframe_times(c)? {
-                if !frames.iter().any(|f| same_frame(f, c, time)) {
+        let keys: Vec<Vec<f64>> = clips
+            .iter()
+            .map(|&c| poser.keyframe_times(c))
+            .collect::<Result<_, _>>()?;
+        let total: usize = keys.iter().map(Vec::len).sum();
+        if total > MAX_ALL_FRAMES {
+            bail!(
+                "ORIG's clips have {total} keyframes: `--frames all` would pose and measure both files at every one of them, more than the {MAX_ALL_FRAMES} a comparison takes; give `--frames N` (frames sampled evenly per clip) instead"
+            );
+        }
+        // The keyframes of a clip are distinct, so each is checked against the fit
+        // frames only (checking the list as it grows made this quadratic in the keys).
+        let fit = frames.len();
+        for (&c, times) in clips.iter().zip(keys) {
+            for time in times {
+                if !frames[..fit].iter().any(|f| same_frame(f, c, time)) {
                     frames.push(FrameSpec {
                         set: Set::Heldout,
                         clip: Some(c),

@@ -1083,3 +1083,36 @@ fn meshes_that_share_a_border_stay_welded() {
         "halves simplified apart should crack"
     );
 }
+
+/// `--frames all` on a clip of more keyframes than a comparison takes is refused up front,
+/// with the way out (`--frames N`), rather than posing and measuring both files tens of
+/// thousands of times.
+#[test]
+fn frames_all_is_bounded() {
+    let dir = Scratch::new("many-keys");
+    let n = 25_000;
+    let times: Vec<f32> = (0..n).map(|k| k as f32 * 0.01).collect();
+    let values: Vec<f32> = (0..n)
+        .flat_map(|k| {
+            let h = (k as f32 * 0.001).sin() * 0.3;
+            [0.0, 0.0, h.sin(), h.cos()]
+        })
+        .collect();
+    let (doc, bin) = common::skinned_quad(Some(common::AnimSpec {
+        interpolation: "LINEAR",
+        path: "rotation",
+        times,
+        values,
+    }));
+    let file = dir.path("keys.glb");
+    common::write_glb(&file, &doc, &bin);
+    let r = skinlod(&["compare", p(&file), p(&file), "--frames", "all"]);
+    assert!(!r.ok, "{}", r.stdout);
+    assert!(
+        r.stderr.contains("25000 keyframes") && r.stderr.contains("--frames N"),
+        "{}",
+        r.stderr
+    );
+    let r = skinlod(&["compare", p(&file), p(&file), "--frames", "5", "--json"]);
+    assert!(r.ok, "{}", r.stderr);
+}

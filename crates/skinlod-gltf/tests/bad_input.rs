@@ -1008,3 +1008,30 @@ fn cli_rejects_bad_inputs() {
     }
     let _ = Path::new("");
 }
+
+/// A skin listing more joints than JOINTS_n can name (2^20 here) is refused when its poses
+/// are sampled, naming the skin and the limit, instead of generating gigabytes of poses.
+#[test]
+fn a_skin_of_a_million_joints_is_refused() {
+    let dir = Scratch::new("joints");
+    let (mut doc, bin) = skinned_quad(None);
+    let joints: Vec<Value> = (0..1 << 20).map(|k| json!(k % 2)).collect();
+    doc["skins"][0]["joints"] = Value::from(joints);
+    doc["skins"][0]
+        .as_object_mut()
+        .unwrap()
+        .remove("inverseBindMatrices");
+    let path = dir.path("joints.glb");
+    write_glb(&path, &doc, &bin);
+    let e = match load(&path) {
+        Ok(asset) => sample_poses(&asset, 0, &PoseOptions::default())
+            .map(|_| ())
+            .unwrap_err()
+            .to_string(),
+        Err(e) => e.to_string(),
+    };
+    assert!(
+        e.contains("skin 0 has 1048576 joints") && e.contains("65536"),
+        "{e}"
+    );
+}

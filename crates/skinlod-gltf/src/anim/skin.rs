@@ -18,6 +18,9 @@ pub(super) struct Bones {
     pub(super) weighted: Vec<usize>,
 }
 
+/// The most joints a skin may list: what an unsigned-short JOINTS_n can refer to.
+pub(crate) const MAX_SKIN_JOINTS: usize = 65_536;
+
 /// The joint nodes of skin `skin` and their inverse bind matrices (identity by default),
 /// every index checked; `ctx` names who uses the skin in messages.
 pub(crate) fn skin_joints(doc: &Doc, skin: usize, ctx: &str) -> KResult<(Vec<usize>, Vec<DMat4>)> {
@@ -26,6 +29,14 @@ pub(crate) fn skin_joints(doc: &Doc, skin: usize, ctx: &str) -> KResult<(Vec<usi
         .skins
         .get(skin)
         .ok_or_else(|| ErrorKind::Invalid(format!("{ctx}: skin {skin} does not exist")))?;
+    // JOINTS_n can name at most 65,536 joints (unsigned short); a longer list is no skin
+    // a mesh can use, and sampling its poses would take gigabytes (2^20 joints: 3.6 GB).
+    if s.joints.len() > MAX_SKIN_JOINTS {
+        return Err(ErrorKind::Unsupported(format!(
+            "{ctx}: skin {skin} has {} joints; JOINTS_n can refer to at most {MAX_SKIN_JOINTS}",
+            s.joints.len()
+        )));
+    }
     let nodes: Vec<usize> = s.joints.iter().map(|j| j.value()).collect();
     for j in &nodes {
         if *j >= doc.root.nodes.len() {
