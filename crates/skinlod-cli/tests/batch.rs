@@ -446,7 +446,7 @@ fn a_worker_that_dies_fails_its_file_alone() {
     let src = dir.path("src");
     std::fs::create_dir_all(&src).unwrap();
     skinlod_gltf::write_model(
-        &src.join("big.glb"),
+        src.join("big.glb"),
         &skinlod::models::column(1.0, 3),
         &Default::default(),
     )
