@@ -476,6 +476,18 @@ fn build_part(
         }
         infos.push(pd.info);
     }
+    if welder.duplicate > 0 {
+        warnings.push(format!(
+            "{mesh_ctx}: dropped {} triangles that repeat another of their primitive (same corners, same winding: drawn twice in one place, they only flicker, and would lock their edges)",
+            welder.duplicate
+        ));
+    }
+    if welder.back_to_back > 0 {
+        warnings.push(format!(
+            "{mesh_ctx}: {} triangles are back-to-back copies of others (double-sided geometry made by duplication): each of their edges has four triangles, which no collapse keeps a surface, so they stay as they are; one copy with a material of doubleSided: true draws both sides and simplifies",
+            welder.back_to_back
+        ));
+    }
     let degenerate = welder.degenerate;
     if degenerate > 0 {
         warnings.push(format!(
@@ -593,6 +605,16 @@ struct Welder<'a> {
     wedge_of: HashMap<(u32, u32, Vec<u32>), u32>,
     /// Triangles dropped because two corners welded into one vertex.
     degenerate: usize,
+    /// Triangles dropped because the same primitive already has one on the same vertices
+    /// with the same winding.
+    duplicate: usize,
+    /// Triangles kept that are the reverse of another of the part (a double-sided copy).
+    back_to_back: usize,
+    /// Every triangle kept so far, by its group and its vertices rotated to start at the
+    /// smallest (winding kept).
+    seen: std::collections::HashSet<(u32, [u32; 3])>,
+    /// The same, whatever the group.
+    faces: std::collections::HashSet<[u32; 3]>,
     /// Scratch attribute row.
     row: Vec<f32>,
 }
@@ -612,6 +634,10 @@ impl<'a> Welder<'a> {
             vertex_of: HashMap::new(),
             wedge_of: HashMap::new(),
             degenerate: 0,
+            duplicate: 0,
+            back_to_back: 0,
+            seen: Default::default(),
+            faces: Default::default(),
             row: vec![0f32; layout.dim],
         }
     }
@@ -633,6 +659,17 @@ impl<'a> Welder<'a> {
             if a == b || b == c || a == c {
                 self.degenerate += 1;
                 continue;
+            }
+            // A repeat of a triangle is drawn twice in one place and only flickers; it
+            // also gives its edges four triangles, which locks them: it goes. A reversed
+            // copy (double-sided geometry) is kept, and counted for the warning.
+            if !self.seen.insert((g as u32, rotated([a, b, c]))) {
+                self.duplicate += 1;
+                continue;
+            }
+            self.faces.insert(rotated([a, b, c]));
+            if self.faces.contains(&rotated([a, c, b])) {
+                self.back_to_back += 1;
             }
             self.triangles.push(w);
             self.triangle_group.push(g as u32);
@@ -722,6 +759,12 @@ impl<'a> Welder<'a> {
             triangle_group: self.triangle_group,
         }
     }
+}
+
+/// `t` rotated to start at its smallest vertex: one key per triangle and winding.
+fn rotated(t: [u32; 3]) -> [u32; 3] {
+    let k = (0..3).min_by_key(|&k| t[k]).unwrap_or(0);
+    [t[k], t[(k + 1) % 3], t[(k + 2) % 3]]
 }
 
 /// The crease angle at which the primitive's normals are rebuilt on export, or `None` to

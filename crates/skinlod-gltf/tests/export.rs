@@ -485,3 +485,105 @@ fn points_and_lines_are_carried_unchanged() {
     let e = skinlod_gltf::make_lods(&asset, job, &Default::default(), &mut ()).unwrap_err();
     assert!(e.to_string().contains("no triangles to simplify"), "{e}");
 }
+
+/// The built-in column as a .glb, with every triangle of its one primitive written again:
+/// as it is (`reversed` false) or with its winding reversed (a double-sided copy).
+fn column_with_copies(path: &std::path::Path, reversed: bool) -> usize {
+    let model = skinlod::models::column(0.15, 2);
+    skinlod_gltf::write_model(path, &model, &Default::default()).unwrap();
+    let (mut doc, bin) = read_json(path);
+    let acc = doc["meshes"][0]["primitives"][0]["indices"]
+        .as_u64()
+        .unwrap() as usize;
+    let a = doc["accessors"][acc].clone();
+    let view = &doc["bufferViews"][a["bufferView"].as_u64().unwrap() as usize];
+    let start = view["byteOffset"].as_u64().unwrap_or(0) as usize;
+    let count = a["count"].as_u64().unwrap() as usize;
+    let wide = a["componentType"].as_u64() == Some(5125);
+    let index = |i: usize| -> u32 {
+        if wide {
+            u32::from_le_bytes(bin[start + 4 * i..start + 4 * i + 4].try_into().unwrap())
+        } else {
+            u16::from_le_bytes([bin[start + 2 * i], bin[start + 2 * i + 1]]) as u32
+        }
+    };
+    let mut all: Vec<u32> = (0..count).map(index).collect();
+    for t in 0..count / 3 {
+        let [x, y, z] = [all[3 * t], all[3 * t + 1], all[3 * t + 2]];
+        all.extend(if reversed { [x, z, y] } else { [x, y, z] });
+    }
+    let mut b = Bin {
+        data: bin,
+        views: doc["bufferViews"].as_array().unwrap().clone(),
+        accessors: doc["accessors"].as_array().unwrap().clone(),
+    };
+    let bytes: Vec<u8> = all.iter().flat_map(|i| i.to_le_bytes()).collect();
+    let i = b.accessor(&bytes, all.len(), 5125, "SCALAR", json!({}));
+    doc["meshes"][0]["primitives"][0]["indices"] = json!(i);
+    doc["accessors"] = Value::from(b.accessors);
+    doc["bufferViews"] = Value::from(b.views);
+    doc["buffers"][0]["byteLength"] = json!(b.data.len());
+    write_glb(path, &doc, &b.data);
+    count / 3
+}
+
+/// Triangles written twice are dropped with a warning, so the file simplifies as the
+/// original does (they used to lock every edge: 768 -> 768); a double-sided copy (each
+/// triangle again, reversed) is kept and the warning says why it cannot be simplified and
+/// what to do instead.
+#[test]
+fn repeated_triangles_go_and_double_sided_copies_are_named() {
+    let dir = Scratch::new("copies");
+    let plain = dir.path("plain.glb");
+    skinlod_gltf::write_model(
+        &plain,
+        &skinlod::models::column(0.15, 2),
+        &Default::default(),
+    )
+    .unwrap();
+    let twice = dir.path("twice.glb");
+    let n = column_with_copies(&twice, false);
+    let original = load(&plain).unwrap();
+    let doubled = load(&twice).unwrap();
+    assert_eq!(
+        doubled.parts[0].mesh.triangles,
+        original.parts[0].mesh.triangles
+    );
+    let note = format!("dropped {n} triangles that repeat another of their primitive");
+    assert!(
+        doubled.warnings.iter().any(|w| w.contains(&note)),
+        "{:?}",
+        doubled.warnings
+    );
+    let lod = |asset: &skinlod_gltf::Asset, out: &std::path::Path| {
+        let job = skinlod_gltf::LodJob::File {
+            output: out,
+            ratio: Some(0.5),
+            triangles: None,
+        };
+        match skinlod_gltf::make_lods(asset, job, &Default::default(), &mut ()).unwrap() {
+            skinlod_gltf::LodRecord::File(r) => r.triangles_out,
+            _ => unreachable!(),
+        }
+    };
+    let (a, b) = (
+        lod(&original, &dir.path("a.glb")),
+        lod(&doubled, &dir.path("b.glb")),
+    );
+    assert_eq!(a, b);
+    assert!(b <= n * 55 / 100, "{b} of {n}");
+
+    let sided = dir.path("sided.glb");
+    column_with_copies(&sided, true);
+    let two_sided = load(&sided).unwrap();
+    assert_eq!(two_sided.parts[0].mesh.triangle_count(), 2 * n);
+    let note = format!("{n} triangles are back-to-back copies of others");
+    assert!(
+        two_sided
+            .warnings
+            .iter()
+            .any(|w| w.contains(&note) && w.contains("doubleSided")),
+        "{:?}",
+        two_sided.warnings
+    );
+}
