@@ -863,3 +863,38 @@ fn unwritable_outputs_are_refused_before_any_work() {
         "something was written"
     );
 }
+
+/// Out of memory (here a `ulimit -v` of 400 MB on a 115,000-triangle model) is an error
+/// that says so, exit code 87 and no file, not an abort with a core dump and half a
+/// backtrace.
+#[test]
+fn running_out_of_memory_is_a_clear_error() {
+    let dir = common::Scratch::new("oom");
+    let input = dir.path("column.glb");
+    skinlod_gltf::write_model(
+        &input,
+        &skinlod::models::column(1.0, 3),
+        &Default::default(),
+    )
+    .unwrap();
+    let out = dir.path("lod.glb");
+    let status = Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 400000; exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_skinlod"))
+        .args(["simplify", p(&input), "-o", p(&out), "--ratio", "0.5", "-q"])
+        .output()
+        .expect("run sh");
+    let stderr = String::from_utf8_lossy(&status.stderr);
+    assert_eq!(status.status.code(), Some(87), "{stderr}");
+    assert!(
+        stderr.contains("error: out of memory") && stderr.contains("nothing was written"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("backtrace"), "{stderr}");
+    assert_eq!(
+        names(&dir.0),
+        ["column.glb"],
+        "no output and no temporary file"
+    );
+}

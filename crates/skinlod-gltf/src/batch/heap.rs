@@ -6,7 +6,9 @@
 //! take the live bytes over the limit ends the process at once with exit code
 //! [`OVER_MEMORY_EXIT`] and a one-line message on stderr, so the batch driver can tell
 //! "too big for the limit" from a crash; unwinding is no option inside an allocator, and
-//! a failing allocation would abort with a message the driver could not tell apart.
+//! a failing allocation would abort with a message the driver could not tell apart. An
+//! allocation the system refuses (out of memory, a `ulimit -v`) ends the process the same
+//! way, with [`OUT_OF_MEMORY_EXIT`] and a message saying so, instead of Rust's abort.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
@@ -35,6 +37,39 @@ fn grew(by: usize) {
     }
 }
 
+/// Exit code of a process that ran out of memory (an allocation the system refused: the
+/// machine's memory, or a `ulimit -v`), instead of Rust's abort.
+pub const OUT_OF_MEMORY_EXIT: i32 = 87;
+
+/// An allocation of `size` bytes was refused: says so on stderr, without allocating, and
+/// ends the process with [`OUT_OF_MEMORY_EXIT`]. Rust would abort with a core dump and a
+/// half-printed backtrace; a user should read what happened and that nothing was written
+/// (every output goes through a temporary file, and the process ends before renaming it).
+#[cold]
+fn out_of_memory(size: usize) -> ! {
+    let mut digits = [0u8; 20];
+    let mut at = digits.len();
+    let mut n = size;
+    loop {
+        at -= 1;
+        digits[at] = b'0' + (n % 10) as u8;
+        n /= 10;
+        if n == 0 {
+            break;
+        }
+    }
+    const HEAD: &[u8] = b"error: out of memory: an allocation of ";
+    const TAIL: &[u8] = b" bytes was refused (the machine's memory or the process's limit); nothing was written. Fewer fit poses (--fit-poses), fewer report samples (--samples) or a smaller input need less.\n";
+    // SAFETY: writes static and stack buffers to stderr and ends the process without
+    // running destructors or atexit handlers, which could allocate again.
+    unsafe {
+        libc::write(2, HEAD.as_ptr().cast(), HEAD.len());
+        libc::write(2, digits[at..].as_ptr().cast(), digits.len() - at);
+        libc::write(2, TAIL.as_ptr().cast(), TAIL.len());
+        libc::_exit(OUT_OF_MEMORY_EXIT)
+    }
+}
+
 #[cold]
 fn over_limit() -> ! {
     const MESSAGE: &[u8] = b"skinlod: the heap went over the memory limit\n";
@@ -50,17 +85,19 @@ fn over_limit() -> ! {
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         let p = System.alloc(layout);
-        if !p.is_null() {
-            grew(layout.size());
+        if p.is_null() {
+            out_of_memory(layout.size());
         }
+        grew(layout.size());
         p
     }
 
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
         let p = System.alloc_zeroed(layout);
-        if !p.is_null() {
-            grew(layout.size());
+        if p.is_null() {
+            out_of_memory(layout.size());
         }
+        grew(layout.size());
         p
     }
 
@@ -71,10 +108,11 @@ unsafe impl GlobalAlloc for Counting {
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         let p = System.realloc(ptr, layout, new_size);
-        if !p.is_null() {
-            LIVE.fetch_sub(layout.size(), Relaxed);
-            grew(new_size);
+        if p.is_null() {
+            out_of_memory(new_size);
         }
+        LIVE.fetch_sub(layout.size(), Relaxed);
+        grew(new_size);
         p
     }
 }
