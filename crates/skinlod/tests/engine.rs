@@ -1074,3 +1074,39 @@ fn copies_of_a_triangle_pair_up_and_piles_stay_apart() {
     let many: Vec<&SkinnedMesh> = std::iter::repeat_n(&tri, 20_000).collect();
     assert_eq!(skinlod::join::weld_groups(&many, |_, _| true).len(), 20_000);
 }
+
+/// No triangle group (a glTF primitive: one material) vanishes, however far the mesh is
+/// simplified: an open quad of two one-triangle groups keeps both, and a sphere of twelve
+/// groups taken as far as it goes keeps each of them.
+#[test]
+fn no_triangle_group_vanishes() {
+    let mut quad = SkinnedMesh::from_vertices(
+        vec![
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(0.0, 1.0, 0.0),
+        ],
+        vec![Influences::rigid(0); 4],
+        1,
+        vec![[0, 1, 2], [0, 2, 3]],
+    );
+    quad.triangle_group = vec![0, 1];
+    for method in [Method::Static, Method::Mohr, Method::Articulated] {
+        let out = simplify(&quad, &[], Target::Ratio(0.0), &opts(method)).unwrap();
+        let mut groups = out.triangle_group.clone();
+        groups.sort_unstable();
+        groups.dedup();
+        assert_eq!(groups, [0, 1], "{method:?}");
+    }
+    // The sphere in twelve sectors welded back into one mesh: sector g is group g.
+    let pieces = sectors(&noisy_sphere(10, 24, 2, 7), 12);
+    let sphere = skinlod::join::JoinedMesh::new(&pieces.iter().collect::<Vec<_>>())
+        .unwrap()
+        .mesh;
+    let out = simplify(&sphere, &[], Target::Triangles(0), &opts(Method::Static)).unwrap();
+    let mut groups = out.triangle_group.clone();
+    groups.sort_unstable();
+    groups.dedup();
+    assert_eq!(groups, (0..12).collect::<Vec<u32>>());
+}

@@ -21,6 +21,10 @@ pub(super) struct Budget {
     input: Vec<usize>,
     /// Live triangles of each part now.
     live: Vec<usize>,
+    /// The triangle group (a glTF primitive: one material) of every input triangle.
+    group_of_triangle: Vec<u32>,
+    /// Live triangles of each group now.
+    group_live: Vec<usize>,
     goal: Goal,
     /// The current level's cost cap of each part, if any: collapses that remove a triangle
     /// of a part and cost more than its cap are passed over.
@@ -46,11 +50,20 @@ impl Budget {
                 live[part_of_triangle[t] as usize] += 1;
             }
         }
+        let groups = triangle_group.iter().max().map_or(0, |&g| g as usize + 1);
+        let mut group_live = vec![0usize; groups];
+        for (t, &alive) in tri_alive.iter().enumerate() {
+            if alive {
+                group_live[triangle_group[t] as usize] += 1;
+            }
+        }
         let total = live.iter().sum();
         Budget {
             part_of_triangle,
             input: live.clone(),
             live,
+            group_of_triangle: triangle_group.to_vec(),
+            group_live,
             goal: Goal::Total(total),
             caps: None,
         }
@@ -75,6 +88,7 @@ impl Budget {
     pub(super) fn remove(&mut self, t: u32) {
         let p = self.part(t);
         self.live[p] -= 1;
+        self.group_live[self.group_of_triangle[t as usize] as usize] -= 1;
     }
 
     /// Sets the goal of the next level.
@@ -161,6 +175,19 @@ impl Budget {
             let p = self.part(t);
             let removed = shared.iter().filter(|&&u| self.part(u) == p).count();
             removed >= self.live[p]
+        })
+    }
+
+    /// Whether removing the triangles `shared` would leave a triangle group (a primitive,
+    /// one material) with none: a LOD must keep every part of the character it shows
+    /// (BrainStem at 5% used to lose two of its ~60 primitives whole while others kept
+    /// hundreds of triangles).
+    pub(super) fn empties_a_group(&self, shared: &[u32]) -> bool {
+        let group = |t: u32| self.group_of_triangle[t as usize];
+        shared.iter().any(|&t| {
+            let g = group(t);
+            let removed = shared.iter().filter(|&&u| group(u) == g).count();
+            removed >= self.group_live[g as usize]
         })
     }
 }

@@ -1,5 +1,5 @@
 //! The checks a collapse must pass before it is applied, each a named function: no part
-//! vanishes, the link condition holds, no face is duplicated, and no triangle flips or
+//! and no triangle group vanishes, the link condition holds, no face is duplicated, and no triangle flips or
 //! degenerates in the bind pose or any fit pose.
 
 use super::engine::{Collapse, Engine};
@@ -10,6 +10,7 @@ impl Engine {
     /// mesh a valid LOD: see the module doc.
     pub(super) fn is_safe(&self, c: &Collapse, shared: &[u32]) -> bool {
         !self.budget.empties_a_part(shared)
+            && !self.budget.empties_a_group(shared)
             && self.link_condition(c.remove, c.keep, shared)
             && !self.creates_duplicate_face(c.remove, c.keep)
             && self.keeps_orientations(c)
