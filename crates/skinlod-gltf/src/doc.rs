@@ -198,6 +198,11 @@ impl Doc {
                      `gltfpack -noq -i in.glb -o out.glb` without -cc)"
                 )));
             }
+            if !carried_when_required(ext) {
+                return Err(ErrorKind::Unsupported(format!(
+                    "the file requires the extension {ext}, which skinlod does not know: it may change how the geometry, skins or animations are read, so the file is not read (glTF readers must refuse a required extension they do not support; one that is only in extensionsUsed is carried into the output)"
+                )));
+            }
         }
         check_references(&root)?;
         validate(&root)?;
@@ -592,6 +597,28 @@ fn check_references(root: &json::Root) -> KResult<()> {
         }
     }
     Ok(())
+}
+
+/// Whether a required extension leaves what skinlod reads (geometry, skins, animations)
+/// as the core spec has it, so the file can be read and the extension carried into the
+/// output: materials, textures, lights, metadata, instancing, and KHR_mesh_quantization,
+/// whose wider component types the decoder reads.
+fn carried_when_required(ext: &str) -> bool {
+    ext.starts_with("KHR_materials_")
+        || [
+            "KHR_mesh_quantization",
+            "KHR_texture_transform",
+            "KHR_texture_basisu",
+            "KHR_lights_punctual",
+            "KHR_xmp_json_ld",
+            "KHR_xmp",
+            "EXT_texture_webp",
+            "EXT_texture_avif",
+            "MSFT_texture_dds",
+            "EXT_lights_image_based",
+            "EXT_mesh_gpu_instancing",
+        ]
+        .contains(&ext)
 }
 
 /// gltf-json's structural validation (index bounds, enum values, required fields), minus the

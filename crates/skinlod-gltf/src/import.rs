@@ -943,6 +943,20 @@ fn read_primitive(
             positions.comps
         )));
     }
+    // Core glTF positions are floats; integers only with KHR_mesh_quantization. Without
+    // it, integer positions are more likely float data under a wrong type than quantised
+    // ones, and would be read as garbage.
+    let quantized = doc
+        .root
+        .extensions_used
+        .iter()
+        .any(|e| e == "KHR_mesh_quantization");
+    if positions.component_type != Some(ComponentType::F32) && !quantized {
+        return Err(ErrorKind::Invalid(format!(
+            "{ctx}: POSITION has component type {:?}; glTF allows other than FLOAT only with KHR_mesh_quantization, which the file does not declare in extensionsUsed",
+            positions.component_type
+        )));
+    }
     let n = positions.count;
     if n > u32::MAX as usize / 2 {
         return Err(ErrorKind::Unsupported(format!("{ctx}: {n} vertices")));
