@@ -15,7 +15,11 @@ HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 SECONDS_EACH="${1:-60}"
 MODELS="${SKINLOD_MODELS:-$HERE/../../shared/models}"
 cd "$HERE"
-rustup toolchain list | grep -q '^nightly' || rustup toolchain install nightly --profile minimal
+if ! rustup toolchain list | grep -q '^nightly' && ! rustup toolchain install nightly --profile minimal; then
+  # libFuzzer's instrumentation needs nightly; a machine that cannot get it cannot fuzz.
+  echo "fuzz: SKIPPED: no nightly Rust toolchain here and none could be installed" >&2
+  exit 0
+fi
 command -v cargo-fuzz >/dev/null || cargo install --locked cargo-fuzz@0.13.2
 mkdir -p corpus/import corpus/simplify
 if [[ -d "$MODELS" ]]; then
