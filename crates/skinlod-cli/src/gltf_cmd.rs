@@ -10,8 +10,8 @@ use indicatif::ProgressBar;
 use skinlod::Method;
 use skinlod_gltf::batch::BatchOptions;
 use skinlod_gltf::{
-    Asset, ClipSelector, ErrorPair, LoadOptions, LodJob, LodOptions, LodRecord, LodsReport,
-    MeshReport, NormalPolicy, Observer, PoseOptions, SimplifyReport, Stage, Timings,
+    Asset, ErrorPair, LoadOptions, LodJob, LodOptions, LodRecord, LodsReport, MeshReport, Observer,
+    PoseOptions, SimplifyReport, Stage, Timings,
 };
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -33,21 +33,6 @@ pub struct PoseArgs {
     /// Fit to every sampled frame (nothing is held out).
     #[arg(long)]
     pub all_frames: bool,
-}
-
-impl PoseArgs {
-    fn options(&self) -> PoseOptions {
-        PoseOptions {
-            frames_per_clip: self.frames,
-            clips: self
-                .clips
-                .as_ref()
-                .map(|c| c.iter().map(|s| ClipSelector::Name(s.clone())).collect()),
-            fit_count: self.fit_poses,
-            all_frames_fit: self.all_frames,
-            ..PoseOptions::default()
-        }
-    }
 }
 
 fn parse_method(s: &str) -> Result<Method, String> {
@@ -145,18 +130,6 @@ pub struct CommonArgs {
 }
 
 impl CommonArgs {
-    fn load_options(&self) -> LoadOptions {
-        LoadOptions {
-            normals: match self.normals {
-                NormalsArg::Auto => NormalPolicy::Auto,
-                NormalsArg::Keep => NormalPolicy::Keep,
-                NormalsArg::Rebuild => NormalPolicy::Rebuild,
-            },
-            crease_angle: self.crease_angle,
-            allow_outside_paths: self.allow_outside_paths,
-        }
-    }
-
     /// A batch's record of these flags with its levels (`ratio`, else `ratios`), so that
     /// `skinlod batch` makes what `simplify` / `lods` make with the same flags.
     pub(crate) fn batch_options(&self, ratio: Option<f64>, ratios: Option<&[f64]>) -> BatchOptions {
@@ -187,16 +160,12 @@ impl CommonArgs {
         o.normalized()
     }
 
-    /// The library's options for these flags.
-    fn lod_options(&self) -> LodOptions {
-        LodOptions {
-            method: self.method,
-            max_influences: self.max_influences,
-            max_error: self.max_error,
-            poses: self.poses.options(),
-            separate_meshes: self.separate_meshes,
-            samples: self.samples,
-        }
+    /// The library's load and simplification options for these flags: the batch record's,
+    /// so that every command maps its flags the one same way.
+    fn options(&self) -> Result<(LoadOptions, LodOptions)> {
+        let o = self.batch_options(None, None);
+        let load = o.load_options().map_err(anyhow::Error::msg)?;
+        Ok((load, o.lod_options().map_err(anyhow::Error::msg)?))
     }
 }
 
@@ -307,8 +276,8 @@ fn print_table(parts: &[MeshReport]) {
 }
 
 /// Loads the file, printing its warnings unless quiet.
-fn load(path: &Path, common: &CommonArgs) -> Result<Asset> {
-    let asset = skinlod_gltf::load_with(path, &common.load_options())?;
+fn load(path: &Path, common: &CommonArgs, options: &LoadOptions) -> Result<Asset> {
+    let asset = skinlod_gltf::load_with(path, options)?;
     if !common.quiet {
         for w in &asset.warnings {
             eprintln!("warning: {w}");
@@ -378,13 +347,14 @@ pub fn run_lods(args: &LodsArgs) -> Result<()> {
 /// print.
 fn run(input: &Path, common: &CommonArgs, job: LodJob) -> Result<()> {
     let start = Instant::now();
-    let asset = load(input, common)?;
+    let (load_options, lod_options) = common.options()?;
+    let asset = load(input, common, &load_options)?;
     let load_seconds = start.elapsed().as_secs_f64();
     let mut terminal = Terminal {
         quiet: common.quiet,
         bar: None,
     };
-    let mut record = skinlod_gltf::make_lods(&asset, job, &common.lod_options(), &mut terminal)?;
+    let mut record = skinlod_gltf::make_lods(&asset, job, &lod_options, &mut terminal)?;
     record.set_seconds(start.elapsed().as_secs_f64(), load_seconds);
     if common.json {
         println!("{}", serde_json::to_string_pretty(&record)?);

@@ -5,16 +5,26 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 /// Positions of a bar run from 0 to this.
 pub const SCALE: u64 = 1000;
 
-/// A bar labelled `label`, hidden when `quiet`.
-pub fn bar(quiet: bool, label: &str) -> ProgressBar {
-    let bar = ProgressBar::new(SCALE);
+/// A bar of `len` positions drawn with `template`, hidden when `quiet`.
+fn styled(quiet: bool, len: u64, template: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
     if quiet {
         bar.set_draw_target(ProgressDrawTarget::hidden());
     }
     bar.set_style(
-        ProgressStyle::with_template("{msg:>32} [{bar:40}] {percent:>3}% {elapsed_precise}")
+        ProgressStyle::with_template(template)
             .expect("valid template")
             .progress_chars("=> "),
+    );
+    bar
+}
+
+/// A bar labelled `label`, hidden when `quiet`.
+pub fn bar(quiet: bool, label: &str) -> ProgressBar {
+    let bar = styled(
+        quiet,
+        SCALE,
+        "{msg:>32} [{bar:40}] {percent:>3}% {elapsed_precise}",
     );
     bar.set_message(label.to_string());
     bar
@@ -29,14 +39,9 @@ pub fn fraction(first: usize, last: usize, live: usize) -> u64 {
 
 /// A bar over the `files` of a batch (`3/12 files`), hidden when `quiet`.
 pub fn files_bar(quiet: bool, files: u64) -> ProgressBar {
-    let bar = ProgressBar::new(files);
-    if quiet {
-        bar.set_draw_target(ProgressDrawTarget::hidden());
-    }
-    bar.set_style(
-        ProgressStyle::with_template("batch [{bar:40}] {pos}/{len} files {elapsed_precise}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    bar
+    styled(
+        quiet,
+        files,
+        "batch [{bar:40}] {pos}/{len} files {elapsed_precise}",
+    )
 }

@@ -72,8 +72,8 @@ fn frame(asset: &Asset, part: &Part) -> Option<Frame> {
 
 /// The asset's parts in groups to simplify together: parts in one coordinate frame (one
 /// skin or identical copies of it, or rigid sibling nodes with equal transforms that no
-/// animation moves) that meet, transitively, and never two that overlap
-/// ([`skinlod::join::Contacts`]). Every part is in exactly one group;
+/// animation moves) that meet, transitively, as long as the welded group stays a manifold
+/// ([`skinlod::join::weld_groups`]). Every part is in exactly one group;
 /// groups list their parts in increasing order and are ordered by their first part, so a file
 /// without welded meshes gives `[[0], [1], ...]`.
 pub fn welded_groups(asset: &Asset) -> Vec<Vec<usize>> {

@@ -8,7 +8,8 @@
 //! line's `status` and `error`. Files cross as `(relative path, bytes)` pairs, so that a
 //! worker needs neither the source nor the output folder (a Ray node without shared disk).
 
-use pyo3::exceptions::{PyOSError, PyValueError};
+use super::{gltf_error, value_error};
+use pyo3::exceptions::PyOSError;
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 use skinlod_gltf::batch::{self, BatchOptions, Input, ManifestLine, Planned};
@@ -20,19 +21,8 @@ use std::path::PathBuf;
 #[global_allocator]
 static ALLOCATOR: batch::heap::Counting = batch::heap::Counting;
 
-fn value_error(e: impl std::fmt::Display) -> PyErr {
-    PyValueError::new_err(e.to_string())
-}
-
 fn os_error(e: impl std::fmt::Display) -> PyErr {
     PyOSError::new_err(e.to_string())
-}
-
-fn gltf_error(e: skinlod_gltf::GltfError) -> PyErr {
-    match e.kind {
-        skinlod_gltf::ErrorKind::Io(_) => os_error(e),
-        _ => value_error(e),
-    }
 }
 
 fn input_of(json: &str) -> PyResult<Input> {

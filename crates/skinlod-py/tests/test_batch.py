@@ -23,22 +23,10 @@ import time
 import pytest
 
 import skinlod
+from shared_paths import CLI, SHARED, required
 
-ROOT = pathlib.Path(__file__).resolve().parents[3]
-SHARED = pathlib.Path(os.environ.get("SKINLOD_SHARED", ROOT.parent / "shared")) / "models"
 MODELS = pathlib.Path(os.environ.get("SKINLOD_MODELS", SHARED))
-CLI = ROOT / "target" / "release" / "skinlod"
 BROKEN = {"trunc.glb", "magic.glb", "nan/nan.gltf"}
-
-
-def required(path, what):
-    """`path`, or a skip when it is absent (a failure under SKINLOD_REQUIRE_SHARED=1, so a
-    broken lookup cannot pass by skipping)."""
-    if not path.exists():
-        if os.environ.get("SKINLOD_REQUIRE_SHARED") == "1":
-            pytest.fail(f"SKINLOD_REQUIRE_SHARED=1 but {what} {path} is missing")
-        pytest.skip(f"no {what} at {path} (set SKINLOD_SHARED to the folder that holds models/)")
-    return path
 
 
 def tiny_skinned_gltf(nan=False):

@@ -210,8 +210,9 @@ fn shared(meshes: &[&SkinnedMesh]) -> Shared {
 }
 
 /// Whether welding two surfaces with these triangles per edge keeps every edge at two
-/// triangles or fewer (`small` is looked up in `large`, so put the smaller first).
-fn stays_manifold(small: &HashMap<(u32, u32), u32>, large: &HashMap<(u32, u32), u32>) -> bool {
+/// triangles or fewer (the smaller map is looked up in the larger).
+fn stays_manifold(a: &HashMap<(u32, u32), u32>, b: &HashMap<(u32, u32), u32>) -> bool {
+    let (small, large) = if a.len() <= b.len() { (a, b) } else { (b, a) };
     small
         .iter()
         .all(|(e, &n)| large.get(e).is_none_or(|&m| m + n <= 2))
@@ -221,14 +222,9 @@ fn stays_manifold(small: &HashMap<(u32, u32), u32>, large: &HashMap<(u32, u32), 
 /// meshes make no pairs).
 pub fn contacts(meshes: &[&SkinnedMesh]) -> Contacts {
     let Shared { pairs, edge_use } = shared(meshes);
-    let (meeting, overlapping) = pairs.into_iter().partition(|&(i, j)| {
-        let (a, b) = (&edge_use[i], &edge_use[j]);
-        if a.len() <= b.len() {
-            stays_manifold(a, b)
-        } else {
-            stays_manifold(b, a)
-        }
-    });
+    let (meeting, overlapping) = pairs
+        .into_iter()
+        .partition(|&(i, j)| stays_manifold(&edge_use[i], &edge_use[j]));
     Contacts {
         meeting,
         overlapping,
@@ -262,12 +258,7 @@ pub fn weld_groups(
         } else {
             (gj, gi)
         };
-        let fits = if edges[small].len() <= edges[big].len() {
-            stays_manifold(&edges[small], &edges[big])
-        } else {
-            stays_manifold(&edges[big], &edges[small])
-        };
-        if !fits {
+        if !stays_manifold(&edges[small], &edges[big]) {
             continue;
         }
         let moved = std::mem::take(&mut members[small]);

@@ -457,6 +457,21 @@ fn lod_chain_equals_separate_runs() {
     assert!(chain[0].triangle_count() > chain[1].triangle_count());
 }
 
+/// The open unit quad of two triangles, one rigid bone.
+fn unit_quad() -> SkinnedMesh {
+    SkinnedMesh::from_vertices(
+        vec![
+            DVec3::new(0.0, 0.0, 0.0),
+            DVec3::new(1.0, 0.0, 0.0),
+            DVec3::new(1.0, 1.0, 0.0),
+            DVec3::new(0.0, 1.0, 0.0),
+        ],
+        vec![Influences::rigid(0); 4],
+        1,
+        vec![[0, 1, 2], [0, 2, 3]],
+    )
+}
+
 /// Whatever the target, a mesh keeps some triangles: asked for none, a closed sphere and an
 /// open quad both stop at their last valid collapse instead of vanishing.
 #[test]
@@ -470,17 +485,7 @@ fn a_mesh_never_vanishes() {
     }
     // An open quad can legally lose both triangles (a lone triangle passes the link condition
     // and has no surviving neighbour to flip): only the vanishing rule keeps the last one.
-    let quad = SkinnedMesh::from_vertices(
-        vec![
-            DVec3::new(0.0, 0.0, 0.0),
-            DVec3::new(1.0, 0.0, 0.0),
-            DVec3::new(1.0, 1.0, 0.0),
-            DVec3::new(0.0, 1.0, 0.0),
-        ],
-        vec![Influences::rigid(0); 4],
-        1,
-        vec![[0, 1, 2], [0, 2, 3]],
-    );
+    let quad = unit_quad();
     for method in [Method::Static, Method::Mohr, Method::Articulated] {
         let out = simplify(&quad, &[], Target::Ratio(0.0), &opts(method)).unwrap();
         assert_eq!(out.triangle_count(), 1, "{method:?}");
@@ -1080,17 +1085,7 @@ fn copies_of_a_triangle_pair_up_and_piles_stay_apart() {
 /// groups taken as far as it goes keeps each of them.
 #[test]
 fn no_triangle_group_vanishes() {
-    let mut quad = SkinnedMesh::from_vertices(
-        vec![
-            DVec3::new(0.0, 0.0, 0.0),
-            DVec3::new(1.0, 0.0, 0.0),
-            DVec3::new(1.0, 1.0, 0.0),
-            DVec3::new(0.0, 1.0, 0.0),
-        ],
-        vec![Influences::rigid(0); 4],
-        1,
-        vec![[0, 1, 2], [0, 2, 3]],
-    );
+    let mut quad = unit_quad();
     quad.triangle_group = vec![0, 1];
     for method in [Method::Static, Method::Mohr, Method::Articulated] {
         let out = simplify(&quad, &[], Target::Ratio(0.0), &opts(method)).unwrap();

@@ -72,9 +72,6 @@ pub fn run_one(src: &Path, input: &Input, options: &BatchOptions, out: &Path) ->
         }
     };
     line.seconds = seconds;
-    if let Some(t) = &mut line.timings {
-        t.load = t.load.or(Some(0.0));
-    }
     line
 }
 
