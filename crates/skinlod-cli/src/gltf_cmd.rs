@@ -78,6 +78,15 @@ pub enum NormalsArg {
     Rebuild,
 }
 
+/// What collapses may do at seams (see `skinlod::Seams`).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SeamsArg {
+    /// Seams move only along themselves; junctions stay.
+    Keep,
+    /// Seams may be crossed and junctions removed, priced by the texture that slides.
+    Price,
+}
+
 /// Options shared by `simplify` and `lods`.
 #[derive(clap::Args, Debug)]
 pub struct CommonArgs {
@@ -100,6 +109,13 @@ pub struct CommonArgs {
     /// Crease angle in degrees for rebuilt normals (default: inferred per primitive).
     #[arg(long, value_name = "DEG", value_parser = parse_crease)]
     pub crease_angle: Option<f64>,
+    /// Seams (UV island borders, hard normal edges, material borders): `keep` moves them
+    /// only along themselves and never removes a junction, so seam-heavy models floor above
+    /// low targets; `price` lets collapses cross them and remove junctions, charging the
+    /// texture that slides as if the surface moved that far (the default: lower error on the
+    /// shared models, and no seam floor).
+    #[arg(long, value_enum, default_value = "price")]
+    pub seams: SeamsArg,
     /// Read external buffers and images outside the input's folder too (refused by
     /// default: a model must not make skinlod read other files of the machine).
     #[arg(long)]
@@ -145,6 +161,11 @@ impl CommonArgs {
             }
             .into(),
             crease_angle: self.crease_angle,
+            seams: match self.seams {
+                SeamsArg::Keep => "keep",
+                SeamsArg::Price => "price",
+            }
+            .into(),
             allow_outside_paths: self.allow_outside_paths,
             frames: self.poses.frames,
             fit_poses: self.poses.fit_poses,

@@ -662,10 +662,11 @@ fn extreme_targets_keep_every_mesh() {
 
 /// A mesh, or a group of meshes simplified together, that cannot reach its share of the
 /// target is named, with where it stopped, in the JSON's warnings and on stderr, and no other
-/// is: at `--ratio 0.1` most of KayKit's meshes stop at their seam floor (a fifth of their
-/// vertices are UV-seam junctions), its head and face among them, which share a border. The
-/// face, welded to the held-up head, is not crushed against it: it stops where it is no worse
-/// than simplified on its own (`--separate-meshes`).
+/// is: at `--ratio 0.1` with `--seams keep` most of KayKit's meshes stop at their seam floor
+/// (a fifth of their vertices are UV-seam junctions), its head and face among them, which
+/// share a border. The face, welded to the held-up head, is not crushed against it: it stops
+/// where it is no worse than simplified on its own (`--separate-meshes`). With the default
+/// priced seams, every mesh reaches its share, at 0.1 and at 0.05.
 #[test]
 fn meshes_held_up_above_their_target_are_named() {
     let Some(models) = models_dir() else {
@@ -674,7 +675,43 @@ fn meshes_held_up_above_their_target_are_named() {
     let dir = Scratch::new("held-up");
     let input = models.join("KayKitMannequin/manny_med_mod.gltf");
     let out = dir.path("lod.glb");
-    let options = ["--ratio", "0.1", "--method", "static", "--samples", "500"];
+    for ratio in ["0.1", "0.05"] {
+        let priced = run_json(
+            "simplify",
+            &input,
+            &out,
+            &["--ratio", ratio, "--method", "static", "--samples", "500"],
+        );
+        // Meshes welded together share their budget: the file's total is the promise.
+        let parts = priced["parts"].as_array().unwrap();
+        let want: u64 = parts
+            .iter()
+            .map(|part| {
+                let n = part["triangles_in"].as_u64().unwrap() as f64;
+                (n * ratio.parse::<f64>().unwrap()).round() as u64
+            })
+            .sum();
+        let got = priced["triangles_out"].as_u64().unwrap();
+        assert!(
+            got <= want + 2 * parts.len() as u64,
+            "priced seams, {ratio}: {got} for {want}"
+        );
+        assert!(
+            !priced.to_string().contains("stopped at"),
+            "priced seams, {ratio}: {}",
+            priced["warnings"]
+        );
+    }
+    let options = [
+        "--ratio",
+        "0.1",
+        "--method",
+        "static",
+        "--samples",
+        "500",
+        "--seams",
+        "keep",
+    ];
     let v = run_json("simplify", &input, &out, &options);
     let warnings: Vec<&str> = v["warnings"]
         .as_array()

@@ -16,7 +16,7 @@
 
 use crate::error::{ErrorKind, GltfError};
 use crate::{Asset, JoinedParts, PoseOptions, SampledPoses, MAX_EXPORT_INFLUENCES};
-use skinlod::{Method, SimplifyOptions, SkinnedMesh, Target};
+use skinlod::{Method, Seams, SimplifyOptions, SkinnedMesh, Target};
 use std::path::{Path, PathBuf};
 
 /// Influences per vertex kept by default: what real-time skinning shaders read (one
@@ -51,6 +51,9 @@ pub struct LodOptions {
     /// (5,000) and at most [`crate::SAMPLES_PER_TRIANGLE`] per triangle of a mesh, so that
     /// small files are measured quickly; `Some(n)`: `n`, as asked, however small the meshes.
     pub samples: Option<usize>,
+    /// What collapses may do at UV seams, hard normal edges and material borders
+    /// ([`Seams`]).
+    pub seams: Seams,
 }
 
 impl Default for LodOptions {
@@ -62,6 +65,7 @@ impl Default for LodOptions {
             poses: PoseOptions::default(),
             separate_meshes: false,
             samples: None,
+            seams: Seams::Price,
         }
     }
 }
@@ -304,6 +308,7 @@ impl<'a> AssetPlan<'a> {
                 },
                 max_influences: influence_limit(options.max_influences),
                 max_error: options.max_error,
+                seams: options.seams,
                 ..Default::default()
             };
             if members.len() > 1 {
@@ -429,8 +434,12 @@ impl<'a> AssetPlan<'a> {
         } else {
             ("", "")
         };
+        let why = match self.options.seams {
+            Seams::Keep => "tear a border, a UV or normal seam or a material border (`--seams price` lets seams be crossed at a price)",
+            Seams::Price => "tear a border or a UV island open, pinch the surface into a non-manifold one",
+        };
         Some(format!(
-            "{}{together}: stopped at {} triangles of {n} (asked for {want}): every collapse left would tear a border, a UV or normal seam or a material border, or fold a triangle over{or_worse}",
+            "{}{together}: stopped at {} triangles of {n} (asked for {want}): every collapse left would {why}, or fold a triangle over{or_worse}",
             weld_label(asset, members),
             out.triangle_count()
         ))

@@ -198,8 +198,13 @@ fn corner_normals(part: &Part) -> Vec<[(DVec3, DVec3); 3]> {
 }
 
 fn static_lod(m: &SkinnedMesh, ratio: f64) -> SkinnedMesh {
+    static_lod_with(m, ratio, skinlod::Seams::default())
+}
+
+fn static_lod_with(m: &SkinnedMesh, ratio: f64, seams: skinlod::Seams) -> SkinnedMesh {
     let o = SimplifyOptions {
         method: Method::Static,
+        seams,
         ..SimplifyOptions::default()
     };
     simplify(m, &[], Target::Ratio(ratio), &o).unwrap()
@@ -391,8 +396,9 @@ fn crease_angle_zero_gives_a_faceted_lod() {
 }
 
 /// RobotExpressive's hands are hard-edged: nearly every vertex is split by normals only.
-/// Kept as seams, those splits lock the hands at 40% of their triangles at ratio 0.1;
-/// rebuilt, they reach their border floor (about 15-20%).
+/// Kept as seams that never go ([`skinlod::Seams::Keep`]), those splits lock the hands at
+/// 40% of their triangles at ratio 0.1; rebuilt, they reach their border floor (about
+/// 15-20%), and so they do kept but priced (the default seams).
 #[test]
 fn robot_hands_are_no_longer_locked_by_hard_edges() {
     let Some(dir) = common::models_dir() else {
@@ -408,7 +414,11 @@ fn robot_hands_are_no_longer_locked_by_hard_edges() {
         }
         hands += 1;
         assert!(a.primitives[0].rebuilt_normals.is_some(), "{}", a.name);
-        let (la, lk) = (static_lod(&a.mesh, 0.1), static_lod(&k.mesh, 0.1));
+        let (la, lk) = (
+            static_lod(&a.mesh, 0.1),
+            static_lod_with(&k.mesh, 0.1, skinlod::Seams::Keep),
+        );
+        let priced = static_lod(&k.mesh, 0.1);
         let n = a.mesh.triangle_count();
         assert!(
             la.triangle_count() * 5 <= n,
@@ -421,6 +431,12 @@ fn robot_hands_are_no_longer_locked_by_hard_edges() {
             "{}: {} of {n} with kept normals",
             a.name,
             lk.triangle_count()
+        );
+        assert!(
+            priced.triangle_count() * 5 <= n,
+            "{}: {} of {n} with kept normals, seams priced",
+            a.name,
+            priced.triangle_count()
         );
     }
     assert_eq!(hands, 4, "RobotExpressive has four skinned hand meshes");

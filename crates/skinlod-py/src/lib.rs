@@ -35,7 +35,7 @@ use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use skinlod::metric::{MetricOptions, Reference, Summary};
-use skinlod::{Influences, Method, Pose, PoseSet, SimplifyOptions, SkinnedMesh, Target};
+use skinlod::{Influences, Method, Pose, PoseSet, Seams, SimplifyOptions, SkinnedMesh, Target};
 use skinlod_gltf::{
     ErrorKind, GltfError, LoadOptions, LodJob, LodOptions, NormalPolicy, PlanError, PoseOptions,
     DEFAULT_MAX_INFLUENCES,
@@ -476,7 +476,7 @@ impl PyAsset {
     /// per weld, rigid meshes static, `ratio` of every mesh or `triangles` of the whole file
     /// (default 0.5; with only `max_error`, as far as the bound allows). Returns the report
     /// of `skinlod simplify --json`, without `seconds` (its `timings` say where the time went, without `load`).
-    #[pyo3(signature = (path, ratio=None, triangles=None, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=None))]
+    #[pyo3(signature = (path, ratio=None, triangles=None, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=None, seams="price"))]
     #[allow(clippy::too_many_arguments)]
     fn simplify(
         &self,
@@ -493,6 +493,7 @@ impl PyAsset {
         all_frames: bool,
         separate_meshes: bool,
         samples: Option<usize>,
+        seams: &str,
     ) -> PyResult<Py<PyAny>> {
         let poses = pose_options(frames, fit_poses, clips, all_frames);
         let options = lod_options(
@@ -502,6 +503,7 @@ impl PyAsset {
             poses,
             separate_meshes,
             samples,
+            seams,
         )?;
         let job = LodJob::File {
             output: &path,
@@ -515,7 +517,7 @@ impl PyAsset {
     /// `<stem>_lod<i>.glb`, each a further simplification of the last, exactly as
     /// `skinlod lods` does with the same options (byte for byte). Returns the report of
     /// `skinlod lods --json`, without `seconds` (its `timings` without `load`).
-    #[pyo3(signature = (dir, ratios=skinlod_gltf::DEFAULT_LOD_RATIOS.to_vec(), method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=None))]
+    #[pyo3(signature = (dir, ratios=skinlod_gltf::DEFAULT_LOD_RATIOS.to_vec(), method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=None, seams="price"))]
     #[allow(clippy::too_many_arguments)]
     fn lods(
         &self,
@@ -531,6 +533,7 @@ impl PyAsset {
         all_frames: bool,
         separate_meshes: bool,
         samples: Option<usize>,
+        seams: &str,
     ) -> PyResult<Py<PyAny>> {
         let poses = pose_options(frames, fit_poses, clips, all_frames);
         let options = lod_options(
@@ -540,6 +543,7 @@ impl PyAsset {
             poses,
             separate_meshes,
             samples,
+            seams,
         )?;
         let job = LodJob::Chain {
             dir: &dir,
@@ -577,6 +581,7 @@ fn lod_options(
     poses: PoseOptions,
     separate_meshes: bool,
     samples: Option<usize>,
+    seams: &str,
 ) -> PyResult<LodOptions> {
     if max_influences > skinlod_gltf::MAX_EXPORT_INFLUENCES {
         return Err(value_error(format!(
@@ -598,6 +603,7 @@ fn lod_options(
         poses,
         separate_meshes,
         samples,
+        seams: seams.parse::<Seams>().map_err(value_error)?,
     })
 }
 
@@ -803,6 +809,7 @@ fn options(
     method: &str,
     max_influences: usize,
     max_error: Option<f64>,
+    seams: &str,
 ) -> PyResult<SimplifyOptions> {
     Ok(SimplifyOptions {
         method: method.parse::<Method>().map_err(value_error)?,
@@ -810,6 +817,7 @@ fn options(
         // can be saved.
         max_influences: skinlod_gltf::influence_limit(max_influences),
         max_error,
+        seams: seams.parse::<Seams>().map_err(value_error)?,
         ..SimplifyOptions::default()
     })
 }
@@ -833,13 +841,15 @@ fn target(
 /// positions and weights per collapse, the paper's method), `"decoro"`, `"mohr"` or
 /// `"static"`, at most `max_influences` per vertex (0: as many as glTF allows, 8). `max_error` stops early at that RMS error,
 /// a fraction of the bounding-box diagonal (alone, it simplifies as far as it allows).
+/// `seams`: `"price"` (default) lets collapses cross UV seams and remove their junctions,
+/// charged for the texture that slides; `"keep"` moves seams only along themselves.
 ///
 /// `parts` (e.g. `Joined.parts`): ranges `(start, end)` of triangle groups that share the
 /// budget, each kept from vanishing, and from being pushed below its own share, or crushed
 /// against their border, by a part its seams hold up (it then stops where it is no worse
 /// than simplified alone).
 #[pyfunction]
-#[pyo3(signature = (mesh, poses=None, ratio=None, triangles=None, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, parts=None))]
+#[pyo3(signature = (mesh, poses=None, ratio=None, triangles=None, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, parts=None, seams="price"))]
 #[allow(clippy::too_many_arguments)]
 fn simplify(
     py: Python<'_>,
@@ -851,9 +861,10 @@ fn simplify(
     max_influences: usize,
     max_error: Option<f64>,
     parts: Option<Vec<(u32, u32)>>,
+    seams: &str,
 ) -> PyResult<PyMesh> {
     let t = target(ratio, triangles, max_error)?;
-    let o = options(method, max_influences, max_error)?;
+    let o = options(method, max_influences, max_error, seams)?;
     let fit: &[Pose] = poses.map_or(&[], |p| &p.set.fit);
     let m = &mesh.mesh;
     let parts = ranges(parts);
@@ -876,7 +887,8 @@ fn ranges(parts: Option<Vec<(u32, u32)>>) -> Vec<std::ops::Range<u32>> {
 /// A LOD chain in one pass: one mesh per ratio, each a further simplification of the last
 /// (`parts` as in `simplify`).
 #[pyfunction]
-#[pyo3(signature = (mesh, poses, ratios, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, parts=None))]
+#[pyo3(signature = (mesh, poses, ratios, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, parts=None, seams="price"))]
+#[allow(clippy::too_many_arguments)]
 fn simplify_chain(
     py: Python<'_>,
     mesh: &PyMesh,
@@ -885,8 +897,9 @@ fn simplify_chain(
     method: &str,
     max_influences: usize,
     parts: Option<Vec<(u32, u32)>>,
+    seams: &str,
 ) -> PyResult<Vec<PyMesh>> {
-    let o = options(method, max_influences, None)?;
+    let o = options(method, max_influences, None, seams)?;
     let fit: &[Pose] = poses.map_or(&[], |p| &p.set.fit);
     let targets: Vec<Target> = ratios.into_iter().map(Target::Ratio).collect();
     let m = &mesh.mesh;

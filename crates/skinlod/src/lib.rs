@@ -47,7 +47,7 @@ pub mod topology;
 pub mod weights;
 
 pub use collapse::{
-    simplify, simplify_chain, simplify_chain_with_progress, simplify_parts_chain, Method,
+    simplify, simplify_chain, simplify_chain_with_progress, simplify_parts_chain, Method, Seams,
     Simplifier, SimplifyOptions, Target,
 };
 pub use mesh::{Attributes, Influences, SkinnedMesh};

@@ -701,8 +701,9 @@ fn join_refuses_other_skeletons_and_keeps_a_mesh_own_splits() {
 }
 
 /// `pieces` joined, with every triangle of the first given wedges of its own (distinct
-/// attributes), so that each of its vertices is a seam junction: only a vertex on the cut with
-/// a single triangle of the first piece can still move, along the cut.
+/// attributes), so that each of its vertices is a seam junction: with kept seams
+/// ([`skinlod::Seams::Keep`]) only a vertex on the cut with a single triangle of the first
+/// piece can still move, along the cut.
 fn joined_with_a_frozen_first_piece(pieces: &[SkinnedMesh; 2]) -> skinlod::join::JoinedMesh {
     let freeze = |m: &SkinnedMesh| {
         let mut out = m.clone();
@@ -754,7 +755,11 @@ fn a_held_up_part_neither_pushes_nor_crushes_the_others() {
             .rms
     };
     for method in [Method::Static, Method::Articulated] {
-        let o = opts(method);
+        // Kept seams are what freeze the first piece (priced, its junctions could go).
+        let o = SimplifyOptions {
+            seams: skinlod::Seams::Keep,
+            ..opts(method)
+        };
         let chain = skinlod::simplify_parts_chain(
             &joined.mesh,
             &poses,

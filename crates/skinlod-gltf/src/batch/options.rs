@@ -5,7 +5,7 @@ use crate::{
     MAX_EXPORT_INFLUENCES,
 };
 use serde::{Deserialize, Serialize};
-use skinlod::Method;
+use skinlod::{Method, Seams};
 
 /// Every choice that changes what a batch writes for a file: the levels and the options
 /// of `skinlod simplify` / `skinlod lods`, flat and by their flag names, so that a line of
@@ -45,6 +45,8 @@ pub struct BatchOptions {
     pub separate_meshes: bool,
     /// Samples per pose for the error report (`None`: the default budget).
     pub samples: Option<usize>,
+    /// `keep` or `price`: what collapses may do at seams ([`skinlod::Seams`]).
+    pub seams: String,
 }
 
 impl Default for BatchOptions {
@@ -65,6 +67,7 @@ impl Default for BatchOptions {
             all_frames: lod.poses.all_frames_fit,
             separate_meshes: lod.separate_meshes,
             samples: lod.samples,
+            seams: lod.seams.name().into(),
         }
     }
 }
@@ -84,6 +87,7 @@ impl BatchOptions {
             return Err(format!("ratio {r} is not in (0, 1]"));
         }
         self.method()?;
+        self.seams()?;
         self.normal_policy()?;
         if self.max_influences > MAX_EXPORT_INFLUENCES {
             return Err(format!(
@@ -116,6 +120,12 @@ impl BatchOptions {
 
     fn method(&self) -> Result<Method, String> {
         self.method
+            .parse()
+            .map_err(|e: skinlod::Error| e.to_string())
+    }
+
+    fn seams(&self) -> Result<Seams, String> {
+        self.seams
             .parse()
             .map_err(|e: skinlod::Error| e.to_string())
     }
@@ -156,6 +166,7 @@ impl BatchOptions {
             },
             separate_meshes: self.separate_meshes,
             samples: self.samples,
+            seams: self.seams()?,
         })
     }
 }

@@ -23,6 +23,7 @@ __version__: str
 
 _Path = Union[str, PathLike[str]]
 _Method = Literal["articulated", "decoro", "mohr", "static"]
+_Seams = Literal["price", "keep"]
 
 class Mesh:
     """A skinned triangle mesh in bind space: what `simplify` takes and returns."""
@@ -135,6 +136,7 @@ class Asset:
         all_frames: bool = False,
         separate_meshes: bool = False,
         samples: Optional[int] = None,
+        seams: _Seams = "price",
     ) -> _SimplifyReport:
         """Writes one LOD of the whole file to `path`, byte for byte what `skinlod simplify`
         writes with the same options (welded meshes together, rigid meshes static, `ratio`
@@ -154,6 +156,7 @@ class Asset:
         all_frames: bool = False,
         separate_meshes: bool = False,
         samples: Optional[int] = None,
+        seams: _Seams = "price",
     ) -> _LodsReport:
         """Writes a LOD chain of the whole file into `dir` (created if missing), level i as
         `<stem>_lod<i>.glb`, each a further simplification of the last: byte for byte what
@@ -212,10 +215,13 @@ def simplify(
     max_influences: int = ...,
     max_error: Optional[float] = None,
     parts: Optional[Sequence[tuple[int, int]]] = None,
+    seams: _Seams = "price",
 ) -> Mesh:
     """Simplifies `mesh` against the fit poses of `poses` to `ratio` or `triangles`;
     `parts` (e.g. `Joined.parts`) share the budget, each kept at its share where it can,
-    and where one is held up the others stop where they are no worse than simplified alone."""
+    and where one is held up the others stop where they are no worse than simplified alone.
+    `seams="price"` lets collapses cross UV seams and remove their junctions, charged for
+    the texture that slides; `"keep"` moves seams only along themselves."""
 
 def simplify_chain(
     mesh: Mesh,
@@ -224,6 +230,7 @@ def simplify_chain(
     method: _Method = "articulated",
     max_influences: int = ...,
     parts: Optional[Sequence[tuple[int, int]]] = None,
+    seams: _Seams = "price",
 ) -> list[Mesh]:
     """A LOD chain in one pass: one mesh per ratio, each a further simplification."""
 

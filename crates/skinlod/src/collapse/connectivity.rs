@@ -1,6 +1,9 @@
 //! The welded mesh the collapses edit: wedge triangles, the vertex of each wedge, which
 //! triangles are still alive and the live triangles around every vertex.
 
+/// Pairs `(wedge of the removed vertex, wedge of the kept vertex it becomes)`.
+pub(super) type WedgeMap = Vec<(u32, u32)>;
+
 /// Triangles of wedges over welded vertices, kept up to date as edges collapse.
 pub(super) struct Connectivity {
     /// Wedge indices of every input triangle (dead ones keep their last wedges).
@@ -95,6 +98,42 @@ impl Connectivity {
             }
         }
         Some(map)
+    }
+
+    /// [`Connectivity::wedge_map`] for priced seams: the wedges of `a` the shared triangles
+    /// carry over to `b` (as pairs), and the other wedges of `a` (sorted), which move to `b`
+    /// whole. `None` when a wedge would have two successors (an island torn open), or when
+    /// the edge has no triangle.
+    pub(super) fn partial_wedge_map(
+        &self,
+        a: u32,
+        b: u32,
+        shared: &[u32],
+    ) -> Option<(WedgeMap, Vec<u32>)> {
+        if shared.is_empty() {
+            return None;
+        }
+        let mut map: Vec<(u32, u32)> = Vec::with_capacity(2);
+        for &t in shared {
+            let w = self.triangles[t as usize];
+            let wa = w.iter().copied().find(|&x| self.vertex_of(x) == a)?;
+            let wb = w.iter().copied().find(|&x| self.vertex_of(x) == b)?;
+            match map.iter().find(|m| m.0 == wa) {
+                Some(m) if m.1 != wb => return None,
+                Some(_) => {}
+                None => map.push((wa, wb)),
+            }
+        }
+        let mut moved: Vec<u32> = Vec::new();
+        for &t in &self.vertex_tris[a as usize] {
+            let w = self.triangles[t as usize];
+            let wa = w.iter().copied().find(|&x| self.vertex_of(x) == a)?;
+            if !map.iter().any(|m| m.0 == wa) && !moved.contains(&wa) {
+                moved.push(wa);
+            }
+        }
+        moved.sort_unstable();
+        Some((map, moved))
     }
 
     /// All live edges, each once, in a deterministic order.

@@ -7,7 +7,7 @@ use super::connectivity::Connectivity;
 use super::kinds::{self, VertexKind};
 use super::quadrics::{vertex_quadrics, QuadricWeights};
 use super::queue::Queue;
-use super::{bbox_diagonal, SimplifyOptions};
+use super::{bbox_diagonal, Seams, SimplifyOptions};
 use crate::mesh::MeshArrays;
 use crate::quadric::Quadric;
 use crate::solve::{solve_candidate, Candidate, EdgeProblem, SolveScratch, SolveSettings};
@@ -51,6 +51,8 @@ impl PartialOrd for Entry {
 pub(super) struct Collapse {
     pub(super) remove: u32,
     pub(super) keep: u32,
+    /// Its position, weights and cost; with priced seams the cost includes
+    /// [`Engine::seam_price`].
     pub(super) candidate: Candidate,
 }
 
@@ -69,6 +71,7 @@ pub(super) struct Engine {
     /// The fit poses the quadrics were built in.
     pub(super) poses: Vec<Pose>,
     settings: SolveSettings,
+    seams: Seams,
     /// Rest positions of the vertices.
     pub(super) positions: Vec<DVec3>,
     weights: Vec<Influences>,
@@ -158,6 +161,7 @@ impl Engine {
                 regularization: options.regularization,
                 iterations: options.iterations,
             },
+            seams: options.seams,
             positions: mesh.positions.clone(),
             weights,
             quadrics,
@@ -200,7 +204,72 @@ impl Engine {
     /// The collapse of edge {x, y} as the vertex kinds allow it, with its best merged vertex,
     /// solved with the caller's scratch buffers (one per thread when filling the heap).
     fn evaluate_with(&self, x: u32, y: u32, scratch: &mut SolveScratch) -> Option<Collapse> {
+        if self.seams == Seams::Price {
+            return self.evaluate_priced(x, y, scratch);
+        }
         let (a, b, placement) = kinds::collapse_direction(&self.kinds, &self.conn, x, y)?;
+        Some(self.solve_direction(a, b, placement, scratch))
+    }
+
+    /// [`Engine::evaluate_with`] with priced seams: every direction the kinds allow whose
+    /// wedges can follow, its cost plus the texture it slides, the cheapest kept (the first
+    /// on a tie).
+    fn evaluate_priced(&self, x: u32, y: u32, scratch: &mut SolveScratch) -> Option<Collapse> {
+        let mut best: Option<Collapse> = None;
+        for (a, b, placement) in kinds::priced_directions(&self.kinds, &self.conn, x, y)
+            .into_iter()
+            .flatten()
+        {
+            let shared = self.conn.edge_triangles(a, b);
+            let Some((_, moved)) = self.conn.partial_wedge_map(a, b, &shared) else {
+                continue;
+            };
+            let mut c = self.solve_direction(a, b, placement, scratch);
+            c.candidate.cost += self.seam_price(a, &moved, &shared, c.candidate.position);
+            if best
+                .as_ref()
+                .is_none_or(|o| c.candidate.cost < o.candidate.cost)
+            {
+                best = Some(c);
+            }
+        }
+        best
+    }
+
+    /// What moving the wedges `moved` of `a` whole to `p` costs, in the units of the quadric
+    /// error: each keeps its attributes while its corner goes from `a` to `p`, so the texture
+    /// over its triangles slides by `|p - a|` at that corner and by its barycentric share of
+    /// it inside, a mean square of `|p - a|^2 / 6` over each triangle. Weighted by rest-pose
+    /// area and counted once per fit pose, as the face quadrics are, a slide costs what moving
+    /// the surface that far would.
+    fn seam_price(&self, a: u32, moved: &[u32], shared: &[u32], p: DVec3) -> f64 {
+        if moved.is_empty() {
+            return 0.0;
+        }
+        let d2 = (p - self.positions[a as usize]).length_squared();
+        let mut area = 0.0;
+        for &t in &self.conn.vertex_tris[a as usize] {
+            let w = self.conn.triangles[t as usize];
+            if shared.contains(&t) || !w.iter().any(|x| moved.contains(x)) {
+                continue;
+            }
+            let [p0, p1, p2] = self
+                .conn
+                .tri_vertices(t)
+                .map(|v| self.positions[v as usize]);
+            area += 0.5 * (p1 - p0).cross(p2 - p0).length();
+        }
+        self.stride as f64 * area * d2 / 6.0
+    }
+
+    /// The merged vertex of the collapse that removes `a` into `b` with `placement`.
+    fn solve_direction(
+        &self,
+        a: u32,
+        b: u32,
+        placement: crate::solve::Placement,
+        scratch: &mut SolveScratch,
+    ) -> Collapse {
         let j = self.stride;
         let (ai, bi) = (a as usize, b as usize);
         let problem = EdgeProblem {
@@ -214,11 +283,11 @@ impl Engine {
             placement,
         };
         let candidate = solve_candidate(&problem, &self.settings, scratch);
-        Some(Collapse {
+        Collapse {
             remove: a,
             keep: b,
             candidate,
-        })
+        }
     }
 
     /// Evaluates every live edge, in parallel, into a fresh queue.
@@ -318,7 +387,14 @@ impl Engine {
         }
         // The triangles the collapse removes, listed once for the checks that follow.
         let shared = self.conn.edge_triangles(c.remove, c.keep);
-        let Some(map) = self.conn.wedge_map(c.remove, c.keep, &shared) else {
+        let maps = match self.seams {
+            Seams::Keep => self
+                .conn
+                .wedge_map(c.remove, c.keep, &shared)
+                .map(|m| (m, Vec::new())),
+            Seams::Price => self.conn.partial_wedge_map(c.remove, c.keep, &shared),
+        };
+        let Some((map, moved)) = maps else {
             return Step::Skipped;
         };
         if self.budget.passes_over(&shared, c.candidate.cost) {
@@ -329,7 +405,7 @@ impl Engine {
             return Step::Skipped;
         }
         self.costliest_applied = self.costliest_applied.max(c.candidate.cost);
-        self.apply(&c, &map);
+        self.apply(&c, &map, &moved);
         Step::Collapsed
     }
 
@@ -346,10 +422,11 @@ impl Engine {
         w > 0.0 && c.candidate.cost / w > bound
     }
 
-    /// Applies collapse `c`, whose wedges map as `map` ([`Connectivity::wedge_map`]), and
-    /// requeues the edges around the merged vertex.
-    fn apply(&mut self, c: &Collapse, map: &[(u32, u32)]) {
-        self.rewire(c.remove, c.keep, map);
+    /// Applies collapse `c`, whose wedges map as `map` ([`Connectivity::wedge_map`]) or move
+    /// to the kept vertex whole (`moved`, priced seams only), and requeues the edges around
+    /// the merged vertex.
+    fn apply(&mut self, c: &Collapse, map: &[(u32, u32)], moved: &[u32]) {
+        self.rewire(c.remove, c.keep, map, moved);
         // Attributes follow the position along the edge.
         let t = c.candidate.t as f32;
         let d = self.attr_dim;
@@ -366,8 +443,9 @@ impl Engine {
     }
 
     /// Removes the triangles of edge `(a, b)` and moves the other triangles of `a` to `b`,
-    /// their wedges of `a` replaced through `map`.
-    fn rewire(&mut self, a: u32, b: u32, map: &[(u32, u32)]) {
+    /// their wedges of `a` replaced through `map`, or, for those in `moved`, kept and made
+    /// wedges of `b`.
+    fn rewire(&mut self, a: u32, b: u32, map: &[(u32, u32)], moved: &[u32]) {
         let bi = b as usize;
         let tris_a = std::mem::take(&mut self.conn.vertex_tris[a as usize]);
         for &t in &tris_a {
@@ -385,11 +463,18 @@ impl Engine {
                 let w = &mut conn.triangles[t as usize];
                 for wk in w.iter_mut() {
                     if conn.wedge_vertex[*wk as usize] == a {
-                        *wk = map.iter().find(|m| m.0 == *wk).expect("mapped wedge").1;
+                        if let Some(m) = map.iter().find(|m| m.0 == *wk) {
+                            *wk = m.1;
+                        } else {
+                            debug_assert!(moved.contains(wk), "a wedge neither mapped nor moved");
+                        }
                     }
                 }
                 conn.vertex_tris[bi].push(t);
             }
+        }
+        for &w in moved {
+            self.conn.wedge_vertex[w as usize] = b;
         }
         self.conn.vertex_tris[bi].sort_unstable();
     }

@@ -11,6 +11,11 @@
 //!
 //! Vertices where the surface is not a manifold are *locked*: no rule is safe there.
 //!
+//! With seams priced ([`crate::Seams::Price`]) two constrained vertices may also collapse
+//! across the surface (the merged vertex at the kept one), and both directions of such an
+//! edge and of a feature edge are candidates: removing a seam junction, not only the plain
+//! seam vertex beside it, is then possible, and the engine keeps the cheaper direction.
+//!
 //! Wedges are mapped through the triangles that share the edge: each wedge of the removed
 //! vertex must map to exactly one wedge of the kept vertex
 //! ([`Connectivity::wedge_map`]). That rule alone forbids collapsing across a seam and locks
@@ -82,6 +87,28 @@ pub(super) fn collapse_direction(
             conn.is_feature_edge(x, y)
                 .then_some((x.max(y), x.min(y), Placement::Segment))
         }
+    }
+}
+
+/// [`collapse_direction`] when seams are priced: up to two `(remove, keep, placement)`
+/// candidates (see the module doc), the one the unpriced rules give first.
+pub(super) fn priced_directions(
+    kinds: &[VertexKind],
+    conn: &Connectivity,
+    x: u32,
+    y: u32,
+) -> [Option<(u32, u32, Placement)>; 2] {
+    let (lo, hi) = (x.min(y), x.max(y));
+    match rule(kinds[x as usize], kinds[y as usize]) {
+        Rule::AlongFeatureEdge => {
+            let placement = if conn.is_feature_edge(x, y) {
+                Placement::Segment
+            } else {
+                Placement::AtKept
+            };
+            [Some((hi, lo, placement)), Some((lo, hi, placement))]
+        }
+        _ => [collapse_direction(kinds, conn, x, y), None],
     }
 }
 

@@ -39,7 +39,7 @@ use budget::Goal;
 use engine::Engine;
 use glam::DVec3;
 use options::{check_options, check_targets};
-pub use options::{Method, SimplifyOptions, Target};
+pub use options::{Method, Seams, SimplifyOptions, Target};
 use std::ops::Range;
 
 /// Simplifies `mesh` against the example poses `poses` down to `target`.

@@ -56,6 +56,49 @@ impl std::str::FromStr for Method {
     }
 }
 
+/// What a collapse may do where the surface's attributes are discontinuous: an attribute seam
+/// (a UV island border, a hard normal edge) or a material border.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub enum Seams {
+    /// Seams move only along themselves and their junctions never go: no triangle ever
+    /// changes which UV island or material it belongs to. A seam-heavy model (a low-poly
+    /// character of many small islands) then floors far above a low target.
+    Keep,
+    /// Seams may be crossed and their junctions removed when that costs little: a wedge of
+    /// the removed vertex that no triangle of the edge carries over moves with its vertex,
+    /// keeping its attributes, and the collapse is charged for the texture that slides with
+    /// it (see `seam_price` in `collapse/engine.rs`), in the same units as the geometric
+    /// error. A collapse that would give one wedge two different successors (tear an island
+    /// open) is still refused. The default: on the shared models its held-out error is
+    /// lower than `Keep`'s at every ratio it changes, and it reaches the low targets `Keep`
+    /// floors above (docs/results.md).
+    #[default]
+    Price,
+}
+
+impl Seams {
+    /// The mode's name as used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Seams::Keep => "keep",
+            Seams::Price => "price",
+        }
+    }
+}
+
+impl std::str::FromStr for Seams {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self, Error> {
+        match s {
+            "keep" => Ok(Seams::Keep),
+            "price" => Ok(Seams::Price),
+            _ => Err(Error::InvalidOptions(format!(
+                "unknown seam mode '{s}' (expected keep or price)"
+            ))),
+        }
+    }
+}
+
 /// How far to simplify.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Target {
@@ -115,6 +158,8 @@ pub struct SimplifyOptions {
     /// relative to the face quadrics (0 disables it; see `add_vertex_regularization` in
     /// `collapse/quadrics.rs`).
     pub regularize_vertices: f64,
+    /// What collapses may do at attribute seams and material borders.
+    pub seams: Seams,
 }
 
 impl Default for SimplifyOptions {
@@ -129,6 +174,7 @@ impl Default for SimplifyOptions {
             regularize_vertices: 1e-3,
             reduce_rigid: true,
             include_bind_pose: true,
+            seams: Seams::Price,
         }
     }
 }

@@ -425,7 +425,7 @@ def batch(src, out, *, ratios=None, ratio=None, jobs=None, timeout=None, max_mem
     list or "0.5,0.25") makes a chain (`<stem>_lod<i>.glb`). `options` are the CLI's other
     settings by their flag names: `method`, `max_influences`, `max_error`, `normals`,
     `crease_angle`, `allow_outside_paths`, `frames`, `fit_poses`, `clips`, `all_frames`,
-    `separate_meshes`, `samples`.
+    `separate_meshes`, `samples`, `seams`.
 
     `jobs`: files at once (default: this machine's cores, or the Ray cluster's CPUs).
     `timeout` (seconds, counted from when the file's worker process is up: Python's own
@@ -498,6 +498,7 @@ def _parser():
     p.add_argument("--all-frames", action="store_true", default=None)
     p.add_argument("--separate-meshes", action="store_true", default=None)
     p.add_argument("--samples", type=int, help="samples per pose for the error report")
+    p.add_argument("--seams", choices=["keep", "price"], help="price (default): seams may be crossed at the price of the texture that slides; keep: seams move only along themselves")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     return p
@@ -505,7 +506,7 @@ def _parser():
 
 _OPTION_FLAGS = (
     "max_influences", "method", "max_error", "normals", "crease_angle", "allow_outside_paths",
-    "frames", "fit_poses", "clips", "all_frames", "separate_meshes", "samples",
+    "frames", "fit_poses", "clips", "all_frames", "separate_meshes", "samples", "seams",
 )
 
 
