@@ -312,3 +312,22 @@ proptest! {
         prop_assert!(out.triangle_count() <= mesh.triangle_count());
     }
 }
+
+/// Inside an island a vertex placed freely, off its edge, takes the texture coordinate of the
+/// surface where it lands: on a flat island with a linear map nothing slides at any level
+/// (interpolating along the edge would slide each such vertex by how far off it lands).
+#[test]
+fn a_freely_placed_vertex_takes_the_texture_where_it_lands() {
+    let mesh = island_grid(20, 20, 0.0, 5);
+    for method in Method::ALL {
+        for ratio in [0.3, 0.1, 0.03] {
+            let o = SimplifyOptions {
+                method,
+                ..SimplifyOptions::default()
+            };
+            let out = simplify(&mesh, &[bend(0.5)], Target::Ratio(ratio), &o).unwrap();
+            let slide = largest_slide(&out);
+            assert!(slide < 1e-5, "{method:?} {ratio}: texture slid by {slide}");
+        }
+    }
+}

@@ -10,7 +10,9 @@ use super::queue::Queue;
 use super::{bbox_diagonal, Seams, SimplifyOptions};
 use crate::mesh::MeshArrays;
 use crate::quadric::Quadric;
-use crate::solve::{solve_candidate, Candidate, EdgeProblem, SolveScratch, SolveSettings};
+use crate::solve::{
+    solve_candidate, Candidate, EdgeProblem, Placement, SolveScratch, SolveSettings,
+};
 use crate::{Influences, Pose, SkinnedMesh};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -51,6 +53,8 @@ impl PartialOrd for Entry {
 pub(super) struct Collapse {
     pub(super) remove: u32,
     pub(super) keep: u32,
+    /// Where the vertex kinds let the merged vertex go.
+    placement: Placement,
     /// Its position, weights and cost; with priced seams the cost includes
     /// [`Engine::seam_price`].
     pub(super) candidate: Candidate,
@@ -267,7 +271,7 @@ impl Engine {
         &self,
         a: u32,
         b: u32,
-        placement: crate::solve::Placement,
+        placement: Placement,
         scratch: &mut SolveScratch,
     ) -> Collapse {
         let j = self.stride;
@@ -286,6 +290,7 @@ impl Engine {
         Collapse {
             remove: a,
             keep: b,
+            placement,
             candidate,
         }
     }
@@ -426,20 +431,64 @@ impl Engine {
     /// to the kept vertex whole (`moved`, priced seams only), and requeues the edges around
     /// the merged vertex.
     fn apply(&mut self, c: &Collapse, map: &[(u32, u32)], moved: &[u32]) {
+        let projected = self.attributes_at(c, map);
         self.rewire(c.remove, c.keep, map, moved);
-        // Attributes follow the position along the edge.
-        let t = c.candidate.t as f32;
         let d = self.attr_dim;
-        for &(wa, wb) in map {
-            for k in 0..d {
-                let xa = self.attributes[wa as usize * d + k];
-                let xb = &mut self.attributes[wb as usize * d + k];
-                // This form keeps an attribute that both wedges share exactly unchanged.
-                *xb = xa + t * (*xb - xa);
+        if let Some((wb, values)) = projected {
+            self.attributes[wb as usize * d..(wb as usize + 1) * d].copy_from_slice(&values);
+        } else {
+            // Attributes follow the position along the edge.
+            let t = c.candidate.t as f32;
+            for &(wa, wb) in map {
+                for k in 0..d {
+                    let xa = self.attributes[wa as usize * d + k];
+                    let xb = &mut self.attributes[wb as usize * d + k];
+                    // This form keeps an attribute that both wedges share exactly unchanged.
+                    *xb = xa + t * (*xb - xa);
+                }
             }
         }
         self.merge_vertex(c);
         self.requeue_around(c.keep);
+    }
+
+    /// The attributes of a freely placed merged vertex: those of the surface where it lands,
+    /// interpolated in the triangle around either endpoint nearest to it. Both endpoints are
+    /// interior, so their triangles are one continuous patch of one island and one group, and
+    /// the texture stays where it was on the surface; interpolating along the edge instead
+    /// would slide it by as far as the vertex lands off the edge. `None` for the other
+    /// placements, which stay on the edge, where the edge interpolation is exact.
+    fn attributes_at(&self, c: &Collapse, map: &[(u32, u32)]) -> Option<(u32, Vec<f32>)> {
+        let d = self.attr_dim;
+        if c.placement != Placement::Free || d == 0 || map.len() != 1 {
+            return None;
+        }
+        let p = c.candidate.position;
+        let mut best: Option<(u32, [f64; 3], f64)> = None;
+        let around = [c.remove, c.keep].map(|v| &self.conn.vertex_tris[v as usize]);
+        for &t in around[0].iter().chain(around[1].iter()) {
+            let [a, b, q] = self
+                .conn
+                .tri_vertices(t)
+                .map(|v| self.positions[v as usize]);
+            let (w, d2) = crate::metric::nearest_on_triangle(p, a, b, q);
+            if best.is_none_or(|(_, _, e)| d2 < e) {
+                best = Some((t, w, d2));
+            }
+        }
+        let (t, w, _) = best?;
+        let corners = self.conn.triangles[t as usize];
+        let values = (0..d)
+            .map(|k| {
+                let x = corners.map(|wc| self.attributes[wc as usize * d + k]);
+                if x[0] == x[1] && x[1] == x[2] {
+                    // An attribute the whole triangle shares stays exactly as it is.
+                    return x[0];
+                }
+                (0..3).map(|i| w[i] * x[i] as f64).sum::<f64>() as f32
+            })
+            .collect();
+        Some((map[0].1, values))
     }
 
     /// Removes the triangles of edge `(a, b)` and moves the other triangles of `a` to `b`,

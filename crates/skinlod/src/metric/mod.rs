@@ -555,6 +555,15 @@ fn on_segment(p: PVec, a: PVec, b: PVec) -> (PVec, f64) {
     (a + ab * t, t)
 }
 
+/// Barycentric coordinates of the point of triangle `abc` nearest to `p`, and its squared
+/// distance: [`closest_point`] for this crate's vectors (the simplifier places attributes
+/// with it).
+pub(crate) fn nearest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> ([f64; 3], f64) {
+    let q = to_parry(p);
+    let (x, w) = closest_point(q, to_parry(a), to_parry(b), to_parry(c));
+    (w, (q - x).length_squared())
+}
+
 /// Converts a glam 0.30 vector (this crate's) to parry's glam vector (a different glam version).
 #[inline]
 fn to_parry(p: DVec3) -> PVec {
