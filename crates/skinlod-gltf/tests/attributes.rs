@@ -2,17 +2,18 @@
 //! rest position, and a morph target whose delta varies over the surface.
 //!
 //! How attributes are carried (`apply` in skinlod's collapse/engine.rs): when edge `a -> b`
-//! collapses to the new rest position `p`, every wedge of `b` gets `u_a + t (u_b - u_a)` from
-//! the wedge of `a` it is mapped to, where `t` is the parameter of the point `q` of the
-//! segment `[x_a, x_b]` nearest to `p` (the projection, clamped to `[0, 1]`). For an attribute
-//! that is a linear function `f(x) = g . x + c` of the rest position, the error `e = u - f(x)`
-//! of the new wedge is therefore, by construction,
+//! collapses to the new rest position `p`, the wedge of `b` gets the attributes of the point
+//! `q` nearest to `p` on the triangles around `a` and `b`, interpolated from that triangle's
+//! corners with `q`'s barycentric coordinates `w` (on the edge, where constrained vertices are
+//! placed, that is `u_a + t (u_b - u_a)`). For an attribute that is a linear function
+//! `f(x) = g . x + c` of the rest position, the error `e = u - f(x)` of the new wedge is
+//! therefore, by construction,
 //!
-//! `e_new = (1 - t) e_a + t e_b + g . (q - p)`, so `|e_new| <= (1 - t) |e_a| + t |e_b| + |g . (q - p)|`:
+//! `e_new = sum_i w_i e_i + g . (q - p)`, so `|e_new| <= sum_i w_i |e_i| + |g . (q - p)|`:
 //!
-//! exact (to f32 rounding) while every merged vertex lies on its edge, and otherwise off by
-//! at most the accumulated off-edge displacement of the placements in the vertex's history.
-//! On a curved surface free placement moves `p` off the chord towards the surface, so a
+//! exact (to f32 rounding) while every merged vertex lies on the surface it replaces, and
+//! otherwise off by at most the accumulated off-surface displacement of the placements in the
+//! vertex's history. On a curved surface free placement moves `p` off the triangles, so a
 //! linear UV is not reproduced exactly there; the tests below assert that budget, and
 //! exactness where it holds.
 
@@ -263,12 +264,12 @@ fn linear_uv_is_exact_on_a_flat_mesh() {
 /// method against the poses of its clip, one collapse at a time ([`Simplifier::simplify_to`]
 /// one triangle below the current count). Each step is identified from the meshes before
 /// and after it (the two vertices that vanished and the one that appeared) and each vertex
-/// keeps a budget per UV coordinate, `B_new = (1 - t) B_a + t B_b + |g . (q - p)|` (zero at
-/// the start). After every step every wedge must satisfy `|u - f(x)| <= B + 1e-5`. The
+/// keeps a budget per UV coordinate, `B_new = sum_i w_i B_i + |g . (q - p)|` over the corners
+/// of the triangle nearest to `p` around the two vanished vertices (zero at the start). After every step every wedge must satisfy `|u - f(x)| <= B + 1e-5`. The
 /// stepwise result must equal the one-shot `simplify` to 0.25, and that LOD, written to .glb
 /// and read back, must satisfy the same bound. The off-edge displacement is real here (the
 /// largest error is printed; it is a few thousandths of the UV range), and the bound is
-/// tight: a UV kept from `b` or taken from `a` breaks it at once.
+/// tight: a UV kept from `b` or taken from `a`, or interpolated along the edge, breaks it.
 #[test]
 fn linear_uv_error_is_within_the_off_edge_budget_on_a_curved_mesh() {
     let dir = Scratch::new("attr-cylinder");
@@ -310,16 +311,29 @@ fn linear_uv_error_is_within_the_off_edge_budget_on_a_curved_mesh() {
             // The merged vertex stayed at b: its wedges keep b's values (t = 1).
             ([], [_a]) => {}
             ([p], [xa, xb]) => {
+                // The nearest point to p on the triangles around the two vanished vertices.
+                let around = cur.vertex_triangles().into_iter().filter(|t| {
+                    t.iter()
+                        .any(|&v| [*xa, *xb].contains(&cur.positions[v as usize]))
+                });
+                let (mut q, mut b, mut d) = (*p, [0.0; 2], f64::INFINITY);
+                for t in around {
+                    let c = t.map(|v| cur.positions[v as usize]);
+                    let w = closest_barycentric(*p, c[0], c[1], c[2]);
+                    let at = c[0] * w[0] + c[1] * w[1] + c[2] * w[2];
+                    if (at - *p).length() < d {
+                        d = (at - *p).length();
+                        q = at;
+                        b = [0, 1].map(|k| (0..3).map(|i| w[i] * budget[&key(c[i])][k]).sum());
+                    }
+                }
+                let step = [(q.x - p.x).abs(), (q.y - p.y).abs() / 2.0];
                 let e = *xb - *xa;
                 let t = ((*p - *xa).dot(e) / e.length_squared()).clamp(0.0, 1.0);
-                let q = *xa + e * t;
-                let (ba, bb) = (budget[&key(*xa)], budget[&key(*xb)]);
-                let step = [(q.x - p.x).abs(), (q.y - p.y).abs() / 2.0];
-                if (q - *p).length() > 1e-9 {
+                if (*xa + e * t - *p).length() > 1e-9 {
                     off_edge_steps += 1;
                 }
-                let b = [0, 1].map(|k| (1.0 - t) * ba[k] + t * bb[k] + step[k]);
-                budget.insert(key(*p), b);
+                budget.insert(key(*p), [0, 1].map(|k| b[k] + step[k]));
             }
             (a, v) => panic!(
                 "step {steps}: {} vertices appeared and {} vanished; expected one collapse",
@@ -387,39 +401,48 @@ fn linear_uv_error_is_within_the_off_edge_budget_on_a_curved_mesh() {
 /// delta is only as good as its interpolation along the collapsed edges; see the morph test.
 const MORPH_TRANSFER: f64 = 0.1;
 
-/// Distance from `p` to triangle `abc` (closest point by Voronoi regions, Ericson 5.1.5).
+/// Distance from `p` to triangle `abc`.
 fn point_triangle_distance(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
+    let w = closest_barycentric(p, a, b, c);
+    (p - (a * w[0] + b * w[1] + c * w[2])).length()
+}
+
+/// Barycentric coordinates of the point of triangle `abc` nearest to `p` (by Voronoi
+/// regions, Ericson 5.1.5).
+fn closest_barycentric(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> [f64; 3] {
     let (ab, ac, ap) = (b - a, c - a, p - a);
     let (d1, d2) = (ab.dot(ap), ac.dot(ap));
     if d1 <= 0.0 && d2 <= 0.0 {
-        return ap.length();
+        return [1.0, 0.0, 0.0];
     }
     let bp = p - b;
     let (d3, d4) = (ab.dot(bp), ac.dot(bp));
     if d3 >= 0.0 && d4 <= d3 {
-        return bp.length();
+        return [0.0, 1.0, 0.0];
     }
     let vc = d1 * d4 - d3 * d2;
     if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        return (p - (a + ab * (d1 / (d1 - d3)))).length();
+        let v = d1 / (d1 - d3);
+        return [1.0 - v, v, 0.0];
     }
     let cp = p - c;
     let (d5, d6) = (ab.dot(cp), ac.dot(cp));
     if d6 >= 0.0 && d5 <= d6 {
-        return cp.length();
+        return [0.0, 0.0, 1.0];
     }
     let vb = d5 * d2 - d1 * d6;
     if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        return (p - (a + ac * (d2 / (d2 - d6)))).length();
+        let w = d2 / (d2 - d6);
+        return [1.0 - w, 0.0, w];
     }
     let va = d3 * d6 - d5 * d4;
     if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
         let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-        return (p - (b + (c - b) * w)).length();
+        return [0.0, 1.0 - w, w];
     }
     let denom = 1.0 / (va + vb + vc);
     let (v, w) = (vb * denom, vc * denom);
-    (p - (a + ab * v + ac * w)).length()
+    [1.0 - v - w, v, w]
 }
 
 /// Largest distance from any of `points` to the triangle soup (`corners`, `triangles`).
