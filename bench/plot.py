@@ -31,6 +31,8 @@ STYLE = {
     "static": dict(color="#8c564b", marker="^", lw=1.6, ls="--"),
     "meshoptimizer": dict(color="#1f77b4", marker="D", lw=1.6, ls=":"),
     "meshoptimizer-regularize": dict(color="#9467bd", marker="d", lw=1.6, ls=":"),
+    "meshoptimizer-rs-character": dict(color="#e377c2", marker="X", lw=1.6, ls=":"),
+    "meshoptimizer-rs-best-of": dict(color="#bcbd22", marker="x", lw=1.6, ls=":"),
     "gltfpack": dict(color="#17becf", marker="v", lw=1.6, ls="-."),
     "blender": dict(color="#2ca02c", marker="P", lw=1.6, ls=(0, (5, 2, 1, 2))),
 }
@@ -113,10 +115,15 @@ def main():
     for j in range(n, rows * cols):
         axes[j // cols][j % cols].axis("off")
     handles, labels = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=9)
-    fig.supxlabel("triangles in the LOD (log)", y=0.06, fontsize=10)
+    # As many legend columns as the width takes (about 2.3 inches a label), and room below
+    # the panels for its rows and the axis label, in inches: the figure's height varies.
+    fig_w, fig_h = fig.get_size_inches()
+    ncol = max(1, min(len(labels), int(fig_w // 2.3)))
+    legend_h = 0.2 * math.ceil(len(labels) / ncol) + 0.12
+    fig.legend(handles, labels, loc="lower center", ncol=ncol, fontsize=9)
+    fig.supxlabel("triangles in the LOD (log)", y=legend_h / fig_h, fontsize=10)
     fig.supylabel("held-out mean RMS, % of diagonal (log)", fontsize=10)
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    fig.tight_layout(rect=(0, legend_h / fig_h, 1, 1))
     fig.savefig(os.path.join(img, "error_all.png"), dpi=100)
     plt.close(fig)
 
@@ -212,7 +219,7 @@ def main():
     b.text(0.01, 0.98, "no bar: no peer could be brought to articulated's triangle count",
            transform=b.transAxes, fontsize=7.5, color="0.35", va="top")
     b.set_title("(b) how many times more accurate articulated is than the best rest-pose tool\n"
-                "(meshoptimizer, +Regularize, gltfpack, Blender at its triangle count; > 1: articulated wins)",
+                "(meshoptimizer(-rs) variants, gltfpack, Blender at its triangle count; > 1: articulated wins)",
                 fontsize=10)
     b.grid(True, axis="y", which="both", alpha=0.25)
     b.legend(fontsize=8)

@@ -10,8 +10,16 @@ import sys
 
 LABEL = {"articulated": "skinlod articulated", "mohr": "skinlod mohr", "static": "skinlod static",
          "meshoptimizer": "meshoptimizer", "meshoptimizer-regularize": "meshoptimizer +Regularize",
+         "meshoptimizer-rs-character": "meshoptimizer-rs character",
+         "meshoptimizer-rs-best-of": "meshoptimizer-rs best_of",
          "gltfpack": "gltfpack", "blender": "Blender Decimate"}
-PEER_METHODS = ["meshoptimizer", "meshoptimizer-regularize", "gltfpack", "blender"]
+# The peers as the running text names them.
+SHORT_LABEL = {"meshoptimizer": "meshoptimizer", "meshoptimizer-regularize": "+Regularize",
+               "meshoptimizer-rs-character": "meshoptimizer-rs character",
+               "meshoptimizer-rs-best-of": "meshoptimizer-rs best_of", "gltfpack": "gltfpack",
+               "blender": "Blender"}
+PEER_METHODS = ["meshoptimizer", "meshoptimizer-regularize", "meshoptimizer-rs-character",
+                "meshoptimizer-rs-best-of", "gltfpack", "blender"]
 # Time summaries leave out models this small: meshoptimizer takes microseconds there.
 TIME_MIN_TRIANGLES = 1000
 
@@ -88,6 +96,11 @@ def time_of(row, method):
     elif method == "blender":
         s = make.get("decimate_seconds")
         what = "Decimate modifier add + apply (no import/export)"
+    elif method.startswith("meshoptimizer-rs"):
+        # A peer-time that predates these rows, or where the crate failed: peer-meshopt's own
+        # timing of the same call (one run, not the fastest of several).
+        s = make.get("seconds")
+        what = "the crate's call alone, one peer-meshopt run"
     else:
         s, what = None, ""
     if s is None:
@@ -305,8 +318,9 @@ def summary(record):
     lines.append("")
     # per model: articulated / best other, at articulated's count
     lines.append("Per model and ratio: articulated's error, and articulated's error divided by that "
-                 "of skinlod static and of the best peer (meshoptimizer, +Regularize, gltfpack, "
-                 "Blender), each at articulated's triangle count; peers that could not be brought "
+                 "of skinlod static and of the best peer ("
+                 + ", ".join(SHORT_LABEL[k] for k in PEER_METHODS if k in methods)
+                 + "), each at articulated's triangle count; peers that could not be brought "
                  "to it are listed with the count they stopped at. Below 1: articulated is more "
                  "accurate.\n")
     lines.append("| model | ratio | articulated tris | RMS % | / static | / best peer | "
@@ -365,7 +379,8 @@ def texture_summary(record):
     """Per textured model and ratio: the share of the original's surface whose texture
     coordinate moved by more than the threshold (rest pose), for articulated and each peer
     at articulated's triangle count."""
-    methods = ["articulated", "static"] + PEER_METHODS
+    # Only the methods the run had: an older results.json has no meshoptimizer-rs columns.
+    methods = [k for k in ["articulated", "static"] + PEER_METHODS if k in record["methods"]]
     lines = ["Texture fidelity (`skinlod compare`'s `texture`, rest pose): the share of the "
              "original's surface whose texture coordinate moved by more than 0.05 UV units at "
              "the corresponding point of the LOD (closest point on the same material; each "
@@ -411,7 +426,10 @@ def render(record, out_dir):
     L.append(f"- Machine: `nproc` = {mach['nproc']}, {mach['cpu']}, {mach['memory']}, {mach['os']}.")
     L.append(f"- skinlod: {v.get('skinlod')} at git {v.get('git')}, {v.get('rustc')}.")
     L.append(f"- meshoptimizer {v.get('meshoptimizer')} (Rust crate meshopt {v.get('meshopt_crate')}), "
-             f"through `skinlod peer-meshopt`.")
+             f"through `skinlod peer-meshopt`"
+             + (f"; meshoptimizer-rs {v['meshoptimizer_rs_crate']} (a Rust port of meshoptimizer "
+                "1.3) through `skinlod peer-meshopt --character`." if v.get("meshoptimizer_rs_crate")
+                else "."))
     L.append(f"- gltfpack: {v.get('gltfpack') or 'not available'}, node {v.get('node')}; "
              f"Blender: {v.get('blender') or 'not available'}; python {v.get('python')}; "
              f"plots: {(record.get('plots') or {}).get('matplotlib') or 'not drawn'}.")
@@ -431,6 +449,18 @@ def render(record, out_dir):
     L.append("| meshoptimizer +Regularize | the same with `meshopt_SimplifyRegularize`, the option "
              "gltfpack adds for skinned (and morphed) meshes: more even triangles, which deform "
              "better |")
+    if "meshoptimizer-rs-character" in methods:
+        L.append("| meshoptimizer-rs character | `skinlod peer-meshopt IN -o OUT --ratio R --character`: "
+                 "the crate's `build_character_lod_chain` on the same wedge-level buffer: bone "
+                 "weights as attribute channels (one per bone, importance 1) of meshoptimizer's "
+                 "attribute-aware simplifier (`simplify_with_attributes`), so collapses that change "
+                 "a vertex's weights cost more; rest pose only, no example poses; target = ratio x "
+                 "triangles, no error limit; index-only (old weights and attributes kept) |")
+    if "meshoptimizer-rs-best-of" in methods:
+        L.append("| meshoptimizer-rs best_of | the same with `--best-of` (`CharacterOptions::best_of`): "
+                 "per level the crate also builds the plain candidate (no attributes) and keeps the "
+                 "one with the lower worst sampled two-sided deviation from the source, sampled in "
+                 "the bind pose only (no other poses are given to it) |")
     L.append("| gltfpack | `bench/peers/gltfpack.sh IN OUT R`: `-si R -noq -kn -km -ke -kv -af 0 -ac`, "
              "with the `-se` error limit searched (see caveats) |")
     L.append("| Blender Decimate | `bench/peers/blender_decimate.py IN OUT R`: import, Decimate "
@@ -449,7 +479,12 @@ def render(record, out_dir):
     L.append("**Time** columns: skinlod's three methods and meshoptimizer are timed in one process "
              "by `skinlod peer-time` (simplification only: no loading, pose sampling, measuring or "
              "saving; meshoptimizer fastest of 5 runs, single-threaded; skinlod on "
-             "all cores), so their ratio is a like-for-like cost. gltfpack's time is one CLI run "
+             "all cores), so their ratio is a like-for-like cost. "
+             + ("meshoptimizer-rs is timed there too (fastest of 5, single-threaded), its call "
+                "including the quality sampling the crate always does (best_of scores its two "
+                "candidates with it). " if any(k.startswith("meshoptimizer-rs") for k in methods)
+                else "")
+             + "gltfpack's time is one CLI run "
              "(including ~0.1 s of node start-up and file I/O; the `-se` search runs are not "
              "counted), Blender's is the Decimate modifier alone (import and export not counted: "
              "export alone takes up to seconds on long clips); both are divided by the same "
@@ -521,7 +556,8 @@ def render(record, out_dir):
         for row in m["rows"]:
             L.append(model_table(m, row, methods))
     # caveats
-    L.append(CAVEATS)
+    rs = any(k.startswith("meshoptimizer-rs") for k in methods)
+    L.append(CAVEATS.replace("@MESHOPTIMIZER_RS@\n\n", MESHOPTIMIZER_RS_CAVEAT + "\n" if rs else ""))
     L.append(floors(record))
     return "\n".join(L) + "\n"
 
@@ -589,6 +625,16 @@ def floors(record):
             + "\n".join(rows) + "\n")
 
 
+# Said only when the run had meshoptimizer-rs (an older results.json does not).
+MESHOPTIMIZER_RS_CAVEAT = """**meshoptimizer-rs's character mode** is meshoptimizer 1.3's attribute-aware simplifier (a newer
+release than the meshopt crate's) with the skin weights as its attributes: one channel per bone,
+so a collapse that moves a vertex's weights costs more. It never sees a pose; it is still
+index-only (the LOD's vertices keep their original weights), and rigid meshes (one bone) are
+simplified plainly. best_of guards the metric with a measurement, but one made in the bind pose
+only, where the plain candidate is at home: it guarantees a bind-pose deviation no worse than
+the plain candidate's, not a lower error in motion.
+"""
+
 CAVEATS = """## Caveats
 
 **gltfpack stops at its error limit, not at the ratio.** With its default `-se 0.01` it leaves
@@ -620,6 +666,8 @@ it keeps triangles evenly sized, and evenly sized triangles deform much better (
 rows: the rest-pose error is similar, the held-out error is not). Vertices on attribute seams
 and borders are locked, so on meshes cut into many pieces (RobotExpressive's small rigid parts,
 KayKit's 8 body parts) it stops above the target (see the table below).
+
+@MESHOPTIMIZER_RS@
 
 **skinlod's own floors.** skinlod never merges triangle groups (glTF primitives / materials) and
 moves seam and border vertices only along their seam or border, and refuses collapses that flip

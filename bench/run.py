@@ -11,9 +11,11 @@ Steps:
            recorded (the peer or the plots are then reported as not available), not fatal,
            except the skinlod build itself.
   phase 1  (sequential, nothing else running: these runs are timed)
-           per model and ratio: skinlod peer-time (the engine's three methods and
-           meshoptimizer, simplification only, one process), skinlod peer-meshopt (the
-           meshoptimizer LOD), bench/peers/gltfpack.sh, bench/peers/blender_decimate.py.
+           per model and ratio: skinlod peer-time (the engine's three methods,
+           meshoptimizer and meshoptimizer-rs's character mode, simplification only, one
+           process), skinlod peer-meshopt (the meshoptimizer LODs: plain, +Regularize,
+           meshoptimizer-rs --character and --character --best-of), bench/peers/gltfpack.sh,
+           bench/peers/blender_decimate.py.
   phase 2  (--jobs at a time, default 2; not timed)
            per model, ratio and engine method: skinlod simplify --json; then
            skinlod compare ORIG LOD --json for every LOD made (peers included).
@@ -46,9 +48,18 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BENCH = os.path.join(ROOT, "bench")
 PEERS = os.path.join(BENCH, "peers")
-BIN = os.path.join(ROOT, "target", "release", "skinlod")
+# Where `cargo build` (run from ROOT) puts the binary: CARGO_TARGET_DIR when set, as cargo does.
+BIN = os.path.join(ROOT, os.environ.get("CARGO_TARGET_DIR") or "target", "release", "skinlod")
 ENGINE = ["articulated", "mohr", "static"]
-METHODS = ENGINE + ["meshoptimizer", "meshoptimizer-regularize", "gltfpack", "blender"]
+# `skinlod peer-meshopt`'s variants, by method: the flags that select each.
+MESHOPT_FLAGS = {
+    "meshoptimizer": [],
+    "meshoptimizer-regularize": ["--regularize"],
+    "meshoptimizer-rs-character": ["--character"],
+    "meshoptimizer-rs-best-of": ["--character", "--best-of"],
+}
+PEER_METHODS = list(MESHOPT_FLAGS) + ["gltfpack", "blender"]
+METHODS = ENGINE + PEER_METHODS
 PEER_TIMEOUT = 1800
 FULL_RATIOS = [0.5, 0.25, 0.1, 0.05]
 QUICK_RATIOS = [0.5, 0.1]
@@ -286,20 +297,22 @@ def make_engine(work, model, ratio, method):
                   for p in d["parts"]]}}
 
 
-def make_meshopt(work, model, ratio, regularize=False):
-    name = "meshoptimizer-regularize" if regularize else "meshoptimizer"
+def make_meshopt(work, model, ratio, name="meshoptimizer"):
+    """The LOD of `skinlod peer-meshopt` variant `name` (a key of MESHOPT_FLAGS)."""
     out = lod_path(work, model, ratio, name)
     os.makedirs(os.path.dirname(out), exist_ok=True)
     lf = log_path(work, model, ratio, name, "make")
     rc, so, err, secs = run([BIN, "peer-meshopt", model["file"], "-o", out, "--ratio", str(ratio),
-                             "-q", "--json"] + (["--regularize"] if regularize else []), lf)
+                             "-q", "--json"] + MESHOPT_FLAGS[name], lf)
     if rc != 0:
         return {"status": "failed", "reason": reason_of(rc, err, lf)}
     d = parse_json(so)
     return {"status": "ok", "lod": out, "log": rel(lf), "make": {
         "triangles_out": d["triangles_out"], "max_influences": d["max_influences"],
         "seconds": d["seconds"], "warnings": d["warnings"],
-        "parts": [{k: p[k] for k in ("mesh", "name", "kind", "triangles_in", "target", "triangles_out")}
+        "parts": [{**{k: p[k] for k in ("mesh", "name", "kind", "triangles_in", "target",
+                                        "triangles_out")},
+                   **({"best_of": p["best_of"]} if p.get("best_of") else {})}
                   for p in d["parts"]]}}
 
 
@@ -396,8 +409,8 @@ def make_at(work, model, ratio, method, knob, unavailable, bpy_py):
         return {"status": "ok", "lod": out, "asked": int(knob),
                 "make": {"triangles_out": d["triangles_out"]}}, d["triangles_out"]
     work_tag = os.path.join(work, "equal")
-    if method.startswith("meshoptimizer"):
-        rec = make_meshopt(work_tag, model, knob, regularize=method.endswith("regularize"))
+    if method in MESHOPT_FLAGS:
+        rec = make_meshopt(work_tag, model, knob, method)
     elif method == "gltfpack":
         rec = make_gltfpack(work_tag, model, knob, unavailable.get("gltfpack"))
     else:
@@ -462,6 +475,8 @@ def versions(results):
     lock = open(os.path.join(ROOT, "Cargo.lock")).read()
     m = re.search(r'name = "meshopt"\nversion = "([^"]+)"', lock)
     v["meshopt_crate"] = m.group(1) if m else None
+    m_rs = re.search(r'name = "meshoptimizer-rs"\nversion = "([^"]+)"', lock)
+    v["meshoptimizer_rs_crate"] = m_rs.group(1) if m_rs else None
     v["meshoptimizer"] = None
     if m:
         home = os.environ.get("CARGO_HOME", os.path.expanduser("~/.cargo"))
@@ -572,11 +587,11 @@ def main():
             r = row["ratio"]
             log(f"phase 1 (timed): {m['name']} ratio {r}")
             row["timing"] = time_engine(work, m, r, args.repeat)
-            row["methods"]["meshoptimizer"] = make_meshopt(work, m, r)
-            row["methods"]["meshoptimizer-regularize"] = make_meshopt(work, m, r, regularize=True)
+            for k in MESHOPT_FLAGS:
+                row["methods"][k] = make_meshopt(work, m, r, k)
             row["methods"]["gltfpack"] = make_gltfpack(work, m, r, unavailable["gltfpack"])
             row["methods"]["blender"] = make_blender(work, m, r, unavailable["blender"], bpy_py)
-            for k in ("meshoptimizer", "meshoptimizer-regularize", "gltfpack", "blender"):
+            for k in PEER_METHODS:
                 st = row["methods"][k]
                 if st["status"] == "failed":
                     log(f"  {k} failed: {st['reason']}")

@@ -17,7 +17,8 @@
 #      bench/.peers/venv-plot (pinned by bench/requirements-plot.txt). A peer that cannot be
 #      installed or run is reported as such in docs/results.md; the run goes on;
 #   3. per model and ratio: LODs with skinlod (articulated, mohr, static), meshoptimizer
-#      (skinlod peer-meshopt), gltfpack and Blender Decimate; times (skinlod peer-time for
+#      and meshoptimizer-rs's character mode (skinlod peer-meshopt), gltfpack and Blender
+#      Decimate; times (skinlod peer-time for
 #      the engine and meshoptimizer in one process); every LOD measured with skinlod compare;
 #   4. writes docs/results.json (raw), docs/results.md (tables, notes) and the plots.
 # Work files (LODs, logs) go to bench/.peers/run/ (git-ignored).

@@ -51,8 +51,9 @@ enum Command {
     /// held-out error and time of each, as DIR/paper.json (bench/paper.sh makes docs/paper.md).
     Paper(paper::PaperArgs),
     /// Peer baseline for `bench/run.sh`: meshoptimizer's `meshopt_simplify` on every mesh of a
-    /// glTF/GLB (rest pose, wedge-level indices so seams are detected, no error limit),
-    /// weights and attributes carried unchanged; `seconds` times the simplification only.
+    /// glTF/GLB (rest pose, wedge-level indices so seams are detected, no error limit), or
+    /// with `--character` meshoptimizer-rs's character mode (bone weights as attribute
+    /// channels), weights and attributes carried unchanged; `seconds` times the peer's call.
     #[command(name = "peer-meshopt", hide = true)]
     PeerMeshopt(peers::MeshoptArgs),
     /// Timing for `bench/run.sh`: the engine's methods and meshoptimizer on every mesh of a
