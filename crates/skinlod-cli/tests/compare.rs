@@ -1165,7 +1165,7 @@ fn edit_glb(path: &Path, out: &Path, edit: impl FnOnce(&mut Value)) {
     let mut doc: Value = serde_json::from_slice(&bytes[20..20 + json_len]).unwrap();
     edit(&mut doc);
     let mut json = serde_json::to_vec(&doc).unwrap();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let rest = &bytes[20 + json_len..];

@@ -222,7 +222,7 @@ fn with_integer_weights(src: &Path, dir: &Scratch, ct: u64) -> PathBuf {
                 }
             }
         }
-        while glb.bin.len() % 4 != 0 {
+        while !glb.bin.len().is_multiple_of(4) {
             glb.bin.push(0);
         }
         let views = glb.json["bufferViews"].as_array_mut().unwrap();
@@ -239,7 +239,7 @@ fn with_integer_weights(src: &Path, dir: &Scratch, ct: u64) -> PathBuf {
             o.remove("max");
         }
     }
-    while glb.bin.len() % 4 != 0 {
+    while !glb.bin.len().is_multiple_of(4) {
         glb.bin.push(0);
     }
     glb.json["buffers"][0]["byteLength"] = json!(glb.bin.len());

@@ -1165,7 +1165,7 @@ fn triangle_corners(
 ) -> Vec<u32> {
     match mode {
         Mode::Triangles => {
-            if indices.len() % 3 != 0 {
+            if !indices.len().is_multiple_of(3) {
                 warnings.push(format!(
                     "{ctx}: {} indices is not a multiple of 3; the last {} are ignored",
                     indices.len(),

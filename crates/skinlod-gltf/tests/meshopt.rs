@@ -64,7 +64,7 @@ fn compress_view(
     let off = v["byteOffset"].as_u64().unwrap_or(0) as usize;
     let len = v["byteLength"].as_u64().unwrap() as usize;
     bin[off..off + len].fill(0xEE);
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let mut e = json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": encoded.len()});
@@ -228,9 +228,9 @@ fn compressed_animation_and_skin_data_decode_too() {
             INDEX_VIEW => continue,
             // JOINTS_0 as 4 bytes, everything else in 4-byte floats: a stride that divides
             // the view and is a multiple of 4 that the codec takes.
-            _ if bytes.len() % 64 == 0 => 64,
-            _ if bytes.len() % 16 == 0 => 16,
-            _ if bytes.len() % 12 == 0 => 12,
+            _ if bytes.len().is_multiple_of(64) => 64,
+            _ if bytes.len().is_multiple_of(16) => 16,
+            _ if bytes.len().is_multiple_of(12) => 12,
             _ => 4,
         };
         let enc = encode_attributes(&bytes, stride, 0);

@@ -134,7 +134,7 @@ pub struct Bin {
 impl Bin {
     /// Appends `bytes` as a new buffer view; returns the view index.
     pub fn view(&mut self, bytes: &[u8]) -> usize {
-        while self.data.len() % 4 != 0 {
+        while !self.data.len().is_multiple_of(4) {
             self.data.push(0);
         }
         self.views.push(json!({
@@ -259,11 +259,11 @@ pub fn two_joint_doc(bin: &mut Bin, name: &str, primitive: Value, anim: Option<A
 /// Bytes of a .glb holding `doc` and `bin`.
 pub fn glb_bytes(doc: &Value, bin: &[u8]) -> Vec<u8> {
     let mut json = serde_json::to_vec(doc).unwrap();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let mut bin = bin.to_vec();
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let total = 12 + 8 + json.len() + 8 + bin.len();
