@@ -219,6 +219,13 @@ impl Engine {
     /// wedges can follow, its cost plus the texture it slides, the cheapest kept (the first
     /// on a tie).
     fn evaluate_priced(&self, x: u32, y: u32, scratch: &mut SolveScratch) -> Option<Collapse> {
+        let interior = |v: u32| self.kinds[v as usize] == VertexKind::Interior;
+        if interior(x) && interior(y) {
+            // One wedge each, so the map is total and nothing moves: no price, and the
+            // edges of most of a surface skip the wedge bookkeeping.
+            let (a, b, placement) = kinds::collapse_direction(&self.kinds, &self.conn, x, y)?;
+            return Some(self.solve_direction(a, b, placement, scratch));
+        }
         let mut best: Option<Collapse> = None;
         for (a, b, placement) in kinds::priced_directions(&self.kinds, &self.conn, x, y)
             .into_iter()
