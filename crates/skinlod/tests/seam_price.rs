@@ -224,11 +224,12 @@ fn priced_seams_have_no_junction_floor() {
     }
 }
 
-/// On a flat grid every collapse is free geometrically, so only the seam price can stop the
-/// texture from sliding: under a tiny error bound the islands simplify inside and along their
-/// seams (where texture coordinates are interpolated exactly) and no wedge slides; without
-/// the bound, removing junctions does slide some. With the price at zero the bounded run
-/// would slide as much as the unbounded one.
+/// On a flat grid, without the constraint planes of borders and seams (`border_weight` 0,
+/// which alone would hold the junctions), every collapse is free geometrically, so only the
+/// seam price can stop the texture from sliding: under a tiny error bound the islands
+/// simplify inside and along their seams (where texture coordinates are interpolated exactly)
+/// and no wedge slides; without the bound, removing junctions does slide some. With the price
+/// at zero the bounded run slides too.
 #[test]
 fn the_price_is_what_keeps_the_texture_in_place() {
     let mesh = island_grid(16, 4, 0.0, 1);
@@ -238,6 +239,7 @@ fn the_price_is_what_keeps_the_texture_in_place() {
         Target::Triangles(0),
         &SimplifyOptions {
             max_error: Some(1e-9),
+            border_weight: 0.0,
             ..options(Seams::Price)
         },
     )

@@ -3,7 +3,7 @@
 //! until the [`Budget`] says the level is done.
 
 use super::budget::{Budget, Goal};
-use super::connectivity::Connectivity;
+use super::connectivity::{Connectivity, WedgeMap};
 use super::kinds::{self, VertexKind};
 use super::quadrics::{vertex_quadrics, QuadricWeights};
 use super::queue::Queue;
@@ -232,11 +232,11 @@ impl Engine {
             .flatten()
         {
             let shared = self.conn.edge_triangles(a, b);
-            let Some((_, moved)) = self.conn.partial_wedge_map(a, b, &shared) else {
+            let Some((map, moved)) = self.conn.partial_wedge_map(a, b, &shared) else {
                 continue;
             };
             let mut c = self.solve_direction(a, b, placement, scratch);
-            c.candidate.cost += self.seam_price(a, &moved, &shared, c.candidate.position);
+            c.candidate.cost += self.seam_price(&c, &map, &moved, &shared);
             if best
                 .as_ref()
                 .is_none_or(|o| c.candidate.cost < o.candidate.cost)
@@ -247,30 +247,49 @@ impl Engine {
         best
     }
 
-    /// What moving the wedges `moved` of `a` whole to `p` costs, in the units of the quadric
-    /// error: each keeps its attributes while its corner goes from `a` to `p`, so the texture
-    /// over its triangles slides by `|p - a|` at that corner and by its barycentric share of
-    /// it inside, a mean square of `|p - a|^2 / 6` over each triangle. Weighted by rest-pose
-    /// area and counted once per fit pose, as the face quadrics are, a slide costs what moving
-    /// the surface that far would.
-    fn seam_price(&self, a: u32, moved: &[u32], shared: &[u32], p: DVec3) -> f64 {
-        if moved.is_empty() {
-            return 0.0;
-        }
-        let d2 = (p - self.positions[a as usize]).length_squared();
-        let mut area = 0.0;
-        for &t in &self.conn.vertex_tris[a as usize] {
-            let w = self.conn.triangles[t as usize];
-            if shared.contains(&t) || !w.iter().any(|x| moved.contains(x)) {
-                continue;
+    /// What the collapse of `a` into `b` at `p` costs in texture, in the units of the quadric
+    /// error. A wedge that keeps its attributes while its corner moves slides the texture over
+    /// its triangles by the corner's displacement at that corner and by its barycentric share
+    /// of it inside, a mean square of `d^2 / 6` over each triangle: the wedges `moved` of `a`
+    /// (moved whole, `d = |p - a|`) and the wedges of `b` that no wedge of `a` maps onto
+    /// (`map`), which stay as they are while `b` goes to `p` (`d = |p - b|`). Weighted by
+    /// rest-pose area and counted once per fit pose, as the face quadrics are, a slide costs
+    /// what moving the surface that far would. (The mapped wedges are interpolated where the
+    /// vertex lands, so they do not slide.)
+    fn seam_price(&self, c: &Collapse, map: &WedgeMap, moved: &[u32], shared: &[u32]) -> f64 {
+        let p = c.candidate.position;
+        let slid_area = |v: u32, slides: &dyn Fn(u32) -> bool| -> f64 {
+            let mut area = 0.0;
+            for &t in &self.conn.vertex_tris[v as usize] {
+                if shared.contains(&t) {
+                    continue;
+                }
+                let w = self.conn.triangles[t as usize];
+                let Some(&wv) = w.iter().find(|&&x| self.conn.vertex_of(x) == v) else {
+                    continue;
+                };
+                if !slides(wv) {
+                    continue;
+                }
+                let [p0, p1, p2] = self
+                    .conn
+                    .tri_vertices(t)
+                    .map(|u| self.positions[u as usize]);
+                area += 0.5 * (p1 - p0).cross(p2 - p0).length();
             }
-            let [p0, p1, p2] = self
-                .conn
-                .tri_vertices(t)
-                .map(|v| self.positions[v as usize]);
-            area += 0.5 * (p1 - p0).cross(p2 - p0).length();
+            area
+        };
+        let (a, b) = (c.remove, c.keep);
+        let mut price = 0.0;
+        if !moved.is_empty() {
+            let d2 = (p - self.positions[a as usize]).length_squared();
+            price += d2 * slid_area(a, &|w| moved.contains(&w));
         }
-        self.stride as f64 * area * d2 / 6.0
+        let d2 = (p - self.positions[b as usize]).length_squared();
+        if d2 > 0.0 {
+            price += d2 * slid_area(b, &|w| !map.iter().any(|m| m.1 == w));
+        }
+        self.stride as f64 * price / 6.0
     }
 
     /// The merged vertex of the collapse that removes `a` into `b` with `placement`.
