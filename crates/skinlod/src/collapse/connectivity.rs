@@ -75,29 +75,9 @@ impl Connectivity {
     /// Maps each wedge of `a` to the wedge of `b` it becomes, through `shared`, the triangles
     /// that share the edge. `None` when that map is not a total function (the collapse would
     /// cross a seam), or when the edge has no triangle.
-    pub(super) fn wedge_map(&self, a: u32, b: u32, shared: &[u32]) -> Option<Vec<(u32, u32)>> {
-        if shared.is_empty() {
-            return None;
-        }
-        let mut map: Vec<(u32, u32)> = Vec::with_capacity(2);
-        for &t in shared {
-            let w = self.triangles[t as usize];
-            let wa = w.iter().copied().find(|&x| self.vertex_of(x) == a)?;
-            let wb = w.iter().copied().find(|&x| self.vertex_of(x) == b)?;
-            match map.iter().find(|m| m.0 == wa) {
-                Some(m) if m.1 != wb => return None,
-                Some(_) => {}
-                None => map.push((wa, wb)),
-            }
-        }
-        for &t in &self.vertex_tris[a as usize] {
-            let w = self.triangles[t as usize];
-            let wa = w.iter().copied().find(|&x| self.vertex_of(x) == a)?;
-            if !map.iter().any(|m| m.0 == wa) {
-                return None;
-            }
-        }
-        Some(map)
+    pub(super) fn wedge_map(&self, a: u32, b: u32, shared: &[u32]) -> Option<WedgeMap> {
+        let (map, moved) = self.partial_wedge_map(a, b, shared)?;
+        moved.is_empty().then_some(map)
     }
 
     /// [`Connectivity::wedge_map`] for priced seams: the wedges of `a` the shared triangles

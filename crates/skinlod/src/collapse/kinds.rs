@@ -18,8 +18,9 @@
 //!
 //! Wedges are mapped through the triangles that share the edge: each wedge of the removed
 //! vertex must map to exactly one wedge of the kept vertex
-//! ([`Connectivity::wedge_map`]). That rule alone forbids collapsing across a seam and locks
-//! seam junctions, so no triangle ever straddles a seam.
+//! ([`Connectivity::wedge_map`]). With kept seams that rule alone forbids collapsing across a
+//! seam and locks seam junctions; with priced seams the other wedges move whole
+//! ([`Connectivity::partial_wedge_map`]). Either way no triangle ever straddles a seam.
 
 use super::connectivity::Connectivity;
 use crate::solve::Placement;
