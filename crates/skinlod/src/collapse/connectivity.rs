@@ -1,8 +1,15 @@
 //! The welded mesh the collapses edit: wedge triangles, the vertex of each wedge, which
 //! triangles are still alive and the live triangles around every vertex.
 
+use smallvec::SmallVec;
+
+/// A short list that stays on the stack: the triangles of an edge, the neighbours of a
+/// vertex. Collapses ask for these several times each, and allocating them was a tenth of
+/// a simplification.
+pub(super) type Small<T> = SmallVec<[T; 16]>;
+
 /// Pairs `(wedge of the removed vertex, wedge of the kept vertex it becomes)`.
-pub(super) type WedgeMap = Vec<(u32, u32)>;
+pub(super) type WedgeMap = SmallVec<[(u32, u32); 4]>;
 
 /// Triangles of wedges over welded vertices, kept up to date as edges collapse.
 pub(super) struct Connectivity {
@@ -33,7 +40,7 @@ impl Connectivity {
     }
 
     /// Live triangles containing both `a` and `b`.
-    pub(super) fn edge_triangles(&self, a: u32, b: u32) -> Vec<u32> {
+    pub(super) fn edge_triangles(&self, a: u32, b: u32) -> Small<u32> {
         self.vertex_tris[a as usize]
             .iter()
             .copied()
@@ -42,8 +49,8 @@ impl Connectivity {
     }
 
     /// The vertices that share a live triangle with `v`, sorted, each once.
-    pub(super) fn neighbours(&self, v: u32) -> Vec<u32> {
-        let mut out: Vec<u32> = Vec::with_capacity(16);
+    pub(super) fn neighbours(&self, v: u32) -> Small<u32> {
+        let mut out: Small<u32> = Small::new();
         for &t in &self.vertex_tris[v as usize] {
             for o in self.tri_vertices(t) {
                 if o != v {
@@ -89,11 +96,11 @@ impl Connectivity {
         a: u32,
         b: u32,
         shared: &[u32],
-    ) -> Option<(WedgeMap, Vec<u32>)> {
+    ) -> Option<(WedgeMap, SmallVec<[u32; 4]>)> {
         if shared.is_empty() {
             return None;
         }
-        let mut map: Vec<(u32, u32)> = Vec::with_capacity(2);
+        let mut map = WedgeMap::new();
         for &t in shared {
             let w = self.triangles[t as usize];
             let wa = w.iter().copied().find(|&x| self.vertex_of(x) == a)?;
@@ -104,7 +111,7 @@ impl Connectivity {
                 None => map.push((wa, wb)),
             }
         }
-        let mut moved: Vec<u32> = Vec::new();
+        let mut moved: SmallVec<[u32; 4]> = SmallVec::new();
         for &t in &self.vertex_tris[a as usize] {
             let w = self.triangles[t as usize];
             let wa = w.iter().copied().find(|&x| self.vertex_of(x) == a)?;

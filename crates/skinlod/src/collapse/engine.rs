@@ -16,36 +16,72 @@ use crate::solve::{
 use crate::{Influences, Pose, SkinnedMesh};
 use glam::DVec3;
 use rayon::prelude::*;
-use std::cmp::Ordering;
+
+/// The fewest alternating evaluations ([`Engine::alternates`]) around a collapse that are
+/// shared between threads; below it, waking a thread costs more than it saves.
+const PARALLEL_REQUEUE: usize = 4;
 
 /// A heap entry: an edge and the cost it had when its endpoints had these versions.
-#[derive(Clone, Copy, Debug, PartialEq)]
+///
+/// Ordered cheapest first, ties broken by the vertex indices, then the versions, so that the
+/// order is total and the output fully deterministic. The fields are packed so that this
+/// order is that of three integers (the queue compares entries some forty times per
+/// collapse): `cost` as the bits [`f64::total_cmp`] orders by, then `(a, b)`, then
+/// `(va, vb)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 struct Entry {
-    cost: f64,
-    a: u32,
-    b: u32,
-    va: u32,
-    vb: u32,
+    cost_key: u64,
+    edge: u64,
+    versions: u64,
 }
 
-impl Eq for Entry {}
+impl Entry {
+    fn new(cost: f64, a: u32, b: u32, va: u32, vb: u32) -> Entry {
+        Entry {
+            cost_key: total_order_key(cost),
+            edge: (u64::from(a) << 32) | u64::from(b),
+            versions: (u64::from(va) << 32) | u64::from(vb),
+        }
+    }
 
-impl Ord for Entry {
-    fn cmp(&self, o: &Self) -> Ordering {
-        // Cheapest first. Ties are broken by the vertex indices (then the versions, so that
-        // the order is total) so the order, hence the output, is fully deterministic.
-        self.cost
-            .total_cmp(&o.cost)
-            .then_with(|| self.a.cmp(&o.a))
-            .then_with(|| self.b.cmp(&o.b))
-            .then_with(|| self.va.cmp(&o.va))
-            .then_with(|| self.vb.cmp(&o.vb))
+    fn cost(&self) -> f64 {
+        f64::from_bits(from_total_order_key(self.cost_key))
+    }
+
+    fn a(&self) -> u32 {
+        (self.edge >> 32) as u32
+    }
+
+    fn b(&self) -> u32 {
+        self.edge as u32
+    }
+
+    fn va(&self) -> u32 {
+        (self.versions >> 32) as u32
+    }
+
+    fn vb(&self) -> u32 {
+        self.versions as u32
     }
 }
 
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
+/// An unsigned integer that orders as [`f64::total_cmp`] orders `x` (negative values with
+/// their magnitude bits flipped, the sign bit flipped for all).
+fn total_order_key(x: f64) -> u64 {
+    let bits = x.to_bits();
+    if bits >> 63 == 1 {
+        !bits
+    } else {
+        bits | (1 << 63)
+    }
+}
+
+/// The inverse of [`total_order_key`].
+fn from_total_order_key(k: u64) -> u64 {
+    if k >> 63 == 1 {
+        k & !(1 << 63)
+    } else {
+        !k
     }
 }
 
@@ -337,13 +373,13 @@ impl Engine {
 
     /// The queue entry of collapse `c` at the current vertex versions.
     fn entry(&self, c: &Collapse) -> Entry {
-        Entry {
-            cost: c.candidate.cost,
-            a: c.remove,
-            b: c.keep,
-            va: self.version[c.remove as usize],
-            vb: self.version[c.keep as usize],
-        }
+        Entry::new(
+            c.candidate.cost,
+            c.remove,
+            c.keep,
+            self.version[c.remove as usize],
+            self.version[c.keep as usize],
+        )
     }
 
     /// Collapses until the mesh (or, for [`Goal::PerPart`], every part) is at its goal, the
@@ -396,18 +432,19 @@ impl Engine {
     /// Handles one popped entry: drops it when stale, requeues it when its cost or direction
     /// changed, and otherwise checks the bound, the budget and safety before collapsing.
     fn step(&mut self, e: Entry) -> Step {
-        let (ai, bi) = (e.a as usize, e.b as usize);
+        let (ea, eb) = (e.a(), e.b());
+        let (ai, bi) = (ea as usize, eb as usize);
         if !self.alive[ai]
             || !self.alive[bi]
-            || self.version[ai] != e.va
-            || self.version[bi] != e.vb
+            || self.version[ai] != e.va()
+            || self.version[bi] != e.vb()
         {
             return Step::Skipped;
         }
-        let Some(c) = self.evaluate(e.a, e.b) else {
+        let Some(c) = self.evaluate(ea, eb) else {
             return Step::Skipped;
         };
-        if (c.remove, c.keep) != (e.a, e.b) || c.candidate.cost > e.cost * (1.0 + 1e-9) + 1e-300 {
+        if (c.remove, c.keep) != (ea, eb) || c.candidate.cost > e.cost() * (1.0 + 1e-9) + 1e-300 {
             // The neighbourhood changed its kind since the entry was made: requeue.
             // (Always a new entry: the versions match, so the kind or the cost changed.)
             self.heap.push(self.entry(&c));
@@ -422,7 +459,7 @@ impl Engine {
             Seams::Keep => self
                 .conn
                 .wedge_map(c.remove, c.keep, &shared)
-                .map(|m| (m, Vec::new())),
+                .map(|m| (m, Default::default())),
             Seams::Price => self.conn.partial_wedge_map(c.remove, c.keep, &shared),
         };
         let Some((map, moved)) = maps else {
@@ -581,11 +618,14 @@ impl Engine {
         for &o in &nbrs {
             kinds::reclassify(&mut self.kinds, &self.conn, o);
         }
-        // The articulated evaluations are costly enough (several microseconds each, some ten
-        // per collapse) to share between threads (the baselines' are not: measured, mohr was
-        // slower in parallel); the entries are pushed in neighbour order, so the queue, hence
-        // the output, does not depend on the thread count.
-        if self.settings.method != crate::Method::Articulated || rayon::current_num_threads() == 1 {
+        // An articulated evaluation that alternates (several poses, two or more candidate
+        // bones) costs several microseconds, enough to share a collapse's ten or so between
+        // threads; the others cost less than waking a thread (measured: the baselines, and
+        // articulated on a rigidly skinned character, were slower in parallel). The entries
+        // are pushed in neighbour order either way, so the queue, hence the output, does not
+        // depend on the thread count.
+        let alternating = nbrs.iter().filter(|&&o| self.alternates(b, o)).count();
+        if alternating < PARALLEL_REQUEUE || rayon::current_num_threads() == 1 {
             for o in nbrs {
                 if let Some(c) = self.evaluate(b, o) {
                     let e = self.entry(&c);
@@ -606,6 +646,16 @@ impl Engine {
         for e in entries.into_iter().flatten() {
             self.heap.push(e);
         }
+    }
+
+    /// Whether the articulated solve of edge `{x, y}` alternates position and weights
+    /// (several fit poses and more than one candidate bone), the costly case.
+    fn alternates(&self, x: u32, y: u32) -> bool {
+        if self.settings.method != crate::Method::Articulated || self.stride < 2 {
+            return false;
+        }
+        let (wx, wy) = (&self.weights[x as usize].0, &self.weights[y as usize].0);
+        !(wx.len() == 1 && wy.len() == 1 && wx[0].0 == wy[0].0)
     }
 
     /// The current mesh, compacted.
@@ -646,5 +696,51 @@ fn welded_connectivity(mesh: &SkinnedMesh) -> Connectivity {
         tri_alive,
         wedge_vertex: mesh.wedge_vertex.clone(),
         vertex_tris,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// Entries order exactly as comparing (cost by `total_cmp`, a, b, va, vb) field by
+        /// field does, and give their fields back: packing them changes no queue order.
+        #[test]
+        fn packed_entries_order_as_their_fields(
+            x in (any::<f64>(), 0u32..4, 0u32..4, 0u32..3, 0u32..3),
+            y in (any::<f64>(), 0u32..4, 0u32..4, 0u32..3, 0u32..3),
+            same_cost in any::<bool>(),
+        ) {
+            let y = if same_cost { (x.0, y.1, y.2, y.3, y.4) } else { y };
+            let (ex, ey) = (Entry::new(x.0, x.1, x.2, x.3, x.4), Entry::new(y.0, y.1, y.2, y.3, y.4));
+            let fields = x.0.total_cmp(&y.0).then((x.1, x.2, x.3, x.4).cmp(&(y.1, y.2, y.3, y.4)));
+            prop_assert_eq!(ex.cmp(&ey), fields);
+            prop_assert_eq!(ex.cost().to_bits(), x.0.to_bits());
+            prop_assert_eq!((ex.a(), ex.b(), ex.va(), ex.vb()), (x.1, x.2, x.3, x.4));
+        }
+    }
+
+    #[test]
+    fn cost_keys_order_special_values() {
+        let order = [
+            f64::NEG_INFINITY,
+            -1.0,
+            -0.0,
+            0.0,
+            1e-300,
+            1.0,
+            f64::INFINITY,
+            f64::NAN,
+        ];
+        for w in order.windows(2) {
+            assert!(
+                total_order_key(w[0]) < total_order_key(w[1]),
+                "{} !< {}",
+                w[0],
+                w[1]
+            );
+        }
     }
 }

@@ -198,7 +198,7 @@ fn on_seam(conn: &Connectivity, v: u32) -> bool {
 /// Whether some edge `(v, o)` has a single triangle, i.e. `o` appears once around `v`.
 fn on_border(conn: &Connectivity, v: u32) -> bool {
     let tris = &conn.vertex_tris[v as usize];
-    let mut others: Vec<u32> = Vec::with_capacity(2 * tris.len());
+    let mut others: super::connectivity::Small<u32> = Default::default();
     for &t in tris {
         others.extend(conn.tri_vertices(t).into_iter().filter(|&o| o != v));
     }

@@ -2,6 +2,7 @@
 //! and no triangle group vanishes, the link condition holds, no face is duplicated, and no triangle flips or
 //! degenerates in the bind pose or any fit pose.
 
+use super::connectivity::Small;
 use super::engine::{Collapse, Engine};
 use glam::DVec3;
 
@@ -22,7 +23,7 @@ impl Engine {
     fn link_condition(&self, a: u32, b: u32, shared: &[u32]) -> bool {
         let na = self.conn.neighbours(a);
         let nb = self.conn.neighbours(b);
-        let mut opposite: Vec<u32> = shared
+        let mut opposite: Small<u32> = shared
             .iter()
             .flat_map(|&t| self.conn.tri_vertices(t))
             .filter(|&o| o != a && o != b)
@@ -36,7 +37,7 @@ impl Engine {
     /// Whether some surviving triangle of `a`, with `a` replaced by `b`, would have the same
     /// corners as a triangle of `b`.
     fn creates_duplicate_face(&self, a: u32, b: u32) -> bool {
-        let mut seen: Vec<[u32; 3]> = Vec::with_capacity(16);
+        let mut seen: Small<[u32; 3]> = Small::new();
         for &t in &self.conn.vertex_tris[a as usize] {
             let tv = self.conn.tri_vertices(t);
             if tv.contains(&b) {
@@ -68,7 +69,7 @@ impl Engine {
     fn keeps_orientations(&self, c: &Collapse) -> bool {
         let (a, b) = (c.remove, c.keep);
         let j = self.poses.len();
-        let new_posed: Vec<DVec3> = self
+        let new_posed: Small<DVec3> = self
             .poses
             .iter()
             .map(|p| p.skin_point(c.candidate.position, &c.candidate.weights))

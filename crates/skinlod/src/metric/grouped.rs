@@ -18,7 +18,7 @@
 
 use super::{
     nan_max, posed_positions, safe_vertex_triangles, two_sided_stats, Answer, DistanceStats,
-    ErrorReport, MetricOptions, Reference, Summary, Surface,
+    ErrorReport, MetricOptions, Reference, Seeds, Summary, Surface,
 };
 use crate::mesh::SkinnedMesh;
 use crate::pose::PoseSet;
@@ -90,21 +90,27 @@ impl GroupedReference {
         let lod_layout = Layout::new(simplified, groups);
         let options = &self.whole.options;
         let triangles = &lod_layout.triangles;
-        let per_pose: Vec<PoseStats> = self
-            .whole
-            .poses
-            .par_iter()
-            .zip(&self.whole.surfaces)
-            .zip(&self.parts)
-            .map(|((pose, original), original_parts)| {
-                let posed = posed_positions(pose, simplified);
-                let lod = Surface::new(&posed, triangles, options);
-                let lod_parts = lod_layout.parts(&posed, &lod, options, self.min_samples, None);
-                let a = (original, original_parts.as_slice(), &self.layout);
-                let b = (&lod, lod_parts.as_slice(), &lod_layout);
-                measure_pose(a, b)
-            })
-            .collect();
+        let measure = |k: usize, seeds: Option<&PoseSeeds>| {
+            let (original, original_parts) = (&self.whole.surfaces[k], &self.parts[k]);
+            let posed = posed_positions(&self.whole.poses[k], simplified);
+            let lod = Surface::new(&posed, triangles, options);
+            let lod_parts = lod_layout.parts(&posed, &lod, options, self.min_samples, None);
+            let a = (original, original_parts.as_slice(), &self.layout);
+            let b = (&lod, lod_parts.as_slice(), &lod_layout);
+            measure_pose(a, b, seeds)
+        };
+        // As in [`Reference::evaluate`]: the first pose seeds the others' whole-surface
+        // queries.
+        let mut per_pose: Vec<PoseStats> = Vec::with_capacity(self.whole.poses.len());
+        if !self.whole.poses.is_empty() {
+            let (first, seeds) = measure(0, None);
+            per_pose.push(first);
+            let rest: Vec<PoseStats> = (1..self.whole.poses.len())
+                .into_par_iter()
+                .map(|k| measure(k, seeds.as_ref()).0)
+                .collect();
+            per_pose.extend(rest);
+        }
         let fit_count = self.whole.fit_count;
         let summarise = |pick: &dyn Fn(&PoseStats) -> Option<DistanceStats>| {
             let fit: Option<Vec<DistanceStats>> = per_pose[..fit_count].iter().map(pick).collect();
@@ -139,12 +145,14 @@ type Member = (Vec<[u32; 3]>, Vec<u32>);
 type Side<'a> = (&'a Surface, &'a [Option<Surface>], &'a Layout);
 
 /// The whole mesh's two-sided distance in one pose, and each group's, from one query per
-/// sample of the whole surfaces plus the restricted queries near group borders.
-fn measure_pose(a: Side, b: Side) -> PoseStats {
+/// sample of the whole surfaces plus the restricted queries near group borders; the
+/// whole-surface queries seeded by another pose's `seeds` ([`Seeds`]), whose figures they
+/// do not change, and this pose's seeds for others.
+fn measure_pose(a: Side, b: Side, seeds: Option<&PoseSeeds>) -> (PoseStats, Option<PoseSeeds>) {
     let (a_whole, a_parts, a_layout) = a;
     let (b_whole, b_parts, b_layout) = b;
-    let ab = b_whole.sample_distances(a_whole);
-    let ba = a_whole.sample_distances(b_whole);
+    let ab = b_whole.sample_distances(a_whole, seeds.map(|s| &s.ab));
+    let ba = a_whole.sample_distances(b_whole, seeds.map(|s| &s.ba));
     let plain = |v: &[Answer]| v.iter().map(|x| x.d).collect::<Vec<f64>>();
     let whole = two_sided_stats(
         (&plain(&ab), a_whole.area_count),
@@ -157,10 +165,26 @@ fn measure_pose(a: Side, b: Side) -> PoseStats {
             rms: f64::NAN,
             max: f64::NAN,
         };
-        return (whole, vec![Some(nan); groups]);
+        return ((whole, vec![Some(nan); groups]), None);
     }
-    let a_side = group_distances(a_whole, a_layout, &ab, b_layout, b_parts, a_parts);
-    let b_side = group_distances(b_whole, b_layout, &ba, a_layout, a_parts, b_parts);
+    let (a_side, a_top) = group_distances(
+        (a_whole, a_parts, a_layout),
+        &ab,
+        (b_layout, b_parts),
+        seeds.map(|s| &s.a_top[..]),
+    );
+    let (b_side, b_top) = group_distances(
+        (b_whole, b_parts, b_layout),
+        &ba,
+        (a_layout, a_parts),
+        seeds.map(|s| &s.b_top[..]),
+    );
+    let next = PoseSeeds {
+        ab: Seeds::new(a_whole, &ab),
+        ba: Seeds::new(b_whole, &ba),
+        a_top,
+        b_top,
+    };
     let stats = a_side
         .into_iter()
         .zip(b_side)
@@ -170,20 +194,33 @@ fn measure_pose(a: Side, b: Side) -> PoseStats {
             Some(two_sided_stats((&a.0, a.1), (&b.0, b.1), part.diagonal()))
         })
         .collect();
-    (whole, stats)
+    ((whole, stats), Some(next))
 }
+
+/// Where one pose's queries found their triangles ([`Seeds`]), to start another pose's: the
+/// whole surfaces' samples both ways, and each group's top-up samples both ways.
+struct PoseSeeds {
+    ab: Seeds,
+    ba: Seeds,
+    a_top: Vec<Option<Seeds>>,
+    b_top: Vec<Option<Seeds>>,
+}
+
+/// The distances of each group's samples of one side, and the seeds of its top-up queries.
+type GroupDistances = (Vec<Option<(Vec<f64>, usize)>>, Vec<Option<Seeds>>);
 
 /// Per group of `from`: the distances of its samples to the same group of the other mesh
 /// (area samples first, then vertices) and how many are area samples; `None` for a group
 /// either mesh lacks. `nearest` holds the whole surfaces' answers for `from`'s samples.
+///
+/// The top-up queries are seeded by `seeds` (another pose's, per group); the seeds of this
+/// pose's come back with the distances.
 fn group_distances(
-    from: &Surface,
-    from_layout: &Layout,
+    (from, from_parts, from_layout): Side,
     nearest: &[Answer],
-    to_layout: &Layout,
-    to_parts: &[Option<Surface>],
-    from_parts: &[Option<Surface>],
-) -> Vec<Option<(Vec<f64>, usize)>> {
+    (to_layout, to_parts): (&Layout, &[Option<Surface>]),
+    seeds: Option<&[Option<Seeds>]>,
+) -> GroupDistances {
     let groups = from_layout.members.len();
     // The nearest distance within group `g` of the other mesh: the whole one when its
     // triangle is in `g` (a bound of the whole distance on a vertex only where it is not
@@ -201,7 +238,7 @@ fn group_distances(
             (_, true) => a.d,
             (None, false) => f64::INFINITY,
             (Some(s), false) => {
-                let a = s.answer(p, hints[g], cap);
+                let a = s.answer(p, hints[g], u32::MAX, cap);
                 if a.triangle != u32::MAX {
                     hints[g] = Some(a.triangle);
                 }
@@ -219,13 +256,17 @@ fn group_distances(
             d.push(within(g, nearest[i], from.samples[i], None));
         }
     }
+    let mut top_seeds: Vec<Option<Seeds>> = (0..groups).map(|_| None).collect();
     for (g, slot) in out.iter_mut().enumerate() {
         let Some((d, area)) = slot else { continue };
         let (Some(own), Some(to)) = (&from_parts[g], &to_parts[g]) else {
             continue;
         };
         // The group's top-up samples, measured against the group alone directly.
-        d.extend(to.distances(own.area_samples()));
+        let seed = seeds.and_then(|s| s.get(g)).and_then(|s| s.as_ref());
+        let top = to.area_distances(own, seed);
+        d.extend(top.iter().map(|a| a.d));
+        top_seeds[g] = Some(Seeds::new(own, &top));
         *area = d.len();
         let cap = d.iter().fold(0.0, |m, &x| nan_max(m, x));
         let cap = cap.is_finite().then_some(cap);
@@ -235,7 +276,7 @@ fn group_distances(
             d.push(within(g, nearest[i], from.samples[i], cap));
         }
     }
-    out
+    (out, top_seeds)
 }
 
 /// How a mesh's triangles and vertex samples fall into groups (fixed for all poses).

@@ -78,7 +78,7 @@ pub use grouped::{GroupedReference, GroupedReport};
 const SNAP_RELATIVE: f64 = 1e-12;
 
 /// Number of consecutive samples one rayon task queries, each bounded by its predecessor's
-/// distance (see `Surface::distances`). Large enough to amortise the task and to let the bound
+/// distance (see `Surface::query`). Large enough to amortise the task and to let the bound
 /// work, small enough to balance two or more threads. It does not affect results.
 const QUERY_CHUNK: usize = 1024;
 
@@ -351,10 +351,11 @@ impl Surface {
     /// whose own distance is not above the cap, that distance (an upper bound, not exact);
     /// otherwise the exact minimum, the hint bounding the search as in
     /// [`Surface::distance_near`]. Any surface, any point (see [`Surface::distance`]).
-    fn answer(&self, p: DVec3, hint: Option<u32>, cap: Option<f64>) -> Answer {
+    fn answer(&self, p: DVec3, hint: Option<u32>, seed: u32, cap: Option<f64>) -> Answer {
         let Some(mesh) = self.mesh.as_ref().filter(|_| self.valid && p.is_finite()) else {
             return Answer::exact(self.distance(p), None);
         };
+        let hint = nearer_hint(mesh, to_parry(p), hint, seed);
         if let (Some(cap), Some(leaf)) = (cap, hint) {
             let [a, b, c] = mesh.indices()[leaf as usize].map(|i| mesh.vertices()[i as usize]);
             let bound = self.snap_distance(point_triangle_squared(to_parry(p), a, b, c).sqrt());
@@ -389,18 +390,6 @@ impl Surface {
         self.valid
     }
 
-    /// Distances from each of `points` to this surface, in order, computed in parallel.
-    ///
-    /// Points are processed in fixed chunks; inside a chunk, the triangle nearest to the
-    /// previous point bounds the next point's distance by its own (see
-    /// [`Surface::distance_near`]), which lets the BVH traversal prune most of the tree when
-    /// consecutive samples are close, as they are (samples follow the triangle order,
-    /// vertices the index order). The bound only prunes: every distance is still the exact
-    /// minimum, so results do not depend on the chunking.
-    fn distances(&self, points: &[DVec3]) -> Vec<f64> {
-        self.query(points, None).into_iter().map(|a| a.d).collect()
-    }
-
     /// The distances of `from`'s samples (area samples, then vertices) to this surface, in
     /// order: exact for the area samples; a vertex's may instead be an upper bound not above
     /// the largest area sample's distance.
@@ -411,27 +400,54 @@ impl Surface {
     /// be searched (on a dense original, its vertices are most of the queries). The RMS
     /// (area samples) and the maximum of [`two_sided_stats`] are exactly what exact
     /// distances give.
-    fn sample_distances(&self, from: &Surface) -> Vec<Answer> {
-        let (area, vertices) = from
-            .samples
-            .split_at(from.area_count.min(from.samples.len()));
-        let mut out = self.query(area, None);
+    ///
+    /// `seeds`, where `from`'s samples found their nearest triangles of this surface in
+    /// another pose of the same two meshes, give each query a second hint.
+    fn sample_distances(&self, from: &Surface, seeds: Option<&Seeds>) -> Vec<Answer> {
+        let split = from.area_count.min(from.samples.len());
+        let (area, vertices) = from.samples.split_at(split);
+        let seed = seeds.map(|s| s.of(from));
+        let (area_seeds, vertex_seeds) = match &seed {
+            Some(s) => {
+                let (a, v) = s.split_at(split);
+                (Some(a), Some(v))
+            }
+            None => (None, None),
+        };
+        let mut out = self.query(area, None, area_seeds);
         let cap = out.iter().fold(0.0, |m, a| nan_max(m, a.d));
-        out.extend(self.query(vertices, cap.is_finite().then_some(cap)));
+        out.extend(self.query(vertices, cap.is_finite().then_some(cap), vertex_seeds));
         out
     }
 
+    /// The distances of `from`'s area samples to this surface, in order, exact; seeded as in
+    /// [`Surface::sample_distances`].
+    fn area_distances(&self, from: &Surface, seeds: Option<&Seeds>) -> Vec<Answer> {
+        let seed = seeds.map(|s| s.of(from));
+        let seed = seed.as_ref().map(|s| &s[..from.area_count]);
+        self.query(from.area_samples(), None, seed)
+    }
+
     /// [`Surface::answer`] for each of `points` in order, in parallel over fixed chunks,
-    /// each point's hint being its predecessor's triangle in the chunk (so that answers do
-    /// not depend on the thread count).
-    fn query(&self, points: &[DVec3], cap: Option<f64>) -> Vec<Answer> {
+    /// each point's hints being its predecessor's triangle in the chunk and its seed, if any
+    /// (so that answers do not depend on the thread count).
+    ///
+    /// Inside a chunk, the triangle nearest to the previous point bounds the next point's
+    /// distance by its own (see [`Surface::distance_near`]), which lets the BVH traversal
+    /// prune most of the tree when consecutive samples are close, as they are (samples
+    /// follow the triangle order, vertices the index order). The bound only prunes: every
+    /// exact distance is still the exact minimum, so results do not depend on the chunking.
+    fn query(&self, points: &[DVec3], cap: Option<f64>, seeds: Option<&[u32]>) -> Vec<Answer> {
         let mut out = vec![Answer::exact(0.0, None); points.len()];
         out.par_chunks_mut(QUERY_CHUNK)
             .zip(points.par_chunks(QUERY_CHUNK))
-            .for_each(|(out, points)| {
+            .enumerate()
+            .for_each(|(chunk, (out, points))| {
                 let mut hint = None;
-                for (o, &p) in out.iter_mut().zip(points) {
-                    *o = self.answer(p, hint, cap);
+                let first = chunk * QUERY_CHUNK;
+                for (i, (o, &p)) in out.iter_mut().zip(points).enumerate() {
+                    let seed = seeds.map_or(u32::MAX, |s| s[first + i]);
+                    *o = self.answer(p, hint, seed, cap);
                     if o.triangle != u32::MAX {
                         hint = Some(o.triangle);
                     }
@@ -447,6 +463,77 @@ impl Surface {
         } else {
             d
         }
+    }
+}
+
+/// Where the samples of one surface found their nearest triangles of another in one pose:
+/// the hints for the same queries in another pose of the same two meshes.
+///
+/// A skinned pose moves the surface locally rigidly, so a sample's nearest triangle rarely
+/// changes from pose to pose: started from it, a query prunes almost all of the tree, and a
+/// vertex that cannot raise the maximum is told so without a search. Seeds only prune, as
+/// every hint: distances, hence figures, are the same without them. Area samples are drawn
+/// anew in each pose, so theirs are kept per triangle of the sampled surface (the last
+/// sample's), the vertices' per vertex.
+pub(crate) struct Seeds {
+    by_triangle: Vec<u32>,
+    by_vertex: Vec<u32>,
+}
+
+impl Seeds {
+    /// The seeds of `from`'s samples from their `answers` (as [`Surface::sample_distances`]
+    /// gave them).
+    fn new(from: &Surface, answers: &[Answer]) -> Seeds {
+        let split = from.area_count.min(answers.len());
+        let triangles = from
+            .area_triangles
+            .iter()
+            .max()
+            .map_or(0, |&t| t as usize + 1);
+        let mut by_triangle = vec![u32::MAX; triangles];
+        for (t, a) in from.area_triangles.iter().zip(&answers[..split]) {
+            by_triangle[*t as usize] = a.triangle;
+        }
+        let by_vertex = answers[split..].iter().map(|a| a.triangle).collect();
+        Seeds {
+            by_triangle,
+            by_vertex,
+        }
+    }
+
+    /// One seed per sample of `from` (`u32::MAX`: none), in the order of its samples.
+    fn of(&self, from: &Surface) -> Vec<u32> {
+        let area = from.area_triangles.iter().map(|&t| {
+            self.by_triangle
+                .get(t as usize)
+                .copied()
+                .unwrap_or(u32::MAX)
+        });
+        let vertices = (0..from.samples.len() - from.area_count)
+            .map(|k| self.by_vertex.get(k).copied().unwrap_or(u32::MAX));
+        area.chain(vertices).collect()
+    }
+}
+
+/// Of the predecessor's triangle `hint` and the `seed` triangle (`u32::MAX`: none), the one
+/// nearer to `p`.
+#[inline]
+fn nearer_hint(mesh: &TriMesh, p: PVec, hint: Option<u32>, seed: u32) -> Option<u32> {
+    let triangles = mesh.indices().len() as u32;
+    if seed >= triangles || hint == Some(seed) {
+        return hint;
+    }
+    let Some(h) = hint else {
+        return Some(seed);
+    };
+    let d2 = |t: u32| {
+        let [a, b, c] = mesh.indices()[t as usize].map(|i| mesh.vertices()[i as usize]);
+        point_triangle_squared(p, a, b, c)
+    };
+    if d2(seed) < d2(h) {
+        Some(seed)
+    } else {
+        Some(h)
     }
 }
 
@@ -660,10 +747,34 @@ pub fn two_sided(a: &Surface, b: &Surface, diagonal: f64) -> DistanceStats {
             max: f64::NAN,
         };
     }
-    let plain = |v: Vec<Answer>| v.into_iter().map(|a| a.d).collect::<Vec<f64>>();
-    let ab = plain(b.sample_distances(a));
-    let ba = plain(a.sample_distances(b));
-    two_sided_stats((&ab, a.area_count), (&ba, b.area_count), diagonal)
+    two_sided_seeded(a, b, diagonal, None).0
+}
+
+/// [`two_sided`] with the seeds of both directions from another pose (a's samples on b,
+/// then b's on a), and this pose's seeds for the next.
+fn two_sided_seeded(
+    a: &Surface,
+    b: &Surface,
+    diagonal: f64,
+    seeds: Option<&(Seeds, Seeds)>,
+) -> (DistanceStats, Option<(Seeds, Seeds)>) {
+    if !a.valid || !b.valid {
+        let nan = DistanceStats {
+            rms: f64::NAN,
+            max: f64::NAN,
+        };
+        return (nan, None);
+    }
+    let ab = b.sample_distances(a, seeds.map(|s| &s.0));
+    let ba = a.sample_distances(b, seeds.map(|s| &s.1));
+    let next = (Seeds::new(a, &ab), Seeds::new(b, &ba));
+    let plain = |v: &[Answer]| v.iter().map(|a| a.d).collect::<Vec<f64>>();
+    let stats = two_sided_stats(
+        (&plain(&ab), a.area_count),
+        (&plain(&ba), b.area_count),
+        diagonal,
+    );
+    (stats, Some(next))
 }
 
 /// The statistics of [`two_sided`] from its two lists of distances, each given with the
@@ -804,16 +915,24 @@ impl Reference {
     /// Each pose's distance is [`two_sided`] divided by the posed original's diagonal.
     pub fn evaluate(&self, simplified: &SkinnedMesh) -> ErrorReport {
         let triangles = safe_vertex_triangles(simplified);
-        let stats: Vec<DistanceStats> = self
-            .poses
-            .par_iter()
-            .zip(&self.surfaces)
-            .map(|(pose, original)| {
-                let posed = posed_positions(pose, simplified);
-                let s = Surface::new(&posed, &triangles, &self.options);
-                two_sided(original, &s, original.diagonal())
-            })
-            .collect();
+        let measure = |k: usize, seeds: Option<&(Seeds, Seeds)>| {
+            let original = &self.surfaces[k];
+            let posed = posed_positions(&self.poses[k], simplified);
+            let s = Surface::new(&posed, &triangles, &self.options);
+            two_sided_seeded(original, &s, original.diagonal(), seeds)
+        };
+        // The first pose alone (its queries in parallel), then the others in parallel, each
+        // seeded by the first's answers ([`Seeds`]): the same figures, fewer tree walks.
+        let mut stats: Vec<DistanceStats> = Vec::with_capacity(self.poses.len());
+        if !self.poses.is_empty() {
+            let (first, seeds) = measure(0, None);
+            stats.push(first);
+            let rest: Vec<DistanceStats> = (1..self.poses.len())
+                .into_par_iter()
+                .map(|k| measure(k, seeds.as_ref()).0)
+                .collect();
+            stats.extend(rest);
+        }
         let heldout = stats[self.fit_count..].to_vec();
         let mut fit = stats;
         fit.truncate(self.fit_count);
@@ -886,5 +1005,64 @@ mod tests {
         assert!(reference.surfaces.len() > 2);
         assert!(!reference.surfaces[0].refitted());
         assert!(reference.surfaces[1..].iter().all(Surface::refitted));
+    }
+
+    /// Seeds carry one pose's nearest triangles to another pose's samples (each vertex its
+    /// own, each area sample its triangle's), and a seed that proves a vertex cannot raise
+    /// the maximum answers it without a search: the pruning [`Seeds`] exist for. (That
+    /// seeded figures equal unseeded ones is `reference_is_the_per_pose_two_sided_distance`
+    /// in tests/metric.rs and the grouped brute-force tests.)
+    #[test]
+    fn seeds_carry_nearest_triangles_across_poses() {
+        let model = crate::models::column(0.05, 2);
+        let options = MetricOptions {
+            samples: 300,
+            seed: 3,
+        };
+        let mut lod = model.mesh.arrays().compact(|t| t % 3 != 0);
+        for p in &mut lod.positions {
+            p.x += 1e-3;
+        }
+        let poses: Vec<&Pose> = model.poses.fit.iter().collect();
+        let surface = |mesh: &SkinnedMesh, pose: &Pose| {
+            Surface::new(
+                &posed_positions(pose, mesh),
+                &mesh.vertex_triangles(),
+                &options,
+            )
+        };
+        let (a0, b0) = (surface(&model.mesh, poses[0]), surface(&lod, poses[0]));
+        let answers = b0.sample_distances(&a0, None);
+        let seeds = Seeds::new(&a0, &answers);
+        let a1 = surface(&model.mesh, poses[1]);
+        let of = seeds.of(&a1);
+        assert_eq!(of.len(), a1.samples.len());
+        for (k, a) in answers[a0.area_count..].iter().enumerate() {
+            assert_eq!(of[a1.area_count + k], a.triangle, "vertex {k}");
+        }
+        for (i, &t) in a1.area_triangles.iter().enumerate() {
+            let last = a0
+                .area_triangles
+                .iter()
+                .zip(&answers)
+                .rfind(|(&u, _)| u == t)
+                .map_or(u32::MAX, |(_, a)| a.triangle);
+            assert_eq!(of[i], last, "area sample {i}");
+        }
+        // Every vertex of pose 0 again, seeded by itself, with the cap of its own largest
+        // area-sample distance: a vertex whose seed is within the cap needs no search.
+        let cap = answers[..a0.area_count]
+            .iter()
+            .fold(0.0, |m, a| nan_max(m, a.d));
+        let mut shortcut = 0;
+        for (k, a) in answers[a0.area_count..].iter().enumerate() {
+            let p = a0.samples[a0.area_count + k];
+            let seeded = b0.answer(p, None, a.triangle, Some(cap));
+            if a.d <= cap {
+                assert!(!seeded.exact && seeded.triangle == a.triangle, "vertex {k}");
+                shortcut += 1;
+            }
+        }
+        assert!(shortcut > 0);
     }
 }
