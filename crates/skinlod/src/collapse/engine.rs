@@ -495,6 +495,9 @@ impl Engine {
     /// the merged vertex.
     fn apply(&mut self, c: &Collapse, map: &[(u32, u32)], moved: &[u32]) {
         let projected = self.attributes_at(c, map);
+        // The vertices whose fans the collapse changes, besides the kept one: the removed
+        // vertex's neighbours (their triangles lose it, or gain the kept vertex instead).
+        let touched = self.conn.neighbours(c.remove);
         self.rewire(c.remove, c.keep, map, moved);
         let d = self.attr_dim;
         if let Some((wb, values)) = projected {
@@ -512,7 +515,7 @@ impl Engine {
             }
         }
         self.merge_vertex(c);
-        self.requeue_around(c.keep);
+        self.requeue_around(c.keep, &touched);
     }
 
     /// The attributes of a freely placed merged vertex: those of the surface where it lands,
@@ -610,13 +613,20 @@ impl Engine {
         self.version[bi] += 1;
     }
 
-    /// Reclassifies `b` and its neighbours (kinds change only where triangles changed) and
-    /// queues the collapses of `b`'s edges.
-    fn requeue_around(&mut self, b: u32) {
+    /// Reclassifies `b` and the `touched` vertices around it and queues the collapses of
+    /// `b`'s edges.
+    ///
+    /// Kinds change only where triangles changed: at `b`, and at the removed vertex's
+    /// neighbours (`touched`). A neighbour of `b` alone keeps its triangles, their corners
+    /// and its wedges, hence its kind (reclassifying all of `b`'s neighbours was a fifth of
+    /// a simplification on a many-material file).
+    fn requeue_around(&mut self, b: u32, touched: &[u32]) {
         let nbrs = self.conn.neighbours(b);
         kinds::reclassify(&mut self.kinds, &self.conn, b);
-        for &o in &nbrs {
-            kinds::reclassify(&mut self.kinds, &self.conn, o);
+        for &o in touched {
+            if o != b && self.alive[o as usize] {
+                kinds::reclassify(&mut self.kinds, &self.conn, o);
+            }
         }
         // An articulated evaluation that alternates (several poses, two or more candidate
         // bones) costs several microseconds, enough to share a collapse's ten or so between
