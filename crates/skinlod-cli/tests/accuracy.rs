@@ -156,9 +156,9 @@ fn model_name(input: &Path) -> String {
 /// that the list is kept true. Fox: pose-aware collapses move the rigid head's vertices to
 /// the joints (README, "Real characters"); Ely: its single frame is no motion, so
 /// articulated fits poses generated from the skeleton while static is at home in the rest
-/// pose (4% behind). Priced seams turned RobotExpressive 0.1 into a win; Fox 0.25 is a 1%
-/// loss (0.587% against 0.580%).
-const KNOWN_LOSSES: [(&str, &str); 3] = [("Fox", "0.25"), ("Fox", "0.1"), ("Ely", "0.1")];
+/// pose (4% behind). Priced seams turned RobotExpressive 0.1 into a win, and solving queue
+/// entries when they come to the front (the lazy queue) Fox 0.25 (0.573% against 0.580%).
+const KNOWN_LOSSES: [(&str, &str); 2] = [("Fox", "0.1"), ("Ely", "0.1")];
 
 /// At an equal triangle count, articulated has a lower held-out RMS than static on every
 /// shared model with an animation, at ratios 0.25 and 0.1, except the [`KNOWN_LOSSES`]

@@ -92,9 +92,10 @@ def test_a_limit_at_or_above_what_is_used_changes_nothing(cesium):
     unlimited here) gives the same mesh. articulated solves over the union of both endpoints'
     bones, which outgrows 4: the limit 4 binds, and only a limit at or above every union
     changes nothing (8 and 16 equal unlimited, which uses 5 to 8). At limit 1 articulated
-    has no weights to optimise and gives mohr's mesh: byte for byte with kept seams (with
-    priced seams, the default, the two differ on CesiumMan, not yet explained: issue 14's
-    note)."""
+    has no weights to optimise and gives mohr's mesh: byte for byte with kept seams. (With
+    priced seams, the default, the two differ on CesiumMan, most likely because a seam price
+    changes when a neighbour collapses: mohr's queue orders such an entry by the cost it had
+    when pushed, articulated's solves it when it comes to the front; issue 14's note.)"""
     _, part, poses = cesium
 
     def run(method, limit):

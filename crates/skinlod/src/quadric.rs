@@ -138,6 +138,25 @@ impl Quadric {
         p.is_finite().then_some(p)
     }
 
+    /// A lower bound of the error anywhere, and of any error computed from this quadric: the
+    /// error at [`Quadric::minimizer`] less a rounding margin, or zero where the minimiser
+    /// is ill-conditioned (the error of a sum of squared plane distances is never negative).
+    /// What an edge can cost at best, used to order collapses before solving them.
+    ///
+    /// The margin is relative to the size of the error's terms, not of the error: the error
+    /// is a difference of terms far larger than itself where planes nearly meet, and a
+    /// bound above a cost by that rounding reorders collapses whose costs differ by it.
+    pub fn minimum_bound(&self) -> f64 {
+        match self.minimizer() {
+            Some(p) => {
+                let ap = self.a_mul(p);
+                let scale = self.c.abs() + 2.0 * self.b.dot(p).abs() + p.dot(ap).abs();
+                (self.error(p) - 1e-12 * scale).max(0.0)
+            }
+            None => 0.0,
+        }
+    }
+
     /// The point of the segment `p0 + t (p1 - p0)`, `t` in `[0, 1]`, minimising the error,
     /// with its parameter `t`. Exact: the error restricted to a line is a 1-D quadratic.
     pub fn segment_minimizer(&self, p0: DVec3, p1: DVec3) -> (DVec3, f64) {
@@ -183,6 +202,50 @@ impl AddAssign for Quadric {
 
 #[cfg(test)]
 mod tests {
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The minimum bound is never above the error anywhere (random points, including
+        /// the minimiser), is the minimum itself for a well-conditioned quadric, and zero
+        /// for a planar one.
+        #[test]
+        fn minimum_bound_is_below_every_error(
+            planes in proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0, -2.0f64..2.0, 0.01f64..3.0), 1..6),
+            points in proptest::collection::vec((-5.0f64..5.0, -5.0f64..5.0, -5.0f64..5.0), 1..8),
+        ) {
+            let mut q = Quadric::default();
+            for &(x, y, z, d, w) in &planes {
+                let n = DVec3::new(x, y, z).normalize_or(DVec3::Z);
+                q += Quadric::from_plane(n, d, w);
+            }
+            let bound = q.minimum_bound();
+            prop_assert!(bound >= 0.0);
+            for &(x, y, z) in &points {
+                let e = q.error(DVec3::new(x, y, z));
+                prop_assert!(bound <= e * (1.0 + 1e-9) + 1e-12, "bound {bound} > error {e}");
+            }
+            if let Some(p) = q.minimizer() {
+                prop_assert!(bound <= q.error(p).max(0.0) + 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn minimum_bound_of_a_plane_is_zero_and_of_a_corner_its_minimum() {
+        assert_eq!(
+            Quadric::from_plane(DVec3::Z, -1.0, 2.0).minimum_bound(),
+            0.0
+        );
+        // Three orthogonal planes meet at a point: the minimum is zero there. Moving one
+        // plane's weight elsewhere (two parallel planes) puts the minimum between them.
+        let mut q = Quadric::from_plane(DVec3::X, 0.0, 1.0)
+            + Quadric::from_plane(DVec3::Y, 0.0, 1.0)
+            + Quadric::from_plane(DVec3::Z, 0.0, 1.0);
+        q += Quadric::from_plane(DVec3::Z, -2.0, 1.0);
+        // z = 0 and z = 2 with equal weights: the least is at z = 1, 1 + 1 = 2.
+        assert!((q.minimum_bound() - 2.0).abs() < 1e-8);
+    }
+
     use super::*;
 
     #[test]

@@ -578,6 +578,10 @@ mod tests {
                 prop_assert!((c.cost - direct).abs() <= 1e-8 * (1.0 + direct), "cost {} vs direct {direct}", c.cost);
             }
             prop_assert!(art.cost <= mohr.cost * (1.0 + 1e-12) + 1e-15, "articulated {} > mohr {}", art.cost, mohr.cost);
+            // The lazy queue's bound (sum over poses of the merged quadric's least value) is
+            // below what either method costs, whatever the placement.
+            let bound: f64 = edge.qa.iter().zip(&edge.qb).map(|(a, b)| (*a + *b).minimum_bound()).sum();
+            prop_assert!(bound <= art.cost * (1.0 + 1e-9) + 1e-12, "bound {bound} > articulated {}", art.cost);
             match placement {
                 Placement::AtKept => prop_assert!((art.position - edge.pb).length() == 0.0),
                 Placement::Segment => {

@@ -17,20 +17,23 @@ use crate::{Influences, Pose, SkinnedMesh};
 use glam::DVec3;
 use rayon::prelude::*;
 
-/// The fewest alternating evaluations ([`Engine::alternates`]) around a collapse that are
-/// shared between threads; below it, waking a thread costs more than it saves.
-const PARALLEL_REQUEUE: usize = 4;
-
 /// A heap entry: an edge and the cost it had when its endpoints had these versions.
 ///
 /// Ordered cheapest first, ties broken by the vertex indices, then the versions, so that the
 /// order is total and the output fully deterministic. The fields are packed so that this
-/// order is that of three integers (the queue compares entries some forty times per
+/// order is that of a few integers (the queue compares entries some forty times per
 /// collapse): `cost` as the bits [`f64::total_cmp`] orders by, then `(a, b)`, then
 /// `(va, vb)`.
+///
+/// An entry is *exact* (its cost is the collapse's, `a` removed into `b`) or a *bound* (a
+/// lower bound of the cost of edge `{a, b}` in either direction, see [`Engine::lazy`]). At
+/// equal costs bounds come first, so that every bound tied with an exact entry is solved
+/// before that entry is applied, and ties among exact entries are broken by their indices
+/// as when every entry is solved up front.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 struct Entry {
     cost_key: u64,
+    exact: bool,
     edge: u64,
     versions: u64,
 }
@@ -39,6 +42,7 @@ impl Entry {
     fn new(cost: f64, a: u32, b: u32, va: u32, vb: u32) -> Entry {
         Entry {
             cost_key: total_order_key(cost),
+            exact: true,
             edge: (u64::from(a) << 32) | u64::from(b),
             versions: (u64::from(va) << 32) | u64::from(vb),
         }
@@ -147,6 +151,8 @@ pub(super) struct Engine {
     max_error2: Option<f64>,
     /// Whether the last level stopped short of its goal.
     pub(super) exhausted: bool,
+    /// See [`Engine::lazy`].
+    lazy_queue: bool,
 }
 
 impl Engine {
@@ -223,6 +229,7 @@ impl Engine {
             scratch: SolveScratch::default(),
             max_error2: options.max_error.map(|e| (e * diag) * (e * diag)),
             exhausted: false,
+            lazy_queue: options.method == crate::Method::Articulated && stride > 1,
         };
         engine.fill_heap();
         engine
@@ -364,11 +371,54 @@ impl Engine {
         let entries: Vec<Option<Entry>> = edges
             .par_iter()
             .map_init(SolveScratch::default, |scratch, &(x, y)| {
-                let c = this.evaluate_with(x, y, scratch)?;
-                Some(this.entry(&c))
+                this.edge_entry(x, y, scratch)
             })
             .collect();
         self.heap = Queue::from_vec(entries.into_iter().flatten().collect());
+    }
+
+    /// Whether the queue holds lower bounds of the costs instead of the costs, each solved
+    /// only when its entry comes to the front: for the articulated method in several poses,
+    /// whose alternating solve costs about ten times the bound. (Mohr's solve costs about
+    /// twice the bound: measured, it was no faster lazily.)
+    ///
+    /// A collapse requeues the ten or so edges around the merged vertex, and most of those
+    /// entries go stale (another collapse moves an endpoint) before they are popped: solving
+    /// them was most of a simplification. Popping the smallest key and solving it, the
+    /// collapse is applied when its cost is not above the next key, a lower bound of every
+    /// other cost (else it goes back, exact): the greedy order of solving every entry up
+    /// front, with a solve only for the entries that come to the front. (The one difference:
+    /// an entry solved up front keeps its key when its cost changes without its endpoints
+    /// changing, as a seam price does when a neighbour collapses; solved at the front, it
+    /// is ordered by its cost then.)
+    fn lazy(&self) -> bool {
+        self.lazy_queue
+    }
+
+    /// The bound entry of edge `{x, y}`: `sum_j min Q^j`, the least the merged per-pose
+    /// quadrics can cost anywhere (each pose's term of the error is one of them at some
+    /// point), whatever the position, weights, placement or direction, and the seam price is
+    /// never negative. `None` when the vertex kinds refuse the edge.
+    fn bound_entry(&self, x: u32, y: u32) -> Option<Entry> {
+        kinds::may_collapse(&self.kinds, &self.conn, x, y, self.seams).then_some(())?;
+        let j = self.stride;
+        let (xi, yi) = (x as usize, y as usize);
+        let bound: f64 = (0..j)
+            .map(|k| (self.quadrics[xi * j + k] + self.quadrics[yi * j + k]).minimum_bound())
+            .sum();
+        let mut e = Entry::new(bound, x, y, self.version[xi], self.version[yi]);
+        e.exact = false;
+        Some(e)
+    }
+
+    /// The queue entry of edge `{x, y}`: a bound when [`Engine::lazy`], else its solved
+    /// collapse.
+    fn edge_entry(&self, x: u32, y: u32, scratch: &mut SolveScratch) -> Option<Entry> {
+        if self.lazy() {
+            return self.bound_entry(x, y);
+        }
+        let c = self.evaluate_with(x, y, scratch)?;
+        Some(self.entry(&c))
     }
 
     /// The queue entry of collapse `c` at the current vertex versions.
@@ -444,7 +494,17 @@ impl Engine {
         let Some(c) = self.evaluate(ea, eb) else {
             return Step::Skipped;
         };
-        if (c.remove, c.keep) != (ea, eb) || c.candidate.cost > e.cost() * (1.0 + 1e-9) + 1e-300 {
+        if !e.exact {
+            // A bound: the collapse is the cheapest of all when its cost is not above the next
+            // key, itself a lower bound of every other entry's cost; otherwise it waits, exact.
+            let exact = self.entry(&c);
+            if self.heap.peek().is_some_and(|next| exact > *next) {
+                self.heap.push(exact);
+                return Step::Skipped;
+            }
+        } else if (c.remove, c.keep) != (ea, eb)
+            || c.candidate.cost > e.cost() * (1.0 + 1e-9) + 1e-300
+        {
             // The neighbourhood changed its kind since the entry was made: requeue.
             // (Always a new entry: the versions match, so the kind or the cost changed.)
             self.heap.push(self.entry(&c));
@@ -628,44 +688,16 @@ impl Engine {
                 kinds::reclassify(&mut self.kinds, &self.conn, o);
             }
         }
-        // An articulated evaluation that alternates (several poses, two or more candidate
-        // bones) costs several microseconds, enough to share a collapse's ten or so between
-        // threads; the others cost less than waking a thread (measured: the baselines, and
-        // articulated on a rigidly skinned character, were slower in parallel). The entries
-        // are pushed in neighbour order either way, so the queue, hence the output, does not
-        // depend on the thread count.
-        let alternating = nbrs.iter().filter(|&&o| self.alternates(b, o)).count();
-        if alternating < PARALLEL_REQUEUE || rayon::current_num_threads() == 1 {
-            for o in nbrs {
-                if let Some(c) = self.evaluate(b, o) {
-                    let e = self.entry(&c);
-                    self.heap.push(e);
-                }
+        // Solved one by one, in neighbour order: the costly solves are deferred (see
+        // [`Engine::lazy`]), and the others cost less than waking a thread (measured: the
+        // baselines, and articulated on a rigidly skinned character, were slower in parallel).
+        let mut scratch = std::mem::take(&mut self.scratch);
+        for &o in &nbrs {
+            if let Some(e) = self.edge_entry(b, o, &mut scratch) {
+                self.heap.push(e);
             }
-            return;
         }
-        let this = &*self;
-        let entries: Vec<Option<Entry>> = nbrs
-            .par_iter()
-            .with_min_len(2)
-            .map_init(SolveScratch::default, |scratch, &o| {
-                let c = this.evaluate_with(b, o, scratch)?;
-                Some(this.entry(&c))
-            })
-            .collect();
-        for e in entries.into_iter().flatten() {
-            self.heap.push(e);
-        }
-    }
-
-    /// Whether the articulated solve of edge `{x, y}` alternates position and weights
-    /// (several fit poses and more than one candidate bone), the costly case.
-    fn alternates(&self, x: u32, y: u32) -> bool {
-        if self.settings.method != crate::Method::Articulated || self.stride < 2 {
-            return false;
-        }
-        let (wx, wy) = (&self.weights[x as usize].0, &self.weights[y as usize].0);
-        !(wx.len() == 1 && wy.len() == 1 && wx[0].0 == wy[0].0)
+        self.scratch = scratch;
     }
 
     /// The current mesh, compacted.
@@ -729,6 +761,38 @@ mod tests {
             prop_assert_eq!(ex.cmp(&ey), fields);
             prop_assert_eq!(ex.cost().to_bits(), x.0.to_bits());
             prop_assert_eq!((ex.a(), ex.b(), ex.va(), ex.vb()), (x.1, x.2, x.3, x.4));
+        }
+    }
+
+    /// The lazy queue (bounds, solved when they come to the front) makes the collapses of
+    /// the eager one (every entry solved when pushed), up to the order of collapses whose
+    /// costs changed in between: on the column, the same count and errors within a few
+    /// tenths of a per cent. Applying bounds unsolved, or solved without comparing with the
+    /// next key, takes collapses out of cost order and costs far more.
+    #[test]
+    fn lazy_queue_matches_eager_solving() {
+        let model = crate::models::column(0.25, 2);
+        let options = SimplifyOptions::default();
+        let fit = super::super::fit_poses(&model.mesh, &model.poses.fit, &options);
+        let run = |lazy: bool| {
+            let mut engine = Engine::new(&model.mesh, fit.clone(), &[0], 1, &options);
+            assert!(engine.lazy());
+            engine.lazy_queue = lazy;
+            engine.fill_heap();
+            engine.run(Goal::Total(400), &mut |_| {});
+            let out = engine.extract();
+            let report = crate::metric::evaluate(
+                &model.mesh,
+                &out,
+                &model.poses,
+                &crate::metric::MetricOptions::default(),
+            );
+            (out.triangle_count(), report.fit.rms, report.heldout.rms)
+        };
+        let (lazy, eager) = (run(true), run(false));
+        assert_eq!(lazy.0, eager.0);
+        for (l, e) in [(lazy.1, eager.1), (lazy.2, eager.2)] {
+            assert!((l / e - 1.0).abs() < 0.01, "lazy {l} against eager {e}");
         }
     }
 

@@ -113,6 +113,24 @@ pub(super) fn priced_directions(
     }
 }
 
+/// Whether the kinds let edge `{x, y}` collapse in some direction ([`collapse_direction`],
+/// or with priced seams [`priced_directions`]): what a queue entry made before solving must
+/// know.
+pub(super) fn may_collapse(
+    kinds: &[VertexKind],
+    conn: &Connectivity,
+    x: u32,
+    y: u32,
+    seams: crate::Seams,
+) -> bool {
+    match seams {
+        crate::Seams::Keep => collapse_direction(kinds, conn, x, y).is_some(),
+        crate::Seams::Price => priced_directions(kinds, conn, x, y)
+            .iter()
+            .any(Option::is_some),
+    }
+}
+
 /// The kind of every vertex of a fresh mesh.
 pub(super) fn classify_all(conn: &Connectivity) -> Vec<VertexKind> {
     let locked = nonmanifold_vertices(conn);

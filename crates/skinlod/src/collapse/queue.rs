@@ -49,6 +49,11 @@ impl<T: Ord> Queue<T> {
         }
     }
 
+    /// The smallest item, left in place.
+    pub(super) fn peek(&self) -> Option<&T> {
+        self.items.first()
+    }
+
     /// Removes and returns the smallest item.
     pub(super) fn pop(&mut self) -> Option<T> {
         let last = self.items.pop()?;
