@@ -765,10 +765,11 @@ mod tests {
     }
 
     /// The lazy queue (bounds, solved when they come to the front) makes the collapses of
-    /// the eager one (every entry solved when pushed), up to the order of collapses whose
-    /// costs changed in between: on the column, the same count and errors within a few
-    /// tenths of a per cent. Applying bounds unsolved, or solved without comparing with the
-    /// next key, takes collapses out of cost order and costs far more.
+    /// the eager one (every entry solved when pushed) in the same order wherever no cost
+    /// changes while its endpoints stay (no seams here): on the column, the same mesh bit
+    /// for bit. Applying bounds unsolved, or solved without comparing with the next key,
+    /// takes collapses out of cost order; a bound above its cost by rounding reorders
+    /// near-equal ones (both seen to fail this).
     #[test]
     fn lazy_queue_matches_eager_solving() {
         let model = crate::models::column(0.25, 2);
@@ -780,20 +781,14 @@ mod tests {
             engine.lazy_queue = lazy;
             engine.fill_heap();
             engine.run(Goal::Total(400), &mut |_| {});
-            let out = engine.extract();
-            let report = crate::metric::evaluate(
-                &model.mesh,
-                &out,
-                &model.poses,
-                &crate::metric::MetricOptions::default(),
-            );
-            (out.triangle_count(), report.fit.rms, report.heldout.rms)
+            engine.extract()
         };
         let (lazy, eager) = (run(true), run(false));
-        assert_eq!(lazy.0, eager.0);
-        for (l, e) in [(lazy.1, eager.1), (lazy.2, eager.2)] {
-            assert!((l / e - 1.0).abs() < 0.01, "lazy {l} against eager {e}");
-        }
+        assert!(lazy.triangle_count() <= 400 && lazy.triangle_count() > 300);
+        assert!(
+            lazy == eager,
+            "the lazy and eager queues made different meshes"
+        );
     }
 
     #[test]
