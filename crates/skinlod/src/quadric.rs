@@ -205,9 +205,8 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
-        /// The minimum bound is never above the error anywhere (random points, including
-        /// the minimiser), is the minimum itself for a well-conditioned quadric, and zero
-        /// for a planar one.
+        /// The minimum bound is never negative and never above the error anywhere (random
+        /// points, and the minimiser).
         #[test]
         fn minimum_bound_is_below_every_error(
             planes in proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0, -2.0f64..2.0, 0.01f64..3.0), 1..6),
@@ -236,13 +235,12 @@ mod tests {
             Quadric::from_plane(DVec3::Z, -1.0, 2.0).minimum_bound(),
             0.0
         );
-        // Three orthogonal planes meet at a point: the minimum is zero there. Moving one
-        // plane's weight elsewhere (two parallel planes) puts the minimum between them.
+        // Three orthogonal planes through the origin, and a fourth parallel to one of them
+        // at z = 2: the least is at z = 1, the two parallel planes contributing 1 each.
         let mut q = Quadric::from_plane(DVec3::X, 0.0, 1.0)
             + Quadric::from_plane(DVec3::Y, 0.0, 1.0)
             + Quadric::from_plane(DVec3::Z, 0.0, 1.0);
         q += Quadric::from_plane(DVec3::Z, -2.0, 1.0);
-        // z = 0 and z = 2 with equal weights: the least is at z = 1, 1 + 1 = 2.
         assert!((q.minimum_bound() - 2.0).abs() < 1e-8);
     }
 

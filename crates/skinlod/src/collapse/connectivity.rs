@@ -4,8 +4,8 @@
 use smallvec::SmallVec;
 
 /// A short list that stays on the stack: the triangles of an edge, the neighbours of a
-/// vertex. Collapses ask for these several times each, and allocating them was a tenth of
-/// a simplification.
+/// vertex. Collapses ask for these several times each, and allocating them showed in
+/// profiles of a simplification (a few per cent).
 pub(super) type Small<T> = SmallVec<[T; 16]>;
 
 /// Pairs `(wedge of the removed vertex, wedge of the kept vertex it becomes)`.

@@ -21,8 +21,8 @@ use rayon::prelude::*;
 ///
 /// Ordered cheapest first, ties broken by the vertex indices, then the versions, so that the
 /// order is total and the output fully deterministic. The fields are packed so that this
-/// order is that of a few integers (the queue compares entries some forty times per
-/// collapse): `cost` as the bits [`f64::total_cmp`] orders by, then `(a, b)`, then
+/// order is that of a few integers (the queue compares entries at every level of every push
+/// and pop): `cost` as the bits [`f64::total_cmp`] orders by, then `(a, b)`, then
 /// `(va, vb)`.
 ///
 /// An entry is *exact* (its cost is the collapse's, `a` removed into `b`) or a *bound* (a
@@ -45,6 +45,14 @@ impl Entry {
             exact: true,
             edge: (u64::from(a) << 32) | u64::from(b),
             versions: (u64::from(va) << 32) | u64::from(vb),
+        }
+    }
+
+    /// A bound entry (see the type's doc), otherwise as [`Entry::new`].
+    fn bound(cost: f64, a: u32, b: u32, va: u32, vb: u32) -> Entry {
+        Entry {
+            exact: false,
+            ..Entry::new(cost, a, b, va, vb)
         }
     }
 
@@ -400,15 +408,16 @@ impl Engine {
     /// point), whatever the position, weights, placement or direction, and the seam price is
     /// never negative. `None` when the vertex kinds refuse the edge.
     fn bound_entry(&self, x: u32, y: u32) -> Option<Entry> {
-        kinds::may_collapse(&self.kinds, &self.conn, x, y, self.seams).then_some(())?;
+        if !kinds::may_collapse(&self.kinds, &self.conn, x, y, self.seams) {
+            return None;
+        }
         let j = self.stride;
         let (xi, yi) = (x as usize, y as usize);
         let bound: f64 = (0..j)
             .map(|k| (self.quadrics[xi * j + k] + self.quadrics[yi * j + k]).minimum_bound())
             .sum();
-        let mut e = Entry::new(bound, x, y, self.version[xi], self.version[yi]);
-        e.exact = false;
-        Some(e)
+        let versions = (self.version[xi], self.version[yi]);
+        Some(Entry::bound(bound, x, y, versions.0, versions.1))
     }
 
     /// The queue entry of edge `{x, y}`: a bound when [`Engine::lazy`], else its solved

@@ -17,8 +17,8 @@
 //! if it were a mesh of its own. The whole mesh's figures are exactly [`Reference`]'s.
 
 use super::{
-    nan_max, posed_positions, safe_vertex_triangles, two_sided_stats, Answer, DistanceStats,
-    ErrorReport, MetricOptions, Reference, Seeds, Summary, Surface,
+    nan_max, posed_positions, safe_vertex_triangles, seeded_over_poses, two_sided_stats, Answer,
+    DistanceStats, ErrorReport, MetricOptions, Reference, Seeds, Summary, Surface, NAN_STATS,
 };
 use crate::mesh::SkinnedMesh;
 use crate::pose::PoseSet;
@@ -99,18 +99,7 @@ impl GroupedReference {
             let b = (&lod, lod_parts.as_slice(), &lod_layout);
             measure_pose(a, b, seeds)
         };
-        // As in [`Reference::evaluate`]: the first pose seeds the others' whole-surface
-        // queries.
-        let mut per_pose: Vec<PoseStats> = Vec::with_capacity(self.whole.poses.len());
-        if !self.whole.poses.is_empty() {
-            let (first, seeds) = measure(0, None);
-            per_pose.push(first);
-            let rest: Vec<PoseStats> = (1..self.whole.poses.len())
-                .into_par_iter()
-                .map(|k| measure(k, seeds.as_ref()).0)
-                .collect();
-            per_pose.extend(rest);
-        }
+        let per_pose = seeded_over_poses(self.whole.poses.len(), measure);
         let fit_count = self.whole.fit_count;
         let summarise = |pick: &dyn Fn(&PoseStats) -> Option<DistanceStats>| {
             let fit: Option<Vec<DistanceStats>> = per_pose[..fit_count].iter().map(pick).collect();
@@ -145,9 +134,9 @@ type Member = (Vec<[u32; 3]>, Vec<u32>);
 type Side<'a> = (&'a Surface, &'a [Option<Surface>], &'a Layout);
 
 /// The whole mesh's two-sided distance in one pose, and each group's, from one query per
-/// sample of the whole surfaces plus the restricted queries near group borders; the
-/// whole-surface queries seeded by another pose's `seeds` ([`Seeds`]), whose figures they
-/// do not change, and this pose's seeds for others.
+/// sample of the whole surfaces plus the restricted queries near group borders; the queries
+/// of the whole surfaces and of the top-ups seeded by another pose's `seeds` ([`Seeds`]),
+/// which change no figure, and this pose's seeds for others.
 fn measure_pose(a: Side, b: Side, seeds: Option<&PoseSeeds>) -> (PoseStats, Option<PoseSeeds>) {
     let (a_whole, a_parts, a_layout) = a;
     let (b_whole, b_parts, b_layout) = b;
@@ -161,11 +150,7 @@ fn measure_pose(a: Side, b: Side, seeds: Option<&PoseSeeds>) -> (PoseStats, Opti
     );
     let groups = a_layout.members.len();
     if !a_whole.is_valid() || !b_whole.is_valid() {
-        let nan = DistanceStats {
-            rms: f64::NAN,
-            max: f64::NAN,
-        };
-        return ((whole, vec![Some(nan); groups]), None);
+        return ((whole, vec![Some(NAN_STATS); groups]), None);
     }
     let (a_side, a_top) = group_distances(
         (a_whole, a_parts, a_layout),

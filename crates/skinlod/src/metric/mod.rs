@@ -741,13 +741,33 @@ fn relative(raw: f64, diagonal: f64) -> f64 {
 /// of the original see, and vice versa. With no samples at all (two empty surfaces) the result
 /// is zero. A zero `diagonal` turns any nonzero distance into infinity.
 pub fn two_sided(a: &Surface, b: &Surface, diagonal: f64) -> DistanceStats {
-    if !a.valid || !b.valid {
-        return DistanceStats {
-            rms: f64::NAN,
-            max: f64::NAN,
-        };
-    }
     two_sided_seeded(a, b, diagonal, None).0
+}
+
+/// The figures of a comparison with an invalid surface.
+const NAN_STATS: DistanceStats = DistanceStats {
+    rms: f64::NAN,
+    max: f64::NAN,
+};
+
+/// `measure(k, seeds)` for every pose `k` of `poses`, in order: the first alone (its queries
+/// in parallel), then the others in parallel, each seeded by the seeds the first returned
+/// ([`Seeds`]). The figures are those of unseeded queries; the tree walks are fewer.
+fn seeded_over_poses<T: Send, S: Sync>(
+    poses: usize,
+    measure: impl Fn(usize, Option<&S>) -> (T, Option<S>) + Sync,
+) -> Vec<T> {
+    let mut out = Vec::with_capacity(poses);
+    if poses > 0 {
+        let (first, seeds) = measure(0, None);
+        out.push(first);
+        let rest: Vec<T> = (1..poses)
+            .into_par_iter()
+            .map(|k| measure(k, seeds.as_ref()).0)
+            .collect();
+        out.extend(rest);
+    }
+    out
 }
 
 /// [`two_sided`] with the seeds of both directions from another pose (a's samples on b,
@@ -759,11 +779,7 @@ fn two_sided_seeded(
     seeds: Option<&(Seeds, Seeds)>,
 ) -> (DistanceStats, Option<(Seeds, Seeds)>) {
     if !a.valid || !b.valid {
-        let nan = DistanceStats {
-            rms: f64::NAN,
-            max: f64::NAN,
-        };
-        return (nan, None);
+        return (NAN_STATS, None);
     }
     let ab = b.sample_distances(a, seeds.map(|s| &s.0));
     let ba = a.sample_distances(b, seeds.map(|s| &s.1));
@@ -921,18 +937,7 @@ impl Reference {
             let s = Surface::new(&posed, &triangles, &self.options);
             two_sided_seeded(original, &s, original.diagonal(), seeds)
         };
-        // The first pose alone (its queries in parallel), then the others in parallel, each
-        // seeded by the first's answers ([`Seeds`]): the same figures, fewer tree walks.
-        let mut stats: Vec<DistanceStats> = Vec::with_capacity(self.poses.len());
-        if !self.poses.is_empty() {
-            let (first, seeds) = measure(0, None);
-            stats.push(first);
-            let rest: Vec<DistanceStats> = (1..self.poses.len())
-                .into_par_iter()
-                .map(|k| measure(k, seeds.as_ref()).0)
-                .collect();
-            stats.extend(rest);
-        }
+        let stats = seeded_over_poses(self.poses.len(), measure);
         let heldout = stats[self.fit_count..].to_vec();
         let mut fit = stats;
         fit.truncate(self.fit_count);
