@@ -78,6 +78,15 @@ pub enum NormalsArg {
     Rebuild,
 }
 
+/// A switch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum OnOff {
+    /// Do it.
+    On,
+    /// Do not.
+    Off,
+}
+
 /// What collapses may do at seams (see `skinlod::Seams`).
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SeamsArg {
@@ -116,6 +125,12 @@ pub struct CommonArgs {
     /// shared models, and no seam floor).
     #[arg(long, value_enum, default_value = "price")]
     pub seams: SeamsArg,
+    /// Refit the articulated method's vertex positions to the original surface in the fit
+    /// poses once the collapses are done (triangles and weights kept; kept only where it
+    /// lowers the fit poses' error): `off` leaves the collapses' own positions, faster and
+    /// less accurate (held-out RMS 15-30% higher at 0.1 on the shared models).
+    #[arg(long, value_enum, default_value = "on")]
+    pub refit: OnOff,
     /// Read external buffers and images outside the input's folder too (refused by
     /// default: a model must not make skinlod read other files of the machine).
     #[arg(long)]
@@ -166,6 +181,7 @@ impl CommonArgs {
                 SeamsArg::Price => "price",
             }
             .into(),
+            refit: self.refit == OnOff::On,
             allow_outside_paths: self.allow_outside_paths,
             frames: self.poses.frames,
             fit_poses: self.poses.fit_poses,

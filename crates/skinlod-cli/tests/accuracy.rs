@@ -42,7 +42,6 @@ struct Lod {
     triangles: usize,
     fit: f64,
     heldout: f64,
-    bytes: Vec<u8>,
 }
 
 /// `simplify --json` with the report at 20,000 samples per pose, uncapped: rankings near a
@@ -65,7 +64,6 @@ fn simplify(input: &Path, out: &Path, method: &str, target: &[&str]) -> Lod {
         triangles: v["triangles_out"].as_u64().unwrap() as usize,
         fit: f(&v["fit"]["rms"]),
         heldout: f(&v["heldout"]["rms"]),
-        bytes: std::fs::read(out).unwrap(),
     }
 }
 
@@ -158,13 +156,15 @@ fn model_name(input: &Path) -> String {
 /// articulated fits poses generated from the skeleton while static is at home in the rest
 /// pose (4% behind). Priced seams turned RobotExpressive 0.1 into a win, and solving queue
 /// entries when they come to the front (the lazy queue) Fox 0.25 (0.573% against 0.580%).
-const KNOWN_LOSSES: [(&str, &str); 2] = [("Fox", "0.1"), ("Ely", "0.1")];
+const KNOWN_LOSSES: [(&str, &str); 0] = [];
 
 /// At an equal triangle count, articulated has a lower held-out RMS than static on every
 /// shared model with an animation, at ratios 0.25 and 0.1, except the [`KNOWN_LOSSES`]
 /// (strictly: a known loss that turns into a win fails, so the list is updated) and
 /// BrainStem, skinned rigidly (every triangle on one bone), where every method is the same
-/// QEM and the files are byte-identical.
+/// QEM: the collapses, hence the triangle counts, are the same, and articulated differs only
+/// by its final refit of the positions, kept where it lowers the fit poses' error (so its
+/// held-out error is at most static's, within the sampling noise of 1%).
 #[test]
 fn articulated_beats_static_at_equal_triangle_counts() {
     let Some(cells) = cells() else {
@@ -184,9 +184,14 @@ fn articulated_beats_static_at_equal_triangle_counts() {
         );
         if c.model == "BrainStem" {
             assert!(
-                a.bytes == s.bytes && a.heldout == s.heldout,
-                "BrainStem {}: rigid skinning must give identical files",
-                c.ratio
+                a.triangles == s.triangles && a.heldout <= 1.01 * s.heldout,
+                "BrainStem {}: rigid skinning must give the same collapses, refitted or not \
+                 ({} / {} triangles, held-out {:.4e} / {:.4e})",
+                c.ratio,
+                a.triangles,
+                s.triangles,
+                a.heldout,
+                s.heldout
             );
             continue;
         }

@@ -428,7 +428,7 @@ fn limits_1_2_3_hold_in_the_written_files() {
 ///   whose unlimited output has 5, limit 5 differs from 6): `8` and `0` write the same file,
 ///   which has more than 4 and at most 8 influences with exact sums.
 /// * at limit 1 there is nothing to optimise: every vertex keeps one endpoint's single bone,
-///   so articulated writes exactly mohr's file.
+///   so articulated without its final refit (`--refit off`) writes exactly mohr's file.
 #[test]
 fn a_limit_at_or_above_what_is_used_changes_nothing() {
     let Some(src) = shared("CesiumMan.glb") else {
@@ -437,8 +437,8 @@ fn a_limit_at_or_above_what_is_used_changes_nothing() {
     let dir = Scratch::new("limit-above");
     let inputs = [src.clone(), with_integer_weights(&src, &dir, U8)];
     for (i, input) in inputs.iter().enumerate() {
-        let run = |method: &str, limit: &str| {
-            let out = dir.path(&format!("{i}-{method}-{limit}.glb"));
+        let run_with = |method: &str, limit: &str, more: &[&str]| {
+            let out = dir.path(&format!("{i}-{method}-{limit}{}.glb", more.join("")));
             let mut extra = vec![
                 "--method",
                 method,
@@ -448,6 +448,7 @@ fn a_limit_at_or_above_what_is_used_changes_nothing() {
                 "0.2",
             ];
             extra.extend(QUICK);
+            extra.extend(more);
             let r = run_json("simplify", input, &out, &extra);
             let cap = match limit {
                 "0" => 8,
@@ -464,6 +465,7 @@ fn a_limit_at_or_above_what_is_used_changes_nothing() {
             }
             (most, std::fs::read(&out).unwrap())
         };
+        let run = |method: &str, limit: &str| run_with(method, limit, &[]);
         let name = input.display();
         for method in ["static", "mohr"] {
             let (most, at_input) = run(method, "4");
@@ -498,8 +500,9 @@ fn a_limit_at_or_above_what_is_used_changes_nothing() {
                 .contains("WEIGHTS_1"),
             "{name}: more than 4 influences but no WEIGHTS_1"
         );
+        // Without the articulated method's final refit of the positions (mohr has none).
         assert!(
-            run("articulated", "1").1 == run("mohr", "1").1,
+            run_with("articulated", "1", &["--refit", "off"]).1 == run("mohr", "1").1,
             "{name}: at limit 1 articulated and mohr differ"
         );
     }

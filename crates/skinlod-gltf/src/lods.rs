@@ -54,6 +54,10 @@ pub struct LodOptions {
     /// What collapses may do at UV seams, hard normal edges and material borders
     /// ([`Seams`]).
     pub seams: Seams,
+    /// Refit the articulated method's positions to the original surface in the fit poses
+    /// once the connectivity is final ([`skinlod::refit`]); off makes the collapses' own
+    /// positions the result (faster, less accurate).
+    pub refit: bool,
 }
 
 impl Default for LodOptions {
@@ -66,6 +70,7 @@ impl Default for LodOptions {
             separate_meshes: false,
             samples: None,
             seams: Seams::Price,
+            refit: true,
         }
     }
 }
@@ -309,6 +314,11 @@ impl<'a> AssetPlan<'a> {
                 max_influences: influence_limit(options.max_influences),
                 max_error: options.max_error,
                 seams: options.seams,
+                refit: if options.refit {
+                    skinlod::refit::RefitOptions::default()
+                } else {
+                    skinlod::refit::RefitOptions::OFF
+                },
                 ..Default::default()
             };
             if members.len() > 1 {

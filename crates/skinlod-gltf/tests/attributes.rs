@@ -279,7 +279,12 @@ fn linear_uv_error_is_within_the_off_edge_budget_on_a_curved_mesh() {
     let poses = sample_poses(&asset, 0, &PoseOptions::default()).unwrap();
     assert!(!poses.synthetic);
     let fit = &poses.poses.fit;
-    let o = SimplifyOptions::default();
+    // `Simplifier` makes the collapses alone; the one-shot `simplify` it is compared with
+    // below must not refit the positions afterwards either.
+    let o = SimplifyOptions {
+        refit: skinlod::refit::RefitOptions::OFF,
+        ..SimplifyOptions::default()
+    };
     let goal = Target::Ratio(0.25).triangles(input.triangle_count());
 
     let mut budget: HashMap<[u64; 3], [f64; 2]> = input

@@ -476,7 +476,7 @@ impl PyAsset {
     /// per weld, rigid meshes static, `ratio` of every mesh or `triangles` of the whole file
     /// (default 0.5; with only `max_error`, as far as the bound allows). Returns the report
     /// of `skinlod simplify --json`, without `seconds` (its `timings` say where the time went, without `load`).
-    #[pyo3(signature = (path, ratio=None, triangles=None, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=None, seams="price"))]
+    #[pyo3(signature = (path, ratio=None, triangles=None, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=None, seams="price", refit=true))]
     #[allow(clippy::too_many_arguments)]
     fn simplify(
         &self,
@@ -494,6 +494,7 @@ impl PyAsset {
         separate_meshes: bool,
         samples: Option<usize>,
         seams: &str,
+        refit: bool,
     ) -> PyResult<Py<PyAny>> {
         let poses = pose_options(frames, fit_poses, clips, all_frames);
         let options = lod_options(
@@ -504,6 +505,7 @@ impl PyAsset {
             separate_meshes,
             samples,
             seams,
+            refit,
         )?;
         let job = LodJob::File {
             output: &path,
@@ -517,7 +519,7 @@ impl PyAsset {
     /// `<stem>_lod<i>.glb`, each a further simplification of the last, exactly as
     /// `skinlod lods` does with the same options (byte for byte). Returns the report of
     /// `skinlod lods --json`, without `seconds` (its `timings` without `load`).
-    #[pyo3(signature = (dir, ratios=skinlod_gltf::DEFAULT_LOD_RATIOS.to_vec(), method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=None, seams="price"))]
+    #[pyo3(signature = (dir, ratios=skinlod_gltf::DEFAULT_LOD_RATIOS.to_vec(), method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, frames=default_frames(), fit_poses=default_fit_poses(), clips=None, all_frames=false, separate_meshes=false, samples=None, seams="price", refit=true))]
     #[allow(clippy::too_many_arguments)]
     fn lods(
         &self,
@@ -534,6 +536,7 @@ impl PyAsset {
         separate_meshes: bool,
         samples: Option<usize>,
         seams: &str,
+        refit: bool,
     ) -> PyResult<Py<PyAny>> {
         let poses = pose_options(frames, fit_poses, clips, all_frames);
         let options = lod_options(
@@ -544,6 +547,7 @@ impl PyAsset {
             separate_meshes,
             samples,
             seams,
+            refit,
         )?;
         let job = LodJob::Chain {
             dir: &dir,
@@ -574,6 +578,7 @@ fn default_fit_poses() -> usize {
 
 /// The library's options of `Asset.simplify` / `Asset.lods` (0 influences: as many as glTF
 /// allows, by the library's one rule; more than that cannot be written).
+#[allow(clippy::too_many_arguments)]
 fn lod_options(
     method: &str,
     max_influences: usize,
@@ -582,6 +587,7 @@ fn lod_options(
     separate_meshes: bool,
     samples: Option<usize>,
     seams: &str,
+    refit: bool,
 ) -> PyResult<LodOptions> {
     if max_influences > skinlod_gltf::MAX_EXPORT_INFLUENCES {
         return Err(value_error(format!(
@@ -604,6 +610,7 @@ fn lod_options(
         separate_meshes,
         samples,
         seams: seams.parse::<Seams>().map_err(value_error)?,
+        refit,
     })
 }
 
@@ -810,6 +817,7 @@ fn options(
     max_influences: usize,
     max_error: Option<f64>,
     seams: &str,
+    refit: bool,
 ) -> PyResult<SimplifyOptions> {
     Ok(SimplifyOptions {
         method: method.parse::<Method>().map_err(value_error)?,
@@ -818,6 +826,11 @@ fn options(
         max_influences: skinlod_gltf::influence_limit(max_influences),
         max_error,
         seams: seams.parse::<Seams>().map_err(value_error)?,
+        refit: if refit {
+            skinlod::refit::RefitOptions::default()
+        } else {
+            skinlod::refit::RefitOptions::OFF
+        },
         ..SimplifyOptions::default()
     })
 }
@@ -843,13 +856,15 @@ fn target(
 /// a fraction of the bounding-box diagonal (alone, it simplifies as far as it allows).
 /// `seams`: `"price"` (default) lets collapses cross UV seams and remove their junctions,
 /// charged for the texture that slides; `"keep"` moves seams only along themselves.
+/// `refit` (default on): the articulated method's positions are refitted to the original
+/// surface in the fit poses once the collapses are done (`skinlod::refit`).
 ///
 /// `parts` (e.g. `Joined.parts`): ranges `(start, end)` of triangle groups that share the
 /// budget, each kept from vanishing, and from being pushed below its own share, or crushed
 /// against their border, by a part its seams hold up (it then stops where it is no worse
 /// than simplified alone).
 #[pyfunction]
-#[pyo3(signature = (mesh, poses=None, ratio=None, triangles=None, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, parts=None, seams="price"))]
+#[pyo3(signature = (mesh, poses=None, ratio=None, triangles=None, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, max_error=None, parts=None, seams="price", refit=true))]
 #[allow(clippy::too_many_arguments)]
 fn simplify(
     py: Python<'_>,
@@ -862,9 +877,10 @@ fn simplify(
     max_error: Option<f64>,
     parts: Option<Vec<(u32, u32)>>,
     seams: &str,
+    refit: bool,
 ) -> PyResult<PyMesh> {
     let t = target(ratio, triangles, max_error)?;
-    let o = options(method, max_influences, max_error, seams)?;
+    let o = options(method, max_influences, max_error, seams, refit)?;
     let fit: &[Pose] = poses.map_or(&[], |p| &p.set.fit);
     let m = &mesh.mesh;
     let parts = ranges(parts);
@@ -887,7 +903,7 @@ fn ranges(parts: Option<Vec<(u32, u32)>>) -> Vec<std::ops::Range<u32>> {
 /// A LOD chain in one pass: one mesh per ratio, each a further simplification of the last
 /// (`parts` as in `simplify`).
 #[pyfunction]
-#[pyo3(signature = (mesh, poses, ratios, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, parts=None, seams="price"))]
+#[pyo3(signature = (mesh, poses, ratios, method="articulated", max_influences=DEFAULT_MAX_INFLUENCES, parts=None, seams="price", refit=true))]
 #[allow(clippy::too_many_arguments)]
 fn simplify_chain(
     py: Python<'_>,
@@ -898,8 +914,9 @@ fn simplify_chain(
     max_influences: usize,
     parts: Option<Vec<(u32, u32)>>,
     seams: &str,
+    refit: bool,
 ) -> PyResult<Vec<PyMesh>> {
-    let o = options(method, max_influences, None, seams)?;
+    let o = options(method, max_influences, None, seams, refit)?;
     let fit: &[Pose] = poses.map_or(&[], |p| &p.set.fit);
     let targets: Vec<Target> = ratios.into_iter().map(Target::Ratio).collect();
     let m = &mesh.mesh;

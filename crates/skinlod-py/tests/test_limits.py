@@ -92,7 +92,8 @@ def test_a_limit_at_or_above_what_is_used_changes_nothing(cesium):
     unlimited here) gives the same mesh. articulated solves over the union of both endpoints'
     bones, which outgrows 4: the limit 4 binds, and only a limit at or above every union
     changes nothing (8 and 16 equal unlimited, which uses 5 to 8). At limit 1 articulated
-    has no weights to optimise and gives mohr's mesh: byte for byte with kept seams. (With
+    has no weights to optimise and gives mohr's mesh: byte for byte with kept seams and
+    without the articulated method's final refit of the positions (mohr has none). (With
     priced seams, the default, the two differ on CesiumMan, most likely because a seam price
     changes when a neighbour collapses: mohr's queue orders such an entry by the cost it had
     when pushed, articulated's solves it when it comes to the front; issue 14's note.)"""
@@ -112,6 +113,6 @@ def test_a_limit_at_or_above_what_is_used_changes_nothing(cesium):
         assert same(run("articulated", limit), free), limit
     assert not same(run("articulated", 4), free)
     def kept(method):
-        return skinlod.simplify(part.mesh, poses, ratio=0.2, method=method, max_influences=1, seams="keep")
+        return skinlod.simplify(part.mesh, poses, ratio=0.2, method=method, max_influences=1, seams="keep", refit=False)
 
     assert same(kept("articulated"), kept("mohr"))

@@ -41,6 +41,7 @@ pub mod metric;
 pub mod models;
 pub mod pose;
 pub mod quadric;
+pub mod refit;
 pub mod rng;
 pub mod solve;
 pub mod topology;

@@ -157,9 +157,12 @@ fn rigid_pose(seed: u64) -> Pose {
     }
 }
 
+/// The collapses alone: these tests compare the error models, which the articulated
+/// method's final refit of the positions (tested in `refit.rs`) would blur.
 fn opts(method: Method) -> SimplifyOptions {
     SimplifyOptions {
         method,
+        refit: skinlod::refit::RefitOptions::OFF,
         ..SimplifyOptions::default()
     }
 }

@@ -136,10 +136,13 @@ fn island_uv(island: u32, p: DVec3) -> [f64; 2] {
     [0.5 * p.x + 10.0 * island as f64, 0.5 * p.y]
 }
 
+/// The collapses alone (no final refit of the positions): these tests are about what the
+/// seam price lets collapses do.
 fn options(seams: Seams) -> SimplifyOptions {
     SimplifyOptions {
         seams,
         regularize_vertices: 0.0,
+        refit: skinlod::refit::RefitOptions::OFF,
         ..SimplifyOptions::default()
     }
 }

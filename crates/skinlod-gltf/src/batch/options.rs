@@ -47,6 +47,9 @@ pub struct BatchOptions {
     pub samples: Option<usize>,
     /// `keep` or `price`: what collapses may do at seams ([`skinlod::Seams`]).
     pub seams: String,
+    /// Refit the articulated method's positions to the original surface
+    /// ([`LodOptions::refit`]).
+    pub refit: bool,
 }
 
 impl Default for BatchOptions {
@@ -68,6 +71,7 @@ impl Default for BatchOptions {
             separate_meshes: lod.separate_meshes,
             samples: lod.samples,
             seams: lod.seams.name().into(),
+            refit: lod.refit,
         }
     }
 }
@@ -167,6 +171,7 @@ impl BatchOptions {
             separate_meshes: self.separate_meshes,
             samples: self.samples,
             seams: self.seams()?,
+            refit: self.refit,
         })
     }
 }

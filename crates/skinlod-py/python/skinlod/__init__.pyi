@@ -137,6 +137,7 @@ class Asset:
         separate_meshes: bool = False,
         samples: Optional[int] = None,
         seams: _Seams = "price",
+        refit: bool = True,
     ) -> _SimplifyReport:
         """Writes one LOD of the whole file to `path`, byte for byte what `skinlod simplify`
         writes with the same options (welded meshes together, rigid meshes static, `ratio`
@@ -157,6 +158,7 @@ class Asset:
         separate_meshes: bool = False,
         samples: Optional[int] = None,
         seams: _Seams = "price",
+        refit: bool = True,
     ) -> _LodsReport:
         """Writes a LOD chain of the whole file into `dir` (created if missing), level i as
         `<stem>_lod<i>.glb`, each a further simplification of the last: byte for byte what
@@ -216,12 +218,15 @@ def simplify(
     max_error: Optional[float] = None,
     parts: Optional[Sequence[tuple[int, int]]] = None,
     seams: _Seams = "price",
+    refit: bool = True,
 ) -> Mesh:
     """Simplifies `mesh` against the fit poses of `poses` to `ratio` or `triangles`;
     `parts` (e.g. `Joined.parts`) share the budget, each kept at its share where it can,
     and where one is held up the others stop where they are no worse than simplified alone.
     `seams="price"` lets collapses cross UV seams and remove their junctions, charged for
-    the texture that slides; `"keep"` moves seams only along themselves."""
+    the texture that slides; `"keep"` moves seams only along themselves. `refit` (default
+    on) refits the articulated method's positions to the original surface in the fit poses
+    once the collapses are done."""
 
 def simplify_chain(
     mesh: Mesh,
@@ -231,6 +236,7 @@ def simplify_chain(
     max_influences: int = ...,
     parts: Optional[Sequence[tuple[int, int]]] = None,
     seams: _Seams = "price",
+    refit: bool = True,
 ) -> list[Mesh]:
     """A LOD chain in one pass: one mesh per ratio, each a further simplification."""
 

@@ -151,6 +151,14 @@ pub fn simplify_parts_chain(
             progress((base + f / passes).clamp(0.0, 1.0));
         }));
     }
+    if options.method == Method::Articulated && options.refit.iterations > 0 {
+        // After every level is made: the next level continues from the collapses' own
+        // positions, so the refit of one level never steers the next one's collapses.
+        let refit_poses = refit_poses(mesh, poses, options);
+        for level in out.iter_mut().flatten() {
+            crate::refit::refit(mesh, level, &refit_poses, &options.refit);
+        }
+    }
     progress(1.0);
     Ok(out.into_iter().map(|m| m.expect("every level")).collect())
 }
@@ -273,6 +281,17 @@ fn fit_poses(mesh: &SkinnedMesh, poses: &[Pose], options: &SimplifyOptions) -> V
         }
         fit
     }
+}
+
+/// The poses a level is refitted in: the fit poses as given, plus the bind pose if asked for
+/// and missing. Unlike the quadrics, never the bind pose alone for rigid skinning: a LOD
+/// triangle may span two bones, which only the poses themselves show.
+fn refit_poses(mesh: &SkinnedMesh, poses: &[Pose], options: &SimplifyOptions) -> Vec<Pose> {
+    let mut fit = poses.to_vec();
+    if fit.is_empty() || (options.include_bind_pose && !fit.iter().any(is_bind)) {
+        fit.push(Pose::bind(mesh.bone_count));
+    }
+    fit
 }
 
 /// Whether every skin matrix of `pose` is the identity (to rounding).

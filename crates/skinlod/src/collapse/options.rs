@@ -160,6 +160,10 @@ pub struct SimplifyOptions {
     pub regularize_vertices: f64,
     /// What collapses may do at attribute seams and material borders.
     pub seams: Seams,
+    /// The articulated method's last step: every level's rest positions refitted to the
+    /// original surface in the fit poses ([`crate::refit`]); `iterations: 0` turns it off.
+    /// The baselines never refit: they stand for what their methods do.
+    pub refit: crate::refit::RefitOptions,
 }
 
 impl Default for SimplifyOptions {
@@ -175,6 +179,7 @@ impl Default for SimplifyOptions {
             reduce_rigid: true,
             include_bind_pose: true,
             seams: Seams::Price,
+            refit: crate::refit::RefitOptions::default(),
         }
     }
 }

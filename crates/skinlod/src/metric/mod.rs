@@ -371,6 +371,38 @@ impl Surface {
         Answer::exact(d, leaf)
     }
 
+    /// The nearest point of the surface to each of `points`, in order: its triangle (an index
+    /// into the triangles the surface was built from), its barycentric coordinates there and
+    /// the point itself; `None` for an empty or invalid surface or a non-finite point. Exact
+    /// whatever the chunking and the `seeds` (a triangle per point near which to start, e.g.
+    /// its nearest in an earlier round; `u32::MAX` for none), as [`Surface::query`]: the
+    /// refit of a LOD's vertices ([`crate::refit`]) pulls each sample's correspondence
+    /// through these coordinates.
+    pub(crate) fn nearest_points(
+        &self,
+        points: &[DVec3],
+        seeds: Option<&[u32]>,
+    ) -> Vec<Option<Nearest>> {
+        let Some(mesh) = self.mesh.as_ref().filter(|_| self.valid) else {
+            return vec![None; points.len()];
+        };
+        let (vertices, indices) = (mesh.vertices(), mesh.indices());
+        self.query(points, None, seeds)
+            .iter()
+            .zip(points)
+            .map(|(a, &p)| {
+                let tri = indices.get(a.triangle as usize)?;
+                let [x, y, z] = tri.map(|i| vertices[i as usize]);
+                let (q, bary) = closest_point(to_parry(p), x, y, z);
+                Some(Nearest {
+                    triangle: a.triangle,
+                    bary,
+                    point: DVec3::new(q.x, q.y, q.z),
+                })
+            })
+            .collect()
+    }
+
     /// The sample points of this surface, in a fixed order: the area-weighted samples, then
     /// every used vertex by increasing index. Exposed so that callers and tests can check or
     /// visualise what is measured.
@@ -464,6 +496,17 @@ impl Surface {
             d
         }
     }
+}
+
+/// The point of a surface nearest to a query point (see [`Surface::nearest_points`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Nearest {
+    /// The triangle, as an index into the triangles the surface was built from.
+    pub triangle: u32,
+    /// Barycentric coordinates of the point in it.
+    pub bary: [f64; 3],
+    /// The point.
+    pub point: DVec3,
 }
 
 /// Where the samples of one surface found their nearest triangles of another in one pose:
@@ -655,6 +698,16 @@ pub(crate) fn nearest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> ([f
 #[inline]
 fn to_parry(p: DVec3) -> PVec {
     PVec::new(p.x, p.y, p.z)
+}
+
+/// The area samples [`Surface::new`] would draw on these triangles with `options`, without
+/// building a surface: a second, independent sample set of a surface whose BVH exists.
+pub(crate) fn draw_area_samples(
+    positions: &[DVec3],
+    triangles: &[[u32; 3]],
+    options: &MetricOptions,
+) -> Vec<DVec3> {
+    area_samples(positions, triangles, options).0
 }
 
 /// `count` area-weighted samples on the triangles, stratified along the cumulative area: sample

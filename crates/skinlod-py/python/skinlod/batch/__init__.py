@@ -425,7 +425,7 @@ def batch(src, out, *, ratios=None, ratio=None, jobs=None, timeout=None, max_mem
     list or "0.5,0.25") makes a chain (`<stem>_lod<i>.glb`). `options` are the CLI's other
     settings by their flag names: `method`, `max_influences`, `max_error`, `normals`,
     `crease_angle`, `allow_outside_paths`, `frames`, `fit_poses`, `clips`, `all_frames`,
-    `separate_meshes`, `samples`, `seams`.
+    `separate_meshes`, `samples`, `seams`, `refit` (a bool).
 
     `jobs`: files at once (default: this machine's cores, or the Ray cluster's CPUs).
     `timeout` (seconds, counted from when the file's worker process is up: Python's own
@@ -499,6 +499,7 @@ def _parser():
     p.add_argument("--separate-meshes", action="store_true", default=None)
     p.add_argument("--samples", type=int, help="samples per pose for the error report")
     p.add_argument("--seams", choices=["keep", "price"], help="price (default): seams may be crossed at the price of the texture that slides; keep: seams move only along themselves")
+    p.add_argument("--refit", choices=["on", "off"], help="on (default): refit the articulated method's positions to the original surface in the fit poses; off: the collapses' own positions")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     return p
@@ -515,6 +516,8 @@ def main(argv=None):
     (argparse's, bad option values, a SRC that is not a folder, --ray without Ray)."""
     args = _parser().parse_args(argv)
     options = {k: getattr(args, k) for k in _OPTION_FLAGS if getattr(args, k) is not None}
+    if args.refit is not None:
+        options["refit"] = args.refit == "on"
     try:
         b = _prepare(
             args.src, args.output, ratio=args.ratio, ratios=args.ratios, jobs=args.jobs, timeout=args.timeout,

@@ -1,0 +1,831 @@
+//! The last step of the articulated method: the LOD's rest positions refitted to the
+//! original's surface in the fit poses, its triangles and weights fixed.
+//!
+//! Edge collapses place every vertex once, when its edge goes, at the minimum of the
+//! quadrics it has gathered; later collapses around it never move it again. At a few dozen
+//! or hundred triangles the accumulated planes are a poor picture of the surface they came
+//! from (they sum distances to infinite planes, not to the triangles), and where the greedy
+//! order went is fixed by then. So once the connectivity is final, the positions are fitted
+//! to the surface itself, as Hoppe et al.'s mesh optimisation (SIGGRAPH 1993) does for one
+//! pose: minimise, summed over the fit poses, the squared two-sided distance the error
+//! report measures,
+//!
+//! ```text
+//! E(v) = sum_j [ mean_s |x_s^j - P_j(v)(s)|^2  +  mean_t |P_j(v)(t) - c_t^j|^2 ]
+//! ```
+//!
+//! where `x_s^j` are area samples of the posed original, `P_j(v)(s)` their nearest points on
+//! the posed LOD, and `c_t^j` the nearest points of the posed original to samples `t` of the
+//! posed LOD. A posed LOD vertex is `T_ij v_i` with its blended skin matrix `T_ij` fixed, so
+//! with the correspondences (triangle and barycentrics) held, `E` is a linear least-squares
+//! problem in the rest positions: one sparse 3x3-block system, solved by block-Jacobi
+//! preconditioned conjugate gradients. Finding the correspondences anew and solving again
+//! (iterative closest points) never increases `E`'s sampled value with the same samples;
+//! a proximal term keeps each step near the current positions, so that vertices few samples
+//! see stay put, and a vertex whose move would flip or collapse one of its triangles in any
+//! fit pose keeps its position.
+//!
+//! Only the fit poses are used: the held-out figures of the report stay what they say.
+
+use crate::metric::{draw_area_samples, MetricOptions, Nearest, Surface};
+use crate::{Pose, SkinnedMesh};
+use glam::{DAffine3, DMat3, DVec3};
+
+/// How hard the refit works.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RefitOptions {
+    /// Rounds of correspondence search and solve (0 turns the refit off).
+    pub iterations: usize,
+    /// Area samples of the original per pose and round (the LOD is sampled with up to four
+    /// points per triangle, at most as many in all).
+    pub samples: usize,
+    /// Weight of the proximal term relative to each vertex's own share of the fit: larger
+    /// values take smaller, safer steps.
+    pub damping: f64,
+}
+
+impl RefitOptions {
+    /// No refit: the collapses' own positions are the result.
+    pub const OFF: RefitOptions = RefitOptions {
+        iterations: 0,
+        samples: 4_000,
+        damping: 0.1,
+    };
+}
+
+impl Default for RefitOptions {
+    /// Two rounds of 4,000 samples per pose, damping 0.1.
+    fn default() -> Self {
+        RefitOptions {
+            iterations: 2,
+            samples: 4_000,
+            damping: 0.1,
+        }
+    }
+}
+
+/// Barycentric sample points of a LOD triangle: three points towards its corners, which
+/// together fix the triangle's plane (a centroid alone would let it tilt about it).
+const LOD_SAMPLES: [[f64; 3]; 3] = [
+    [2.0 / 3.0, 1.0 / 6.0, 1.0 / 6.0],
+    [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0],
+    [1.0 / 6.0, 1.0 / 6.0, 2.0 / 3.0],
+];
+
+/// Seed of the samples that check the refit, apart from those it fits to.
+const CHECK_SEED: u64 = 0xC4EC_5EED;
+
+/// Refits `lod`'s rest positions to `original`'s surface in `poses` (see the module docs).
+/// Both meshes are in the same bind space with the same bones; `lod`'s triangles, weights
+/// and attributes are left as they are. The refit is kept only where it lowers the two-sided
+/// error of the fit poses measured with samples of its own (another seed than those it
+/// fitted), so that it never trades a real error for a lower sampled one. Deterministic:
+/// the result does not depend on the thread count.
+pub fn refit(
+    original: &SkinnedMesh,
+    lod: &mut SkinnedMesh,
+    poses: &[Pose],
+    options: &RefitOptions,
+) {
+    let n = lod.positions.len();
+    if options.iterations == 0 || n == 0 || lod.triangles.is_empty() || poses.is_empty() {
+        return;
+    }
+    let lod_tris = lod.vertex_triangles();
+    let original_tris = original.vertex_triangles();
+    let metric = MetricOptions {
+        samples: options.samples,
+        ..MetricOptions::default()
+    };
+    // The posed originals do not change: their BVHs and samples are built once.
+    let mut originals: Vec<Surface> = Vec::with_capacity(poses.len());
+    let check_metric = MetricOptions {
+        samples: options.samples,
+        seed: CHECK_SEED,
+    };
+    let mut check_samples: Vec<Vec<DVec3>> = Vec::with_capacity(poses.len());
+    for pose in poses {
+        let posed = pose.skin_mesh(original);
+        check_samples.push(draw_area_samples(&posed, &original_tris, &check_metric));
+        let surface = match originals.first() {
+            Some(first) => first.reposed(&posed, &original_tris, &metric),
+            None => Surface::new(&posed, &original_tris, &metric),
+        };
+        originals.push(surface);
+    }
+    if originals
+        .iter()
+        .any(|s| !s.is_valid() || s.area_samples().is_empty())
+    {
+        return;
+    }
+    let blends: Vec<Vec<DAffine3>> = poses
+        .iter()
+        .map(|p| lod.influences.iter().map(|w| p.blend(w)).collect())
+        .collect();
+    let system = BlockSystem::new(n, &lod_tris);
+    // Three points per LOD triangle, or, where that would be more than twice the original's
+    // samples, one point on every k-th triangle (towards a corner in turn), weighted by k.
+    let budget = 2 * options.samples.max(1);
+    let (per_triangle, stride) = if lod_tris.len() * LOD_SAMPLES.len() <= budget {
+        (LOD_SAMPLES.len(), 1)
+    } else {
+        (1, lod_tris.len().div_ceil(budget))
+    };
+    let lod_points: Vec<(usize, [f64; 3])> = (0..lod_tris.len())
+        .step_by(stride)
+        .enumerate()
+        .flat_map(|(k, t)| {
+            (0..per_triangle).map(move |c| {
+                let corner = if per_triangle == 1 { k % 3 } else { c };
+                (t, LOD_SAMPLES[corner])
+            })
+        })
+        .collect();
+    let lod_metric = MetricOptions {
+        samples: 0,
+        ..metric
+    };
+    // Each query starts from the triangle it found in the last round: the surfaces move
+    // little between rounds, so most searches end at once.
+    let mut seeds_to_lod: Vec<Vec<u32>> = vec![Vec::new(); poses.len()];
+    let mut seeds_to_original: Vec<Vec<u32>> = vec![Vec::new(); poses.len()];
+    let mut template: Option<Surface> = None;
+    let start = lod.positions.clone();
+    for _ in 0..options.iterations {
+        let mut sys = system.zeroed();
+        let current = lod.positions.clone();
+        for (j, (pose_blend, original_posed)) in blends.iter().zip(&originals).enumerate() {
+            let posed: Vec<DVec3> = current
+                .iter()
+                .zip(pose_blend)
+                .map(|(&v, t)| t.transform_point3(v))
+                .collect();
+            let surface = match &template {
+                Some(t) => t.reposed(&posed, &lod_tris, &lod_metric),
+                None => Surface::new(&posed, &lod_tris, &lod_metric),
+            };
+            // Original -> LOD: each area sample against its nearest point of the LOD.
+            let samples = original_posed.area_samples();
+            let weight = 1.0 / samples.len() as f64;
+            let seeds = (!seeds_to_lod[j].is_empty()).then_some(&seeds_to_lod[j][..]);
+            let nearest = surface.nearest_points(samples, seeds);
+            for (x, near) in samples.iter().zip(&nearest) {
+                if let Some(Nearest { triangle, bary, .. }) = *near {
+                    let tri = lod_tris[triangle as usize];
+                    sys.add(
+                        &system,
+                        triangle as usize,
+                        tri,
+                        bary,
+                        pose_blend,
+                        *x,
+                        weight,
+                    );
+                }
+            }
+            seeds_to_lod[j] = seed_list(&nearest);
+            // LOD -> original: fixed barycentric points of each LOD triangle, by area.
+            let mut points = Vec::with_capacity(lod_points.len());
+            let mut weights = Vec::with_capacity(lod_points.len());
+            let mut total = 0.0;
+            for &(t, bary) in &lod_points {
+                let [a, b, c] = lod_tris[t].map(|i| posed[i as usize]);
+                let area = 0.5 * (b - a).cross(c - a).length();
+                points.push(a * bary[0] + b * bary[1] + c * bary[2]);
+                weights.push(area);
+                total += area;
+            }
+            if total > 0.0 {
+                let seeds = (!seeds_to_original[j].is_empty()).then_some(&seeds_to_original[j][..]);
+                let nearest = original_posed.nearest_points(&points, seeds);
+                for (k, near) in nearest.iter().enumerate() {
+                    let Some(near) = near else { continue };
+                    let (t, bary) = lod_points[k];
+                    let w = weights[k] / total;
+                    sys.add(&system, t, lod_tris[t], bary, pose_blend, near.point, w);
+                }
+                seeds_to_original[j] = seed_list(&nearest);
+            }
+            template = Some(surface);
+        }
+        let Some(next) = sys.solve(&system, &current, options.damping) else {
+            break;
+        };
+        let accepted = keep_unflipped(&current, next, &lod_tris, &blends);
+        let moved = accepted.iter().zip(&current).any(|(a, b)| a != b);
+        lod.positions = accepted;
+        if !moved {
+            break;
+        }
+    }
+    if lod.positions == start {
+        return;
+    }
+    let check = |positions: &[DVec3]| {
+        checked_error(
+            &check_samples,
+            &originals,
+            positions,
+            &lod_tris,
+            &blends,
+            &check_metric,
+        )
+    };
+    let after = check(&lod.positions);
+    let before = check(&start);
+    if !(after < before) {
+        lod.positions = start;
+    }
+}
+
+/// The mean over poses of the two-sided RMS distance between the posed original and the LOD
+/// at `positions`, with samples of another seed than the fit's (both surfaces' BVHs reused).
+fn checked_error(
+    check_samples: &[Vec<DVec3>],
+    originals: &[Surface],
+    positions: &[DVec3],
+    lod_tris: &[[u32; 3]],
+    blends: &[Vec<DAffine3>],
+    metric: &MetricOptions,
+) -> f64 {
+    let no_samples = MetricOptions {
+        samples: 0,
+        ..metric.clone()
+    };
+    let mut template: Option<Surface> = None;
+    let mut sum = 0.0;
+    for ((blend, original_posed), a) in blends.iter().zip(originals).zip(check_samples) {
+        let posed: Vec<DVec3> = positions
+            .iter()
+            .zip(blend)
+            .map(|(&v, t)| t.transform_point3(v))
+            .collect();
+        let surface = match &template {
+            Some(t) => t.reposed(&posed, lod_tris, &no_samples),
+            None => Surface::new(&posed, lod_tris, &no_samples),
+        };
+        let mean_square = |from: &[DVec3], to: &Surface| {
+            let near = to.nearest_points(from, None);
+            let total: f64 = from
+                .iter()
+                .zip(&near)
+                .map(|(p, n)| n.map_or(f64::INFINITY, |n| (n.point - *p).length_squared()))
+                .sum();
+            total / from.len().max(1) as f64
+        };
+        let b = draw_area_samples(&posed, lod_tris, metric);
+        sum += (0.5 * (mean_square(a, &surface) + mean_square(&b, original_posed))).sqrt();
+        template = Some(surface);
+    }
+    sum / blends.len() as f64
+}
+
+/// The triangle of each answer, as seeds for the same queries in the next round.
+fn seed_list(nearest: &[Option<Nearest>]) -> Vec<u32> {
+    nearest
+        .iter()
+        .map(|n| n.map_or(u32::MAX, |n| n.triangle))
+        .collect()
+}
+
+/// `next`, except that vertices whose move flips or collapses a triangle in some pose (its
+/// posed normal turns by more than 90 degrees or its area falls below a tenth) stay at
+/// `current`, as do, in turn, the vertices of triangles that mixing old and new positions
+/// breaks.
+fn keep_unflipped(
+    current: &[DVec3],
+    mut next: Vec<DVec3>,
+    triangles: &[[u32; 3]],
+    blends: &[Vec<DAffine3>],
+) -> Vec<DVec3> {
+    let normal = |p: &[DVec3], blend: &[DAffine3], tri: &[u32; 3]| {
+        let [a, b, c] = tri.map(|i| blend[i as usize].transform_point3(p[i as usize]));
+        (b - a).cross(c - a)
+    };
+    loop {
+        let mut reverted = false;
+        for tri in triangles {
+            if tri.iter().all(|&i| next[i as usize] == current[i as usize]) {
+                continue;
+            }
+            let bad = blends.iter().any(|blend| {
+                let before = normal(current, blend, tri);
+                let after = normal(&next, blend, tri);
+                !(after.dot(before) > 0.0 && after.length() >= 0.1 * before.length())
+            });
+            if bad {
+                for &i in tri {
+                    if next[i as usize] != current[i as usize] {
+                        next[i as usize] = current[i as usize];
+                        reverted = true;
+                    }
+                }
+            }
+        }
+        if !reverted {
+            return next;
+        }
+    }
+}
+
+/// The sparsity of the normal equations: a 3x3 block for every pair of vertices that share a
+/// triangle (each vertex with itself included), rows in compressed form.
+struct BlockSystem {
+    /// Start of each row's blocks in `columns`.
+    rows: Vec<usize>,
+    /// Column (vertex) of each block, sorted within a row.
+    columns: Vec<u32>,
+    /// For each triangle, the block of each of its nine corner pairs `(m, n)` at `3m + n`.
+    corner_blocks: Vec<[usize; 9]>,
+}
+
+/// The normal equations of one round, accumulated over poses and samples.
+struct Equations {
+    blocks: Vec<DMat3>,
+    rhs: Vec<DVec3>,
+}
+
+impl BlockSystem {
+    fn new(n: usize, triangles: &[[u32; 3]]) -> BlockSystem {
+        let mut neighbours: Vec<Vec<u32>> = (0..n as u32).map(|i| vec![i]).collect();
+        for tri in triangles {
+            for &a in tri {
+                for &b in tri {
+                    neighbours[a as usize].push(b);
+                }
+            }
+        }
+        let mut rows = Vec::with_capacity(n + 1);
+        let mut columns = Vec::new();
+        rows.push(0);
+        for list in &mut neighbours {
+            list.sort_unstable();
+            list.dedup();
+            columns.extend_from_slice(list);
+            rows.push(columns.len());
+        }
+        let block = |a: u32, b: u32| {
+            let row = &columns[rows[a as usize]..rows[a as usize + 1]];
+            rows[a as usize]
+                + row
+                    .binary_search(&b)
+                    .expect("a triangle's corners are neighbours")
+        };
+        let corner_blocks = triangles
+            .iter()
+            .map(|tri| {
+                let mut out = [0; 9];
+                for m in 0..3 {
+                    for k in 0..3 {
+                        out[3 * m + k] = block(tri[m], tri[k]);
+                    }
+                }
+                out
+            })
+            .collect();
+        BlockSystem {
+            rows,
+            columns,
+            corner_blocks,
+        }
+    }
+
+    fn zeroed(&self) -> Equations {
+        Equations {
+            blocks: vec![DMat3::ZERO; self.columns.len()],
+            rhs: vec![DVec3::ZERO; self.rows.len() - 1],
+        }
+    }
+
+    /// `y = A x` for the blocks `a`.
+    fn multiply(&self, a: &[DMat3], x: &[DVec3], y: &mut [DVec3]) {
+        for (i, out) in y.iter_mut().enumerate() {
+            let mut s = DVec3::ZERO;
+            for k in self.rows[i]..self.rows[i + 1] {
+                s += a[k] * x[self.columns[k] as usize];
+            }
+            *out = s;
+        }
+    }
+
+    /// The diagonal block of each row.
+    fn diagonal(&self, a: &[DMat3]) -> Vec<DMat3> {
+        (0..self.rows.len() - 1)
+            .map(|i| {
+                let row = &self.columns[self.rows[i]..self.rows[i + 1]];
+                let k = row
+                    .binary_search(&(i as u32))
+                    .expect("rows hold their vertex");
+                a[self.rows[i] + k]
+            })
+            .collect()
+    }
+}
+
+impl Equations {
+    /// Adds the residual `sum_m bary_m T_m v_m - target` (weight `w`) of a point of LOD
+    /// triangle `t` (corners `tri`) in the pose whose blended matrices are `blend`.
+    #[allow(clippy::too_many_arguments)]
+    fn add(
+        &mut self,
+        system: &BlockSystem,
+        t: usize,
+        tri: [u32; 3],
+        bary: [f64; 3],
+        blend: &[DAffine3],
+        target: DVec3,
+        w: f64,
+    ) {
+        if !(w > 0.0) {
+            return;
+        }
+        let m = tri.map(|i| blend[i as usize]);
+        // The residual's constant part moves to the target: g = target - sum_m bary_m b_m.
+        let g = target - (0..3).fold(DVec3::ZERO, |s, k| s + m[k].translation * bary[k]);
+        let blocks = &system.corner_blocks[t];
+        for a in 0..3 {
+            let at = m[a].matrix3.transpose();
+            self.rhs[tri[a] as usize] += at * g * (w * bary[a]);
+            for b in 0..3 {
+                let scale = w * bary[a] * bary[b];
+                if scale != 0.0 {
+                    self.blocks[blocks[3 * a + b]] += at * m[b].matrix3 * scale;
+                }
+            }
+        }
+    }
+
+    /// Solves `(A + D) v = rhs + D v0` by block-Jacobi preconditioned conjugate gradients,
+    /// with `D` the proximal term: per vertex `damping` times its diagonal block's mean
+    /// eigenvalue, plus a floor relative to the whole system's that holds vertices no sample
+    /// sees. `None` when the system is not finite.
+    fn solve(mut self, system: &BlockSystem, v0: &[DVec3], damping: f64) -> Option<Vec<DVec3>> {
+        let n = v0.len();
+        let diag = system.diagonal(&self.blocks);
+        let traces: Vec<f64> = diag
+            .iter()
+            .map(|d| (d.x_axis.x + d.y_axis.y + d.z_axis.z) / 3.0)
+            .collect();
+        let mean = traces.iter().sum::<f64>() / n as f64;
+        if !(mean > 0.0 && mean.is_finite()) {
+            return None;
+        }
+        let floor = 1e-3 * mean;
+        for (i, &tr) in traces.iter().enumerate() {
+            let d = damping * tr + floor;
+            let row = &system.columns[system.rows[i]..system.rows[i + 1]];
+            let k = system.rows[i] + row.binary_search(&(i as u32)).ok()?;
+            self.blocks[k] += DMat3::from_diagonal(DVec3::splat(d));
+            self.rhs[i] += v0[i] * d;
+        }
+        let preconditioner: Vec<DMat3> = system
+            .diagonal(&self.blocks)
+            .iter()
+            .map(|d| d.inverse())
+            .collect();
+        if preconditioner.iter().any(|p| !p.is_finite()) {
+            return None;
+        }
+        // Conjugate gradients from v0.
+        let mut x = v0.to_vec();
+        let mut ax = vec![DVec3::ZERO; n];
+        system.multiply(&self.blocks, &x, &mut ax);
+        let mut r: Vec<DVec3> = self.rhs.iter().zip(&ax).map(|(b, a)| *b - *a).collect();
+        let mut z: Vec<DVec3> = preconditioner
+            .iter()
+            .zip(&r)
+            .map(|(p, r)| *p * *r)
+            .collect();
+        let mut p = z.clone();
+        let mut rz = dot(&r, &z);
+        let target = 1e-18 * dot(&self.rhs, &self.rhs).max(f64::MIN_POSITIVE);
+        let mut ap = vec![DVec3::ZERO; n];
+        for _ in 0..(3 * n + 20).min(300) {
+            if dot(&r, &r) <= target {
+                break;
+            }
+            system.multiply(&self.blocks, &p, &mut ap);
+            let pap = dot(&p, &ap);
+            if !(pap > 0.0) {
+                break;
+            }
+            let alpha = rz / pap;
+            for i in 0..n {
+                x[i] += p[i] * alpha;
+                r[i] -= ap[i] * alpha;
+            }
+            for i in 0..n {
+                z[i] = preconditioner[i] * r[i];
+            }
+            let rz_next = dot(&r, &z);
+            let beta = rz_next / rz;
+            rz = rz_next;
+            for i in 0..n {
+                p[i] = z[i] + p[i] * beta;
+            }
+        }
+        x.iter().all(|v| v.is_finite()).then_some(x)
+    }
+}
+
+fn dot(a: &[DVec3], b: &[DVec3]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x.dot(*y)).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metric::{evaluate, MetricOptions};
+    use crate::{Influences, PoseSet, SimplifyOptions, Target};
+    use proptest::prelude::*;
+
+    /// A square of `n x n` quads in the plane z = 0 on one bone, side 1.
+    fn grid(n: usize) -> SkinnedMesh {
+        let mut positions = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                positions.push(DVec3::new(i as f64 / n as f64, j as f64 / n as f64, 0.0));
+            }
+        }
+        let at = |i: usize, j: usize| (j * (n + 1) + i) as u32;
+        let mut triangles = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                triangles.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                triangles.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+        let influences = vec![Influences::rigid(0); positions.len()];
+        SkinnedMesh::from_vertices(positions, influences, 1, triangles)
+    }
+
+    fn turned() -> Pose {
+        Pose {
+            skin: vec![DAffine3::from_rotation_x(0.7) * DAffine3::from_translation(DVec3::X)],
+        }
+    }
+
+    /// The mean fit-pose RMS with samples the refit never drew.
+    fn error(original: &SkinnedMesh, lod: &SkinnedMesh, poses: &[Pose]) -> f64 {
+        let poses = PoseSet {
+            fit: poses.to_vec(),
+            heldout: Vec::new(),
+        };
+        let options = MetricOptions {
+            samples: 20_000,
+            seed: 77,
+        };
+        evaluate(original, lod, &poses, &options).fit.rms
+    }
+
+    #[test]
+    fn an_offset_plane_comes_back_onto_the_original() {
+        let original = grid(24);
+        let mut lod = grid(3);
+        for p in &mut lod.positions {
+            p.z += 0.05;
+        }
+        let poses = [Pose::bind(1), turned()];
+        let before = error(&original, &lod, &poses);
+        refit(&original, &mut lod, &poses, &RefitOptions::default());
+        // Each round keeps a tenth of the offset (damping 0.1 against a weight of one).
+        for p in &lod.positions {
+            assert!(p.z.abs() < 1e-3, "{p}");
+        }
+        let after = error(&original, &lod, &poses);
+        assert!(after < 0.05 * before, "{before} -> {after}");
+    }
+
+    #[test]
+    fn a_coarse_lod_of_a_skinned_model_gets_closer_over_the_fit_poses() {
+        let model = crate::models::creature(0.3, 0);
+        let options = SimplifyOptions {
+            refit: RefitOptions {
+                iterations: 0,
+                ..RefitOptions::default()
+            },
+            ..SimplifyOptions::default()
+        };
+        let lod =
+            crate::simplify(&model.mesh, &model.poses.fit, Target::Ratio(0.02), &options).unwrap();
+        let mut poses = model.poses.fit.clone();
+        poses.push(Pose::bind(model.mesh.bone_count));
+        let mut refitted = lod.clone();
+        refit(&model.mesh, &mut refitted, &poses, &RefitOptions::default());
+        assert_eq!(refitted.triangles, lod.triangles);
+        assert_eq!(refitted.influences, lod.influences);
+        let set = PoseSet {
+            fit: poses.clone(),
+            heldout: Vec::new(),
+        };
+        let metric = MetricOptions {
+            samples: 20_000,
+            seed: 77,
+        };
+        let before = evaluate(&model.mesh, &lod, &set, &metric).fit.per_pose;
+        let after = evaluate(&model.mesh, &refitted, &set, &metric).fit.per_pose;
+        let mean = |s: &[crate::metric::DistanceStats]| {
+            s.iter().map(|x| x.rms).sum::<f64>() / s.len() as f64
+        };
+        assert!(
+            mean(&after) < 0.9 * mean(&before),
+            "{before:?} -> {after:?}"
+        );
+        // Through `simplify`, the articulated method refits by default.
+        let default = crate::simplify(
+            &model.mesh,
+            &model.poses.fit,
+            Target::Ratio(0.02),
+            &SimplifyOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(default.positions, refitted.positions);
+    }
+
+    #[test]
+    fn the_same_positions_on_one_and_two_threads() {
+        let model = crate::models::creature(0.3, 0);
+        let options = SimplifyOptions::default();
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    crate::simplify(&model.mesh, &model.poses.fit, Target::Ratio(0.05), &options)
+                        .unwrap()
+                })
+        };
+        assert_eq!(run(1), run(2));
+    }
+
+    #[test]
+    fn a_move_that_flips_a_triangle_is_taken_back() {
+        // Two triangles sharing the edge 1-2; vertex 3 moves across it, vertex 0 moves a bit.
+        let current = vec![DVec3::ZERO, DVec3::X, DVec3::Y, DVec3::new(1.0, 1.0, 0.0)];
+        let triangles = [[0, 1, 2], [1, 3, 2]];
+        let mut next = current.clone();
+        next[0] = DVec3::new(-0.1, -0.1, 0.0);
+        next[3] = DVec3::new(0.2, 0.2, 0.0);
+        let blends = vec![vec![DAffine3::IDENTITY; 4]];
+        let kept = keep_unflipped(&current, next.clone(), &triangles, &blends);
+        assert_eq!(kept[3], current[3]);
+        assert_eq!(kept[0], next[0]);
+        // A move that is safe in the bind pose but flips the triangle in another pose (where
+        // vertex 3's bone shifts it next to the edge 1-2) is taken back too.
+        let mut next = current.clone();
+        next[3] = DVec3::new(0.9, 0.9, 0.0);
+        let bind = vec![DAffine3::IDENTITY; 4];
+        assert_eq!(
+            keep_unflipped(
+                &current,
+                next.clone(),
+                &triangles,
+                std::slice::from_ref(&bind)
+            )[3],
+            next[3]
+        );
+        let mut shifted = bind.clone();
+        shifted[3] = DAffine3::from_translation(DVec3::new(-0.45, -0.45, 0.0));
+        let kept = keep_unflipped(&current, next, &triangles, &[bind, shifted]);
+        assert_eq!(kept[3], current[3]);
+    }
+
+    /// Dense Gaussian elimination with partial pivoting: the independent reference.
+    fn dense_solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
+        let n = b.len();
+        for c in 0..n {
+            let p = (c..n)
+                .max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs()))
+                .unwrap();
+            a.swap(c, p);
+            b.swap(c, p);
+            for r in c + 1..n {
+                let f = a[r][c] / a[c][c];
+                for k in c..n {
+                    a[r][k] -= f * a[c][k];
+                }
+                b[r] -= f * b[c];
+            }
+        }
+        let mut x = vec![0.0; n];
+        for r in (0..n).rev() {
+            let s: f64 = (r + 1..n).map(|k| a[r][k] * x[k]).sum();
+            x[r] = (b[r] - s) / a[r][r];
+        }
+        x
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+
+        /// The block conjugate-gradient solve of random normal equations (a strip of
+        /// triangles, random skin matrices, targets and barycentrics) equals a dense solve.
+        #[test]
+        fn conjugate_gradients_match_a_dense_solve(
+            seed in any::<u64>(),
+            strip in 1usize..6,
+            damping in 0.01f64..1.0,
+        ) {
+            let mut rng = crate::rng::SplitMix64(seed);
+            let mut unit = || rng.unit() * 2.0 - 1.0;
+            let n = strip + 2;
+            let triangles: Vec<[u32; 3]> =
+                (0..strip as u32).map(|t| [t, t + 1, t + 2]).collect();
+            let system = BlockSystem::new(n, &triangles);
+            let blend: Vec<DAffine3> = (0..n)
+                .map(|_| DAffine3 {
+                    matrix3: DMat3::IDENTITY
+                        + DMat3::from_cols_array(&std::array::from_fn(|_| 0.3 * unit())),
+                    translation: DVec3::new(unit(), unit(), unit()),
+                })
+                .collect();
+            let mut sys = system.zeroed();
+            for t in 0..strip {
+                for _ in 0..4 {
+                    let (x, y) = (unit().abs(), unit().abs());
+                    let (x, y) = if x + y > 1.0 { (1.0 - x, 1.0 - y) } else { (x, y) };
+                    let target = DVec3::new(unit(), unit(), unit());
+                    sys.add(&system, t, triangles[t], [1.0 - x - y, x, y], &blend, target, 0.25);
+                }
+            }
+            let v0: Vec<DVec3> = (0..n).map(|_| DVec3::new(unit(), unit(), unit())).collect();
+            // The same damped system, dense.
+            let mut a = vec![vec![0.0; 3 * n]; 3 * n];
+            let mut b = vec![0.0; 3 * n];
+            for i in 0..n {
+                for k in system.rows[i]..system.rows[i + 1] {
+                    let j = system.columns[k] as usize;
+                    let m = sys.blocks[k];
+                    for r in 0..3 {
+                        for c in 0..3 {
+                            a[3 * i + r][3 * j + c] = m.col(c)[r];
+                        }
+                    }
+                }
+                b[3 * i..3 * i + 3].copy_from_slice(&sys.rhs[i].to_array());
+            }
+            let traces: Vec<f64> = (0..n)
+                .map(|i| (a[3 * i][3 * i] + a[3 * i + 1][3 * i + 1] + a[3 * i + 2][3 * i + 2]) / 3.0)
+                .collect();
+            let floor = 1e-3 * traces.iter().sum::<f64>() / n as f64;
+            for i in 0..n {
+                let d = damping * traces[i] + floor;
+                for r in 0..3 {
+                    a[3 * i + r][3 * i + r] += d;
+                    b[3 * i + r] += d * v0[i][r];
+                }
+            }
+            let expected = dense_solve(a, b);
+            let got = sys.solve(&system, &v0, damping).unwrap();
+            for i in 0..n {
+                for r in 0..3 {
+                    prop_assert!((got[i][r] - expected[3 * i + r]).abs() < 1e-6 * (1.0 + expected[3 * i + r].abs()),
+                        "vertex {} axis {}: {} vs {}", i, r, got[i][r], expected[3 * i + r]);
+                }
+            }
+        }
+
+        /// Whatever the LOD, the refit keeps its result only when the error it checks on
+        /// samples of its own went down, and never makes a triangle flip in a fit pose.
+        #[test]
+        fn refit_never_raises_the_checked_error(seed in any::<u64>(), scale in 0.0f64..0.2) {
+            let mut rng = crate::rng::SplitMix64(seed);
+            let original = grid(12);
+            let mut lod = grid(3);
+            for p in &mut lod.positions {
+                *p += DVec3::new(rng.unit() - 0.5, rng.unit() - 0.5, rng.unit() - 0.5) * scale;
+            }
+            let poses = [Pose::bind(1), turned()];
+            let start = lod.clone();
+            refit(&original, &mut lod, &poses, &RefitOptions::default());
+            let tris = lod.vertex_triangles();
+            let blends: Vec<Vec<DAffine3>> = poses
+                .iter()
+                .map(|p| lod.influences.iter().map(|w| p.blend(w)).collect())
+                .collect();
+            let originals: Vec<Surface> = poses
+                .iter()
+                .map(|p| Surface::new(&p.skin_mesh(&original), &original.vertex_triangles(), &MetricOptions { samples: 4_000, ..MetricOptions::default() }))
+                .collect();
+            let metric = MetricOptions { samples: 4_000, seed: CHECK_SEED };
+            let check_samples: Vec<Vec<DVec3>> = poses
+                .iter()
+                .map(|p| draw_area_samples(&p.skin_mesh(&original), &original.vertex_triangles(), &metric))
+                .collect();
+            let before = checked_error(&check_samples, &originals, &start.positions, &tris, &blends, &metric);
+            let after = checked_error(&check_samples, &originals, &lod.positions, &tris, &blends, &metric);
+            prop_assert!(after <= before, "{} -> {}", before, after);
+            for blend in &blends {
+                for tri in &tris {
+                    let n = |p: &[DVec3]| {
+                        let [a, b, c] = tri.map(|i| blend[i as usize].transform_point3(p[i as usize]));
+                        (b - a).cross(c - a)
+                    };
+                    prop_assert!(n(&lod.positions).dot(n(&start.positions)) > 0.0);
+                }
+            }
+        }
+    }
+}
