@@ -38,6 +38,10 @@ pub struct BenchArgs {
     /// Held-out poses for the accuracy column.
     #[arg(long, default_value_t = 8)]
     pub heldout: usize,
+    /// The articulated method's final refit of the positions (`simplify --refit`): `off`
+    /// times the collapses alone.
+    #[arg(long, value_enum, default_value = "on")]
+    pub refit: crate::gltf_cmd::OnOff,
     /// Print JSON instead of a Markdown table.
     #[arg(long)]
     pub json: bool,
@@ -215,6 +219,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         for &method in &methods {
             let options = SimplifyOptions {
                 method,
+                refit: match args.refit {
+                    crate::gltf_cmd::OnOff::On => skinlod::refit::RefitOptions::default(),
+                    crate::gltf_cmd::OnOff::Off => skinlod::refit::RefitOptions::OFF,
+                },
                 ..SimplifyOptions::default()
             };
             // The output is the same whatever the thread count: measure it once.

@@ -22,6 +22,7 @@
 //! Modules, in pipeline order: [`mesh`] and [`pose`] (data), [`quadric`] (per-pose plane
 //! quadrics), [`weights`] (the simplex QP), [`solve`] (alternating minimisation),
 //! [`influence`] (the n-influence limit), [`collapse`] (queue, topology checks, seams),
+//! [`refit`] (the articulated method's last step: positions fitted to the original surface),
 //! [`decoro`] (the DeCoro & Rusinkiewicz 2005 baseline's expected quadric),
 //! [`join`] (meshes that share a border, simplified as one),
 //! [`metric`] (pose-aware surface distance), [`models`] (built-in procedural characters).

@@ -72,6 +72,12 @@ const LOD_SAMPLES: [[f64; 3]; 3] = [
     [1.0 / 6.0, 1.0 / 6.0, 2.0 / 3.0],
 ];
 
+/// Samples of the original per LOD vertex and pose, below [`RefitOptions::samples`].
+const SAMPLES_PER_VERTEX: usize = 20;
+
+/// The fewest samples of the original per pose.
+const MIN_SAMPLES: usize = 500;
+
 /// Seed of the samples that check the refit, apart from those it fits to.
 const CHECK_SEED: u64 = 0xC4EC_5EED;
 
@@ -93,6 +99,14 @@ pub fn refit(
     }
     let lod_tris = lod.vertex_triangles();
     let original_tris = original.vertex_triangles();
+    // A small LOD has few unknowns: samples in proportion to its vertices, up to the budget.
+    let samples = options
+        .samples
+        .min((SAMPLES_PER_VERTEX * n).max(MIN_SAMPLES));
+    let options = &RefitOptions {
+        samples,
+        ..*options
+    };
     let metric = MetricOptions {
         samples: options.samples,
         ..MetricOptions::default()
