@@ -160,8 +160,9 @@ pub fn refit(
         samples: 0,
         ..metric
     };
-    // Each query starts from the triangle it found in the last round: the surfaces move
-    // little between rounds, so most searches end at once.
+    // Each query starts from the triangle it found in the last round, or in the first round
+    // in the pose before: the surfaces move little between rounds and, locally rigidly,
+    // between poses, so most searches end at once (seeds only prune: see `Surface::query`).
     let mut seeds_to_lod: Vec<Vec<u32>> = vec![Vec::new(); poses.len()];
     let mut seeds_to_original: Vec<Vec<u32>> = vec![Vec::new(); poses.len()];
     let mut template: Option<Surface> = None;
@@ -182,8 +183,8 @@ pub fn refit(
             // Original -> LOD: each area sample against its nearest point of the LOD.
             let samples = original_posed.area_samples();
             let weight = 1.0 / samples.len() as f64;
-            let seeds = (!seeds_to_lod[j].is_empty()).then_some(&seeds_to_lod[j][..]);
-            let nearest = surface.nearest_points(samples, seeds);
+            let nearest =
+                surface.nearest_points(samples, seed_for(&seeds_to_lod, j, samples.len()));
             for (x, near) in samples.iter().zip(&nearest) {
                 if let Some(Nearest { triangle, bary, .. }) = *near {
                     let tri = lod_tris[triangle as usize];
@@ -211,7 +212,7 @@ pub fn refit(
                 total += area;
             }
             if total > 0.0 {
-                let seeds = (!seeds_to_original[j].is_empty()).then_some(&seeds_to_original[j][..]);
+                let seeds = seed_for(&seeds_to_original, j, points.len());
                 let nearest = original_posed.nearest_points(&points, seeds);
                 for (k, near) in nearest.iter().enumerate() {
                     let Some(near) = near else { continue };
@@ -269,6 +270,8 @@ fn checked_error(
     };
     let mut template: Option<Surface> = None;
     let mut sum = 0.0;
+    // Seeded by the pose before, as the fit's queries.
+    let (mut seeds_a, mut seeds_b): (Vec<u32>, Vec<u32>) = (Vec::new(), Vec::new());
     for ((blend, original_posed), a) in blends.iter().zip(originals).zip(check_samples) {
         let posed: Vec<DVec3> = positions
             .iter()
@@ -279,20 +282,35 @@ fn checked_error(
             Some(t) => t.reposed(&posed, lod_tris, &no_samples),
             None => Surface::new(&posed, lod_tris, &no_samples),
         };
-        let mean_square = |from: &[DVec3], to: &Surface| {
-            let near = to.nearest_points(from, None);
+        let mean_square = |from: &[DVec3], to: &Surface, seeds: &mut Vec<u32>| {
+            let hint = (seeds.len() == from.len()).then_some(&seeds[..]);
+            let near = to.nearest_points(from, hint);
             let total: f64 = from
                 .iter()
                 .zip(&near)
                 .map(|(p, n)| n.map_or(f64::INFINITY, |n| (n.point - *p).length_squared()))
                 .sum();
+            *seeds = seed_list(&near);
             total / from.len().max(1) as f64
         };
         let b = draw_area_samples(&posed, lod_tris, metric);
-        sum += (0.5 * (mean_square(a, &surface) + mean_square(&b, original_posed))).sqrt();
+        let to_lod = mean_square(a, &surface, &mut seeds_a);
+        let to_original = mean_square(&b, original_posed, &mut seeds_b);
+        sum += (0.5 * (to_lod + to_original)).sqrt();
         template = Some(surface);
     }
     sum / blends.len() as f64
+}
+
+/// The seeds for `count` queries of pose `j`: its own from the last round, else the pose
+/// before's from this one; `None` when neither has one per query.
+fn seed_for(seeds: &[Vec<u32>], j: usize, count: usize) -> Option<&[u32]> {
+    let own = &seeds[j];
+    if own.len() == count {
+        return Some(own);
+    }
+    let before = j.checked_sub(1).map(|k| &seeds[k])?;
+    (before.len() == count).then_some(&before[..])
 }
 
 /// The triangle of each answer, as seeds for the same queries in the next round.
