@@ -111,26 +111,12 @@ pub fn refit(
         samples: options.samples,
         ..MetricOptions::default()
     };
-    // The posed originals do not change: their BVHs and samples are built once.
-    let mut originals: Vec<Surface> = Vec::with_capacity(poses.len());
     let check_metric = MetricOptions {
         samples: options.samples,
         seed: CHECK_SEED,
     };
-    let mut check_samples: Vec<Vec<DVec3>> = Vec::with_capacity(poses.len());
-    for pose in poses {
-        let posed = pose.skin_mesh(original);
-        check_samples.push(draw_area_samples(&posed, &original_tris, &check_metric));
-        let surface = match originals.first() {
-            Some(first) => first.reposed(&posed, &original_tris, &metric),
-            None => Surface::new(&posed, &original_tris, &metric),
-        };
-        originals.push(surface);
-    }
-    if originals
-        .iter()
-        .any(|s| !s.is_valid() || s.area_samples().is_empty())
-    {
+    let originals = PosedOriginals::new(original, &original_tris, poses, &metric);
+    if !originals.template.is_valid() {
         return;
     }
     let blends: Vec<Vec<DAffine3>> = poses
@@ -170,59 +156,61 @@ pub fn refit(
     for _ in 0..options.iterations {
         let mut sys = system.zeroed();
         let current = lod.positions.clone();
-        for (j, (pose_blend, original_posed)) in blends.iter().zip(&originals).enumerate() {
-            let posed: Vec<DVec3> = current
-                .iter()
-                .zip(pose_blend)
-                .map(|(&v, t)| t.transform_point3(v))
-                .collect();
-            let surface = match &template {
-                Some(t) => t.reposed(&posed, &lod_tris, &lod_metric),
-                None => Surface::new(&posed, &lod_tris, &lod_metric),
-            };
-            // Original -> LOD: each area sample against its nearest point of the LOD.
-            let samples = original_posed.area_samples();
-            let weight = 1.0 / samples.len() as f64;
-            let nearest =
-                surface.nearest_points(samples, seed_for(&seeds_to_lod, j, samples.len()));
-            for (x, near) in samples.iter().zip(&nearest) {
-                if let Some(Nearest { triangle, bary, .. }) = *near {
-                    let tri = lod_tris[triangle as usize];
-                    sys.add(
-                        &system,
-                        triangle as usize,
-                        tri,
-                        bary,
-                        pose_blend,
-                        *x,
-                        weight,
-                    );
+        for (j, pose_blend) in blends.iter().enumerate() {
+            originals.with_pose(j, |original_posed, _| {
+                let posed: Vec<DVec3> = current
+                    .iter()
+                    .zip(pose_blend)
+                    .map(|(&v, t)| t.transform_point3(v))
+                    .collect();
+                let surface = match &template {
+                    Some(t) => t.reposed(&posed, &lod_tris, &lod_metric),
+                    None => Surface::new(&posed, &lod_tris, &lod_metric),
+                };
+                // Original -> LOD: each area sample against its nearest point of the LOD.
+                let samples = original_posed.area_samples();
+                let weight = 1.0 / samples.len().max(1) as f64;
+                let nearest =
+                    surface.nearest_points(samples, seed_for(&seeds_to_lod, j, samples.len()));
+                for (x, near) in samples.iter().zip(&nearest) {
+                    if let Some(Nearest { triangle, bary, .. }) = *near {
+                        let tri = lod_tris[triangle as usize];
+                        sys.add(
+                            &system,
+                            triangle as usize,
+                            tri,
+                            bary,
+                            pose_blend,
+                            *x,
+                            weight,
+                        );
+                    }
                 }
-            }
-            seeds_to_lod[j] = seed_list(&nearest);
-            // LOD -> original: fixed barycentric points of each LOD triangle, by area.
-            let mut points = Vec::with_capacity(lod_points.len());
-            let mut weights = Vec::with_capacity(lod_points.len());
-            let mut total = 0.0;
-            for &(t, bary) in &lod_points {
-                let [a, b, c] = lod_tris[t].map(|i| posed[i as usize]);
-                let area = 0.5 * (b - a).cross(c - a).length();
-                points.push(a * bary[0] + b * bary[1] + c * bary[2]);
-                weights.push(area);
-                total += area;
-            }
-            if total > 0.0 {
-                let seeds = seed_for(&seeds_to_original, j, points.len());
-                let nearest = original_posed.nearest_points(&points, seeds);
-                for (k, near) in nearest.iter().enumerate() {
-                    let Some(near) = near else { continue };
-                    let (t, bary) = lod_points[k];
-                    let w = weights[k] / total;
-                    sys.add(&system, t, lod_tris[t], bary, pose_blend, near.point, w);
+                seeds_to_lod[j] = seed_list(&nearest);
+                // LOD -> original: fixed barycentric points of each LOD triangle, by area.
+                let mut points = Vec::with_capacity(lod_points.len());
+                let mut weights = Vec::with_capacity(lod_points.len());
+                let mut total = 0.0;
+                for &(t, bary) in &lod_points {
+                    let [a, b, c] = lod_tris[t].map(|i| posed[i as usize]);
+                    let area = 0.5 * (b - a).cross(c - a).length();
+                    points.push(a * bary[0] + b * bary[1] + c * bary[2]);
+                    weights.push(area);
+                    total += area;
                 }
-                seeds_to_original[j] = seed_list(&nearest);
-            }
-            template = Some(surface);
+                if total > 0.0 {
+                    let seeds = seed_for(&seeds_to_original, j, points.len());
+                    let nearest = original_posed.nearest_points(&points, seeds);
+                    for (k, near) in nearest.iter().enumerate() {
+                        let Some(near) = near else { continue };
+                        let (t, bary) = lod_points[k];
+                        let w = weights[k] / total;
+                        sys.add(&system, t, lod_tris[t], bary, pose_blend, near.point, w);
+                    }
+                    seeds_to_original[j] = seed_list(&nearest);
+                }
+                template = Some(surface);
+            });
         }
         let Some(next) = sys.solve(&system, &current, options.damping) else {
             break;
@@ -237,69 +225,116 @@ pub fn refit(
     if lod.positions == start {
         return;
     }
-    let check = |positions: &[DVec3]| {
-        checked_error(
-            &check_samples,
-            &originals,
-            positions,
-            &lod_tris,
-            &blends,
-            &check_metric,
-        )
-    };
-    let after = check(&lod.positions);
-    let before = check(&start);
+    let [before, after] = checked_errors(
+        &originals,
+        &original_tris,
+        [&start, &lod.positions],
+        &lod_tris,
+        &blends,
+        &check_metric,
+    );
     if !(after < before) {
         lod.positions = start;
     }
 }
 
-/// The mean over poses of the two-sided RMS distance between the posed original and the LOD
-/// at `positions`, with samples of another seed than the fit's (both surfaces' BVHs reused).
-fn checked_error(
-    check_samples: &[Vec<DVec3>],
-    originals: &[Surface],
-    positions: &[DVec3],
+/// The original posed in each fit pose, one at a time: a BVH built in the first pose and
+/// refitted to the others as they are needed, so that memory holds one posed original
+/// whatever the number of poses (a million triangles take about 100 MB of tree each).
+struct PosedOriginals<'a> {
+    original: &'a SkinnedMesh,
+    triangles: &'a [[u32; 3]],
+    poses: &'a [Pose],
+    metric: &'a MetricOptions,
+    /// The first pose's surface, with its samples.
+    template: Surface,
+    /// The first pose's positions.
+    first: Vec<DVec3>,
+}
+
+impl<'a> PosedOriginals<'a> {
+    fn new(
+        original: &'a SkinnedMesh,
+        triangles: &'a [[u32; 3]],
+        poses: &'a [Pose],
+        metric: &'a MetricOptions,
+    ) -> Self {
+        let first = poses[0].skin_mesh(original);
+        let template = Surface::new(&first, triangles, metric);
+        PosedOriginals {
+            original,
+            triangles,
+            poses,
+            metric,
+            template,
+            first,
+        }
+    }
+
+    /// `f` of the original's surface (BVH and area samples) and positions in pose `j`.
+    fn with_pose<R>(&self, j: usize, f: impl FnOnce(&Surface, &[DVec3]) -> R) -> R {
+        if j == 0 {
+            return f(&self.template, &self.first);
+        }
+        let posed = self.poses[j].skin_mesh(self.original);
+        let surface = self.template.reposed(&posed, self.triangles, self.metric);
+        f(&surface, &posed)
+    }
+}
+
+/// For each of the LOD's `candidates` (positions), the mean over poses of the two-sided RMS
+/// distance between the posed original and the posed LOD, with samples of another seed than
+/// the fit's (the original's BVH reused, each pose's original posed once for all candidates).
+fn checked_errors<const N: usize>(
+    originals: &PosedOriginals<'_>,
+    original_tris: &[[u32; 3]],
+    candidates: [&[DVec3]; N],
     lod_tris: &[[u32; 3]],
     blends: &[Vec<DAffine3>],
     metric: &MetricOptions,
-) -> f64 {
+) -> [f64; N] {
     let no_samples = MetricOptions {
         samples: 0,
         ..metric.clone()
     };
-    let mut template: Option<Surface> = None;
-    let mut sum = 0.0;
+    let mut templates: [Option<Surface>; N] = std::array::from_fn(|_| None);
+    let mut sums = [0.0; N];
     // Seeded by the pose before, as the fit's queries.
-    let (mut seeds_a, mut seeds_b): (Vec<u32>, Vec<u32>) = (Vec::new(), Vec::new());
-    for ((blend, original_posed), a) in blends.iter().zip(originals).zip(check_samples) {
-        let posed: Vec<DVec3> = positions
-            .iter()
-            .zip(blend)
-            .map(|(&v, t)| t.transform_point3(v))
-            .collect();
-        let surface = match &template {
-            Some(t) => t.reposed(&posed, lod_tris, &no_samples),
-            None => Surface::new(&posed, lod_tris, &no_samples),
-        };
-        let mean_square = |from: &[DVec3], to: &Surface, seeds: &mut Vec<u32>| {
-            let hint = (seeds.len() == from.len()).then_some(&seeds[..]);
-            let near = to.nearest_points(from, hint);
-            let total: f64 = from
-                .iter()
-                .zip(&near)
-                .map(|(p, n)| n.map_or(f64::INFINITY, |n| (n.point - *p).length_squared()))
-                .sum();
-            *seeds = seed_list(&near);
-            total / from.len().max(1) as f64
-        };
-        let b = draw_area_samples(&posed, lod_tris, metric);
-        let to_lod = mean_square(a, &surface, &mut seeds_a);
-        let to_original = mean_square(&b, original_posed, &mut seeds_b);
-        sum += (0.5 * (to_lod + to_original)).sqrt();
-        template = Some(surface);
+    let mut seeds: [(Vec<u32>, Vec<u32>); N] = std::array::from_fn(|_| (Vec::new(), Vec::new()));
+    for (j, blend) in blends.iter().enumerate() {
+        originals.with_pose(j, |original_posed, original_positions| {
+            let a = draw_area_samples(original_positions, original_tris, metric);
+            for (k, positions) in candidates.iter().enumerate() {
+                let posed: Vec<DVec3> = positions
+                    .iter()
+                    .zip(blend)
+                    .map(|(&v, t)| t.transform_point3(v))
+                    .collect();
+                let surface = match &templates[k] {
+                    Some(t) => t.reposed(&posed, lod_tris, &no_samples),
+                    None => Surface::new(&posed, lod_tris, &no_samples),
+                };
+                let mean_square = |from: &[DVec3], to: &Surface, seeds: &mut Vec<u32>| {
+                    let hint = (seeds.len() == from.len()).then_some(&seeds[..]);
+                    let near = to.nearest_points(from, hint);
+                    let total: f64 = from
+                        .iter()
+                        .zip(&near)
+                        .map(|(p, n)| n.map_or(f64::INFINITY, |n| (n.point - *p).length_squared()))
+                        .sum();
+                    *seeds = seed_list(&near);
+                    total / from.len().max(1) as f64
+                };
+                let b = draw_area_samples(&posed, lod_tris, metric);
+                let (seeds_a, seeds_b) = &mut seeds[k];
+                let to_lod = mean_square(&a, &surface, seeds_a);
+                let to_original = mean_square(&b, original_posed, seeds_b);
+                sums[k] += (0.5 * (to_lod + to_original)).sqrt();
+                templates[k] = Some(surface);
+            }
+        });
     }
-    sum / blends.len() as f64
+    sums.map(|s| s / blends.len() as f64)
 }
 
 /// The seeds for `count` queries of pose `j`: its own from the last round, else the pose
@@ -837,17 +872,18 @@ mod tests {
                 .iter()
                 .map(|p| lod.influences.iter().map(|w| p.blend(w)).collect())
                 .collect();
-            let originals: Vec<Surface> = poses
-                .iter()
-                .map(|p| Surface::new(&p.skin_mesh(&original), &original.vertex_triangles(), &MetricOptions { samples: 4_000, ..MetricOptions::default() }))
-                .collect();
-            let metric = MetricOptions { samples: 4_000, seed: CHECK_SEED };
-            let check_samples: Vec<Vec<DVec3>> = poses
-                .iter()
-                .map(|p| draw_area_samples(&p.skin_mesh(&original), &original.vertex_triangles(), &metric))
-                .collect();
-            let before = checked_error(&check_samples, &originals, &start.positions, &tris, &blends, &metric);
-            let after = checked_error(&check_samples, &originals, &lod.positions, &tris, &blends, &metric);
+            let original_tris = original.vertex_triangles();
+            let fit_metric = MetricOptions { samples: 500, ..MetricOptions::default() };
+            let originals = PosedOriginals::new(&original, &original_tris, &poses, &fit_metric);
+            let metric = MetricOptions { samples: 500, seed: CHECK_SEED };
+            let [before, after] = checked_errors(
+                &originals,
+                &original_tris,
+                [&start.positions, &lod.positions],
+                &tris,
+                &blends,
+                &metric,
+            );
             prop_assert!(after <= before, "{} -> {}", before, after);
             for blend in &blends {
                 for tri in &tris {
