@@ -669,12 +669,15 @@ KayKit's 8 body parts) it stops above the target (see the table below).
 
 @MESHOPTIMIZER_RS@
 
-**skinlod's own floors.** skinlod never merges triangle groups (glTF primitives / materials) and
-moves seam and border vertices only along their seam or border, and refuses collapses that flip
-a triangle in any fit pose or break the mesh's manifoldness. Where seams lock vertices (many small
-parts, or UV islands everywhere) it can stop above the target too; it also keeps every
-influence it optimises within the limit of 4, while meshoptimizer and gltfpack carry the
-original influences unchanged.
+**skinlod's own floors.** skinlod never merges triangle groups (glTF primitives / materials),
+moves border vertices only along their border, lets collapses cross UV and normal seams only at
+the price of the texture that slides (`--seams price`, the default; `--seams keep` moves seam
+vertices only along their seam), and refuses collapses that tear a UV island open, flip a
+triangle in any fit pose or break the mesh's manifoldness. Where those rules hold vertices (a
+closed surface of a few dozen vertices, like Fox at 0.05) it can stop above the target too; it
+also keeps every influence it optimises within the limit of 4, while meshoptimizer and gltfpack
+carry the original influences unchanged. Articulated's LODs get its final refit of the rest
+positions to the original surface in the fit poses (`--refit on`, the default).
 
 **The frames.** The built-in models are written as .glb with two clips (`fit`, `heldout`, the
 models' own pose sets), and `simplify` samples 30 frames per clip from both, so the held-out
