@@ -128,7 +128,7 @@ pub struct CommonArgs {
     /// Refit the articulated method's vertex positions to the original surface in the fit
     /// poses once the collapses are done (triangles and weights kept; kept only where it
     /// lowers the fit poses' error): `off` leaves the collapses' own positions, faster and
-    /// less accurate (held-out RMS 15-30% higher at 0.1 on the shared models).
+    /// less accurate (on the shared models at 0.1 the refit lowers held-out RMS by 5-38%).
     #[arg(long, value_enum, default_value = "on")]
     pub refit: OnOff,
     /// Read external buffers and images outside the input's folder too (refused by

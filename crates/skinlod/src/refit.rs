@@ -20,10 +20,11 @@
 //! with the correspondences (triangle and barycentrics) held, `E` is a linear least-squares
 //! problem in the rest positions: one sparse 3x3-block system, solved by block-Jacobi
 //! preconditioned conjugate gradients. Finding the correspondences anew and solving again
-//! (iterative closest points) never increases `E`'s sampled value with the same samples;
-//! a proximal term keeps each step near the current positions, so that vertices few samples
-//! see stay put, and a vertex whose move would flip or collapse one of its triangles in any
-//! fit pose keeps its position.
+//! (iterative closest points) lowers the sampled `E` as long as the correspondences change
+//! little between rounds, which a proximal term sees to by keeping each step near the
+//! current positions (and vertices few samples see put); a vertex whose move would flip or
+//! collapse one of its triangles in any fit pose keeps its position, and a final check on
+//! samples the fit never saw decides whether the refit is kept at all.
 //!
 //! Only the fit poses are used: the held-out figures of the report stay what they say.
 
@@ -36,8 +37,9 @@ use glam::{DAffine3, DMat3, DVec3};
 pub struct RefitOptions {
     /// Rounds of correspondence search and solve (0 turns the refit off).
     pub iterations: usize,
-    /// Area samples of the original per pose and round (the LOD is sampled with up to four
-    /// points per triangle, at most as many in all).
+    /// Most area samples of the original per pose and round (a small LOD gets fewer: 20 per
+    /// vertex, at least 500); the LOD is sampled with three points per triangle, at most
+    /// twice as many in all.
     pub samples: usize,
     /// Weight of the proximal term relative to each vertex's own share of the fit: larger
     /// values take smaller, safer steps.
@@ -158,15 +160,8 @@ pub fn refit(
         let current = lod.positions.clone();
         for (j, pose_blend) in blends.iter().enumerate() {
             originals.with_pose(j, |original_posed, _| {
-                let posed: Vec<DVec3> = current
-                    .iter()
-                    .zip(pose_blend)
-                    .map(|(&v, t)| t.transform_point3(v))
-                    .collect();
-                let surface = match &template {
-                    Some(t) => t.reposed(&posed, &lod_tris, &lod_metric),
-                    None => Surface::new(&posed, &lod_tris, &lod_metric),
-                };
+                let posed = skinned(&current, pose_blend);
+                let surface = surface_like(template.as_ref(), &posed, &lod_tris, &lod_metric);
                 // Original -> LOD: each area sample against its nearest point of the LOD.
                 let samples = original_posed.area_samples();
                 let weight = 1.0 / samples.len().max(1) as f64;
@@ -277,7 +272,7 @@ impl<'a> PosedOriginals<'a> {
             return f(&self.template, &self.first);
         }
         let posed = self.poses[j].skin_mesh(self.original);
-        let surface = self.template.reposed(&posed, self.triangles, self.metric);
+        let surface = surface_like(Some(&self.template), &posed, self.triangles, self.metric);
         f(&surface, &posed)
     }
 }
@@ -305,15 +300,8 @@ fn checked_errors<const N: usize>(
         originals.with_pose(j, |original_posed, original_positions| {
             let a = draw_area_samples(original_positions, original_tris, metric);
             for (k, positions) in candidates.iter().enumerate() {
-                let posed: Vec<DVec3> = positions
-                    .iter()
-                    .zip(blend)
-                    .map(|(&v, t)| t.transform_point3(v))
-                    .collect();
-                let surface = match &templates[k] {
-                    Some(t) => t.reposed(&posed, lod_tris, &no_samples),
-                    None => Surface::new(&posed, lod_tris, &no_samples),
-                };
+                let posed = skinned(positions, blend);
+                let surface = surface_like(templates[k].as_ref(), &posed, lod_tris, &no_samples);
                 let mean_square = |from: &[DVec3], to: &Surface, seeds: &mut Vec<u32>| {
                     let hint = (seeds.len() == from.len()).then_some(&seeds[..]);
                     let near = to.nearest_points(from, hint);
@@ -335,6 +323,29 @@ fn checked_errors<const N: usize>(
         });
     }
     sums.map(|s| s / blends.len() as f64)
+}
+
+/// `positions` moved by each vertex's blended skin matrix: the posed LOD.
+fn skinned(positions: &[DVec3], blend: &[DAffine3]) -> Vec<DVec3> {
+    positions
+        .iter()
+        .zip(blend)
+        .map(|(&v, t)| t.transform_point3(v))
+        .collect()
+}
+
+/// The surface of `triangles` at `positions`, its BVH refitted from `template`'s (the same
+/// triangles in another pose or round) where there is one, else built.
+fn surface_like(
+    template: Option<&Surface>,
+    positions: &[DVec3],
+    triangles: &[[u32; 3]],
+    options: &MetricOptions,
+) -> Surface {
+    match template {
+        Some(t) => t.reposed(positions, triangles, options),
+        None => Surface::new(positions, triangles, options),
+    }
 }
 
 /// The seeds for `count` queries of pose `j`: its own from the last round, else the pose
@@ -668,10 +679,7 @@ mod tests {
     fn a_coarse_lod_of_a_skinned_model_gets_closer_over_the_fit_poses() {
         let model = crate::models::creature(0.3, 0);
         let options = SimplifyOptions {
-            refit: RefitOptions {
-                iterations: 0,
-                ..RefitOptions::default()
-            },
+            refit: RefitOptions::OFF,
             ..SimplifyOptions::default()
         };
         let lod =
@@ -682,23 +690,9 @@ mod tests {
         refit(&model.mesh, &mut refitted, &poses, &RefitOptions::default());
         assert_eq!(refitted.triangles, lod.triangles);
         assert_eq!(refitted.influences, lod.influences);
-        let set = PoseSet {
-            fit: poses.clone(),
-            heldout: Vec::new(),
-        };
-        let metric = MetricOptions {
-            samples: 20_000,
-            seed: 77,
-        };
-        let before = evaluate(&model.mesh, &lod, &set, &metric).fit.per_pose;
-        let after = evaluate(&model.mesh, &refitted, &set, &metric).fit.per_pose;
-        let mean = |s: &[crate::metric::DistanceStats]| {
-            s.iter().map(|x| x.rms).sum::<f64>() / s.len() as f64
-        };
-        assert!(
-            mean(&after) < 0.9 * mean(&before),
-            "{before:?} -> {after:?}"
-        );
+        let before = error(&model.mesh, &lod, &poses);
+        let after = error(&model.mesh, &refitted, &poses);
+        assert!(after < 0.9 * before, "{before} -> {after}");
         // Through `simplify`, the articulated method refits by default.
         let default = crate::simplify(
             &model.mesh,

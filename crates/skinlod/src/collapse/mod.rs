@@ -274,12 +274,7 @@ fn fit_poses(mesh: &SkinnedMesh, poses: &[Pose], options: &SimplifyOptions) -> V
     {
         vec![Pose::bind(mesh.bone_count)]
     } else {
-        let mut fit = poses.to_vec();
-        let bind = Pose::bind(mesh.bone_count);
-        if options.include_bind_pose && !fit.iter().any(is_bind) {
-            fit.push(bind);
-        }
-        fit
+        refit_poses(mesh, poses, options)
     }
 }
 
