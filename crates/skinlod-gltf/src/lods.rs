@@ -16,6 +16,7 @@
 
 use crate::error::{ErrorKind, GltfError};
 use crate::{Asset, JoinedParts, PoseOptions, SampledPoses, MAX_EXPORT_INFLUENCES};
+use rayon::prelude::*;
 use skinlod::{Method, Seams, SimplifyOptions, SkinnedMesh, Target};
 use std::path::{Path, PathBuf};
 
@@ -371,31 +372,79 @@ impl<'a> AssetPlan<'a> {
         progress: &mut dyn FnMut(f64),
     ) -> Result<AssetLods, PlanError> {
         let asset = self.asset;
-        let total = asset.triangle_count().max(1);
-        let mut done = 0usize;
+        let total = asset.triangle_count().max(1) as f64;
         let mut lods = AssetLods {
             meshes: vec![Vec::new(); asset.parts.len()],
             welds: Vec::with_capacity(self.welds.len()),
             targets: targets.to_vec(),
             notes: Vec::new(),
         };
-        for weld in &self.welds {
+        let simplify = |weld: &Weld, progress: &mut dyn FnMut(f64)| {
             let joined = &weld.joined;
-            let part = &joined.part;
-            let tris = part.mesh.triangle_count();
-            let chain = skinlod::simplify_parts_chain(
-                &part.mesh,
+            skinlod::simplify_parts_chain(
+                &joined.part.mesh,
                 weld.fit_poses(),
                 joined.parts(),
                 targets,
                 &weld.options,
-                &mut |f| progress((done as f64 + f * tris as f64) / total as f64),
+                progress,
             )
             .map_err(|source| PlanError::Simplify {
                 what: weld_label(asset, &joined.members),
                 source,
-            })?;
-            done += tris;
+            })
+        };
+        // The welds are independent: simplified in parallel (each is deterministic, so the
+        // result does not depend on the thread count), which matters on files of many small
+        // meshes, whose own work parallelises little. Progress comes back to this thread.
+        let chains: Vec<Result<Vec<SkinnedMesh>, PlanError>> =
+            if rayon::current_thread_index().is_some() {
+                // Inside a pool, this thread works too; progress at the end of each weld.
+                let chains: Vec<_> = self
+                    .welds
+                    .par_iter()
+                    .map(|weld| simplify(weld, &mut |_| {}))
+                    .collect();
+                let mut done = 0.0;
+                for weld in &self.welds {
+                    done += weld.joined.part.mesh.triangle_count() as f64;
+                    progress(done / total);
+                }
+                chains
+            } else {
+                let (sender, receiver) = std::sync::mpsc::channel::<(usize, f64)>();
+                rayon::in_place_scope(|scope| {
+                    let (welds, simplify) = (&self.welds, &simplify);
+                    let (out_sender, out) = std::sync::mpsc::channel();
+                    scope.spawn(move |_| {
+                        let chains: Vec<_> = welds
+                            .par_iter()
+                            .enumerate()
+                            .map_with(sender, |sender, (w, weld)| {
+                                simplify(weld, &mut |f| {
+                                    let _ = sender.send((w, f));
+                                })
+                            })
+                            .collect();
+                        let _ = out_sender.send(chains);
+                    });
+                    // Until every weld's sender is gone.
+                    let tris: Vec<f64> = welds
+                        .iter()
+                        .map(|w| w.joined.part.mesh.triangle_count() as f64)
+                        .collect();
+                    let mut fraction = vec![0.0; welds.len()];
+                    for (w, f) in receiver {
+                        fraction[w] = f;
+                        let done: f64 = fraction.iter().zip(&tris).map(|(f, t)| f * t).sum();
+                        progress(done / total);
+                    }
+                    out.recv().expect("the welds' results")
+                })
+            };
+        for (weld, chain) in self.welds.iter().zip(chains) {
+            let joined = &weld.joined;
+            let chain = chain?;
             for (lod, &t) in chain.iter().zip(targets) {
                 if let Some(note) = self.short_stop(&joined.members, lod, t) {
                     lods.notes.push(note);

@@ -241,8 +241,41 @@ impl MeshReference {
         }
     }
 
-    /// The report of `out`, a LOD of `part`.
-    fn record(&self, asset: &Asset, part: &Part, weld: &Weld, out: &SkinnedMesh) -> MeshReport {
+    /// The reports of `outs`, LODs of `part` (each pose's original posed once for all).
+    fn records(
+        &self,
+        asset: &Asset,
+        part: &Part,
+        weld: &Weld,
+        outs: &[SkinnedMesh],
+    ) -> Vec<MeshReport> {
+        let outs_ref: Vec<&SkinnedMesh> = outs.iter().collect();
+        match self {
+            MeshReference::Single(r) => r
+                .evaluate_many(&outs_ref)
+                .into_iter()
+                .zip(outs)
+                .map(|(e, out)| self.record(asset, part, weld, out, e, Vec::new()))
+                .collect(),
+            MeshReference::Grouped(r, _) => r
+                .evaluate_many(&outs_ref)
+                .into_iter()
+                .zip(outs)
+                .map(|(e, out)| self.record(asset, part, weld, out, e.whole, e.groups))
+                .collect(),
+        }
+    }
+
+    /// The report of `out`, a LOD of `part`, from its figures as a whole and per group.
+    fn record(
+        &self,
+        asset: &Asset,
+        part: &Part,
+        weld: &Weld,
+        out: &SkinnedMesh,
+        whole: ErrorReport,
+        groups: Vec<Option<ErrorReport>>,
+    ) -> MeshReport {
         let p = &weld.poses.poses;
         let pairs = |e: &ErrorReport| {
             (
@@ -250,12 +283,9 @@ impl MeshReference {
                 ErrorPair::of(&e.heldout, p.heldout.len()),
             )
         };
-        let (whole, groups, primitive_triangles) = match self {
-            MeshReference::Single(r) => (r.evaluate(out), Vec::new(), &[][..]),
-            MeshReference::Grouped(r, triangles) => {
-                let e = r.evaluate(out);
-                (e.whole, e.groups, &triangles[..])
-            }
+        let primitive_triangles = match self {
+            MeshReference::Single(_) => &[][..],
+            MeshReference::Grouped(_, triangles) => &triangles[..],
         };
         let (fit, heldout) = pairs(&whole);
         let several = part.primitives.len() > 1;
@@ -346,11 +376,20 @@ impl WeldReference {
             .collect()
     }
 
-    /// The weld's LOD at `level`, measured as one surface.
-    fn record(&self, plan: &AssetPlan, lods: &AssetLods, level: usize) -> WeldReport {
+    /// The weld's LOD at every level, each measured as one surface.
+    fn records(&self, plan: &AssetPlan, lods: &AssetLods) -> Vec<WeldReport> {
+        let levels: Vec<&SkinnedMesh> = lods.welds[self.weld].iter().collect();
+        let reports = self.reference.evaluate_many(&levels);
+        reports
+            .into_iter()
+            .zip(levels)
+            .map(|(e, lod)| self.record(plan, lod, e))
+            .collect()
+    }
+
+    /// The report of `lod`, the weld's LOD at some level, from its figures `e`.
+    fn record(&self, plan: &AssetPlan, lod: &SkinnedMesh, e: ErrorReport) -> WeldReport {
         let weld = &plan.welds[self.weld];
-        let lod = &lods.welds[self.weld][level];
-        let e = self.reference.evaluate(lod);
         let poses = &weld.poses.poses;
         WeldReport {
             meshes: weld
@@ -379,29 +418,34 @@ impl AssetPlan<'_> {
             Some(n) => (n, false),
             None => (REPORT_SAMPLES, true),
         };
-        let references: Vec<MeshReference> = asset
+        // One mesh (or weld) at a time, all its levels at once, so that memory holds one
+        // mesh's reference.
+        let mut meshes: Vec<std::vec::IntoIter<MeshReport>> = asset
             .parts
             .iter()
             .enumerate()
             .map(|(m, part)| {
                 let own = samples_of(samples, part.mesh.triangle_count(), total, capped);
-                MeshReference::new(part, self.weld(m), own)
+                let reference = MeshReference::new(part, self.weld(m), own);
+                reference
+                    .records(asset, part, self.weld(m), &lods.meshes[m])
+                    .into_iter()
             })
             .collect();
-        let weld_references = WeldReference::all(self, samples, capped);
+        let mut welds: Vec<std::vec::IntoIter<WeldReport>> =
+            WeldReference::all(self, samples, capped)
+                .iter()
+                .map(|w| w.records(self, lods).into_iter())
+                .collect();
         (0..lods.targets.len())
-            .map(|level| {
-                let meshes = asset
-                    .parts
-                    .iter()
-                    .enumerate()
-                    .map(|(m, part)| {
-                        references[m].record(asset, part, self.weld(m), &lods.meshes[m][level])
-                    })
+            .map(|_| {
+                let meshes = meshes
+                    .iter_mut()
+                    .map(|m| m.next().expect("a report per level"))
                     .collect();
-                let welds = weld_references
-                    .iter()
-                    .map(|w| w.record(self, lods, level))
+                let welds = welds
+                    .iter_mut()
+                    .map(|w| w.next().expect("a report per level"))
                     .collect();
                 LevelReport::new(meshes, welds)
             })

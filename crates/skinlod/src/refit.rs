@@ -31,6 +31,7 @@
 use crate::metric::{draw_area_samples, MetricOptions, Nearest, Surface};
 use crate::{Pose, SkinnedMesh};
 use glam::{DAffine3, DMat3, DVec3};
+use rayon::prelude::*;
 
 /// How hard the refit works.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -149,24 +150,24 @@ pub fn refit(
         ..metric
     };
     // Each query starts from the triangle it found in the last round, or in the first round
-    // in the pose before: the surfaces move little between rounds and, locally rigidly,
+    // where pose 0 found it: the surfaces move little between rounds and, locally rigidly,
     // between poses, so most searches end at once (seeds only prune: see `Surface::query`).
-    let mut seeds_to_lod: Vec<Vec<u32>> = vec![Vec::new(); poses.len()];
-    let mut seeds_to_original: Vec<Vec<u32>> = vec![Vec::new(); poses.len()];
+    let mut seeds: Vec<(Vec<u32>, Vec<u32>)> = vec![(Vec::new(), Vec::new()); poses.len()];
     let mut template: Option<Surface> = None;
     let start = lod.positions.clone();
     for _ in 0..options.iterations {
-        let mut sys = system.zeroed();
         let current = lod.positions.clone();
-        for (j, pose_blend) in blends.iter().enumerate() {
+        // One pose's share of the normal equations, and its queries' triangles as seeds.
+        let fit_pose = |j: usize, template: Option<&Surface>, seeds: &(Vec<u32>, Vec<u32>)| {
+            let pose_blend = &blends[j];
             originals.with_pose(j, |original_posed, _| {
+                let mut sys = system.zeroed();
                 let posed = skinned(&current, pose_blend);
-                let surface = surface_like(template.as_ref(), &posed, &lod_tris, &lod_metric);
+                let surface = surface_like(template, &posed, &lod_tris, &lod_metric);
                 // Original -> LOD: each area sample against its nearest point of the LOD.
                 let samples = original_posed.area_samples();
                 let weight = 1.0 / samples.len().max(1) as f64;
-                let nearest =
-                    surface.nearest_points(samples, seed_for(&seeds_to_lod, j, samples.len()));
+                let nearest = surface.nearest_points(samples, seed_of(&seeds.0, samples.len()));
                 for (x, near) in samples.iter().zip(&nearest) {
                     if let Some(Nearest { triangle, bary, .. }) = *near {
                         let tri = lod_tris[triangle as usize];
@@ -181,7 +182,7 @@ pub fn refit(
                         );
                     }
                 }
-                seeds_to_lod[j] = seed_list(&nearest);
+                let to_lod = seed_list(&nearest);
                 // LOD -> original: fixed barycentric points of each LOD triangle, by area.
                 let mut points = Vec::with_capacity(lod_points.len());
                 let mut weights = Vec::with_capacity(lod_points.len());
@@ -193,20 +194,38 @@ pub fn refit(
                     weights.push(area);
                     total += area;
                 }
+                let mut to_original = Vec::new();
                 if total > 0.0 {
-                    let seeds = seed_for(&seeds_to_original, j, points.len());
-                    let nearest = original_posed.nearest_points(&points, seeds);
+                    let nearest =
+                        original_posed.nearest_points(&points, seed_of(&seeds.1, points.len()));
                     for (k, near) in nearest.iter().enumerate() {
                         let Some(near) = near else { continue };
                         let (t, bary) = lod_points[k];
                         let w = weights[k] / total;
                         sys.add(&system, t, lod_tris[t], bary, pose_blend, near.point, w);
                     }
-                    seeds_to_original[j] = seed_list(&nearest);
+                    to_original = seed_list(&nearest);
                 }
-                template = Some(surface);
-            });
+                (sys, (to_lod, to_original), surface)
+            })
+        };
+        // Pose 0 first; its surface is the others' BVH template and, in the first round, its
+        // answers their seeds. The others then run in parallel where their originals are
+        // cached (else one at a time, to hold one posed original); either way the equations
+        // are summed in pose order, so the result does not depend on the thread count.
+        let (mut sys, first_seeds, surface) = fit_pose(0, template.as_ref(), &seeds[0]);
+        seeds[0] = first_seeds;
+        let rest = originals.over_poses(1..poses.len(), |j| {
+            let own = &seeds[j];
+            let seeds = if own.0.is_empty() { &seeds[0] } else { own };
+            let (sys, seeds, _) = fit_pose(j, Some(&surface), seeds);
+            (sys, seeds)
+        });
+        for (j, (other, pose_seeds)) in rest.into_iter().enumerate() {
+            sys.absorb(&other);
+            seeds[j + 1] = pose_seeds;
         }
+        template = Some(surface);
         let Some(next) = sys.solve(&system, &current, options.damping) else {
             break;
         };
@@ -233,9 +252,16 @@ pub fn refit(
     }
 }
 
-/// The original posed in each fit pose, one at a time: a BVH built in the first pose and
-/// refitted to the others as they are needed, so that memory holds one posed original
-/// whatever the number of poses (a million triangles take about 100 MB of tree each).
+/// Most triangles times fit poses whose posed originals [`PosedOriginals`] keeps in memory
+/// (a tree takes about 100 bytes per triangle, so about 200 MB): below it every pose is
+/// posed once for all rounds and the check, and the poses run in parallel; above it, one
+/// posed original at a time, made again when needed.
+const CACHED_TRIANGLE_POSES: usize = 2_000_000;
+
+/// The original posed in each fit pose: a BVH built in the first pose and refitted to the
+/// others, kept for every pose where they fit in [`CACHED_TRIANGLE_POSES`], else made one at
+/// a time as they are needed, so that memory holds one posed original whatever the number of
+/// poses (a million triangles take about 100 MB of tree each).
 struct PosedOriginals<'a> {
     original: &'a SkinnedMesh,
     triangles: &'a [[u32; 3]],
@@ -245,6 +271,8 @@ struct PosedOriginals<'a> {
     template: Surface,
     /// The first pose's positions.
     first: Vec<DVec3>,
+    /// Poses `1..` surfaces and positions, when cached.
+    cached: Option<Vec<(Surface, Vec<DVec3>)>>,
 }
 
 impl<'a> PosedOriginals<'a> {
@@ -256,14 +284,30 @@ impl<'a> PosedOriginals<'a> {
     ) -> Self {
         let first = poses[0].skin_mesh(original);
         let template = Surface::new(&first, triangles, metric);
-        PosedOriginals {
+        let mut originals = PosedOriginals {
             original,
             triangles,
             poses,
             metric,
             template,
             first,
+            cached: None,
+        };
+        if triangles.len().saturating_mul(poses.len() - 1) <= CACHED_TRIANGLE_POSES {
+            let posed = (1..poses.len())
+                .into_par_iter()
+                .map(|j| originals.pose(j))
+                .collect();
+            originals.cached = Some(posed);
         }
+        originals
+    }
+
+    /// The original's surface and positions in pose `j`, posed anew.
+    fn pose(&self, j: usize) -> (Surface, Vec<DVec3>) {
+        let posed = self.poses[j].skin_mesh(self.original);
+        let surface = surface_like(Some(&self.template), &posed, self.triangles, self.metric);
+        (surface, posed)
     }
 
     /// `f` of the original's surface (BVH and area samples) and positions in pose `j`.
@@ -271,9 +315,26 @@ impl<'a> PosedOriginals<'a> {
         if j == 0 {
             return f(&self.template, &self.first);
         }
-        let posed = self.poses[j].skin_mesh(self.original);
-        let surface = surface_like(Some(&self.template), &posed, self.triangles, self.metric);
+        if let Some(cached) = &self.cached {
+            let (surface, posed) = &cached[j - 1];
+            return f(surface, posed);
+        }
+        let (surface, posed) = self.pose(j);
         f(&surface, &posed)
+    }
+
+    /// `f` of every pose of `range`, in order: in parallel when the posed originals are
+    /// cached, else one after the other (each posing its original while it runs).
+    fn over_poses<R: Send>(
+        &self,
+        range: std::ops::Range<usize>,
+        f: impl Fn(usize) -> R + Sync + Send,
+    ) -> Vec<R> {
+        if self.cached.is_some() {
+            range.into_par_iter().map(f).collect()
+        } else {
+            range.map(f).collect()
+        }
     }
 }
 
@@ -292,35 +353,52 @@ fn checked_errors<const N: usize>(
         samples: 0,
         ..metric.clone()
     };
-    let mut templates: [Option<Surface>; N] = std::array::from_fn(|_| None);
-    let mut sums = [0.0; N];
-    // Seeded by the pose before, as the fit's queries.
-    let mut seeds: [(Vec<u32>, Vec<u32>); N] = std::array::from_fn(|_| (Vec::new(), Vec::new()));
-    for (j, blend) in blends.iter().enumerate() {
+    // One pose's mean squares of every candidate, and their queries' triangles as seeds;
+    // the LOD's trees refitted from `templates` (pose 0's) where given.
+    type Seeded = (Vec<u32>, Vec<u32>);
+    let check_pose = |j: usize, templates: Option<&[Surface; N]>, seeds: Option<&[Seeded; N]>| {
         originals.with_pose(j, |original_posed, original_positions| {
             let a = draw_area_samples(original_positions, original_tris, metric);
+            let mut out: [(f64, Seeded, Option<Surface>); N] =
+                std::array::from_fn(|_| (0.0, (Vec::new(), Vec::new()), None));
             for (k, positions) in candidates.iter().enumerate() {
-                let posed = skinned(positions, blend);
-                let surface = surface_like(templates[k].as_ref(), &posed, lod_tris, &no_samples);
-                let mean_square = |from: &[DVec3], to: &Surface, seeds: &mut Vec<u32>| {
-                    let hint = (seeds.len() == from.len()).then_some(&seeds[..]);
-                    let near = to.nearest_points(from, hint);
+                let posed = skinned(positions, &blends[j]);
+                let template = templates.map(|t| &t[k]);
+                let surface = surface_like(template, &posed, lod_tris, &no_samples);
+                let mean_square = |from: &[DVec3], to: &Surface, seeds: Option<&Vec<u32>>| {
+                    let near = to.nearest_points(from, seeds.and_then(|s| seed_of(s, from.len())));
                     let total: f64 = from
                         .iter()
                         .zip(&near)
                         .map(|(p, n)| n.map_or(f64::INFINITY, |n| (n.point - *p).length_squared()))
                         .sum();
-                    *seeds = seed_list(&near);
-                    total / from.len().max(1) as f64
+                    (total / from.len().max(1) as f64, seed_list(&near))
                 };
                 let b = draw_area_samples(&posed, lod_tris, metric);
-                let (seeds_a, seeds_b) = &mut seeds[k];
-                let to_lod = mean_square(&a, &surface, seeds_a);
-                let to_original = mean_square(&b, original_posed, seeds_b);
-                sums[k] += (0.5 * (to_lod + to_original)).sqrt();
-                templates[k] = Some(surface);
+                let seeds = seeds.map(|s| &s[k]);
+                let (to_lod, seeds_a) = mean_square(&a, &surface, seeds.map(|s| &s.0));
+                let (to_original, seeds_b) = mean_square(&b, original_posed, seeds.map(|s| &s.1));
+                out[k] = (
+                    (0.5 * (to_lod + to_original)).sqrt(),
+                    (seeds_a, seeds_b),
+                    Some(surface),
+                );
             }
-        });
+            out
+        })
+    };
+    // Pose 0 first, the others seeded by its answers and refitting its trees (see `refit`).
+    let first = check_pose(0, None, None);
+    let mut sums: [f64; N] = std::array::from_fn(|k| first[k].0);
+    let seeds: [Seeded; N] = std::array::from_fn(|k| first[k].1.clone());
+    let first: [Surface; N] = first.map(|(_, _, s)| s.expect("every candidate measured"));
+    let rest = originals.over_poses(1..blends.len(), |j| {
+        check_pose(j, Some(&first), Some(&seeds)).map(|(e, _, _)| e)
+    });
+    for errors in rest {
+        for (sum, e) in sums.iter_mut().zip(errors) {
+            *sum += e;
+        }
     }
     sums.map(|s| s / blends.len() as f64)
 }
@@ -348,15 +426,9 @@ fn surface_like(
     }
 }
 
-/// The seeds for `count` queries of pose `j`: its own from the last round, else the pose
-/// before's from this one; `None` when neither has one per query.
-fn seed_for(seeds: &[Vec<u32>], j: usize, count: usize) -> Option<&[u32]> {
-    let own = &seeds[j];
-    if own.len() == count {
-        return Some(own);
-    }
-    let before = j.checked_sub(1).map(|k| &seeds[k])?;
-    (before.len() == count).then_some(&before[..])
+/// `seeds` as the seeds of `count` queries, when there is one per query.
+fn seed_of(seeds: &[u32], count: usize) -> Option<&[u32]> {
+    (seeds.len() == count && count > 0).then_some(seeds)
 }
 
 /// The triangle of each answer, as seeds for the same queries in the next round.
@@ -502,6 +574,16 @@ impl BlockSystem {
 }
 
 impl Equations {
+    /// Adds `other`'s equations (of the same system) to these.
+    fn absorb(&mut self, other: &Equations) {
+        for (a, b) in self.blocks.iter_mut().zip(&other.blocks) {
+            *a += *b;
+        }
+        for (a, b) in self.rhs.iter_mut().zip(&other.rhs) {
+            *a += *b;
+        }
+    }
+
     /// Adds the residual `sum_m bary_m T_m v_m - target` (weight `w`) of a point of LOD
     /// triangle `t` (corners `tri`) in the pose whose blended matrices are `blend`.
     #[allow(clippy::too_many_arguments)]

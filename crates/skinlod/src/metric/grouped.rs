@@ -23,17 +23,19 @@ use super::{
 use crate::mesh::SkinnedMesh;
 use crate::pose::PoseSet;
 use glam::DVec3;
-use rayon::prelude::*;
 
 /// The original posed at every pose, as a whole and per triangle group, prepared once for
-/// measuring any number of LODs with [`GroupedReference::evaluate`].
+/// measuring any number of LODs with [`GroupedReference::evaluate`]. As [`Reference`], it
+/// keeps the first pose's surfaces (the whole and each group's) and refits copies of their
+/// trees to the other poses as it measures them.
 pub struct GroupedReference {
     whole: Reference,
     layout: Layout,
     min_samples: usize,
-    /// Per pose, per group: the group's triangles alone (for queries restricted to the group,
-    /// its own diagonal and its top-up samples); `None` for a group without triangles.
-    parts: Vec<Vec<Option<Surface>>>,
+    /// The first pose's surface of each group: its triangles alone (for queries restricted
+    /// to the group, its own diagonal and its top-up samples); `None` for a group without
+    /// triangles.
+    first_parts: Vec<Option<Surface>>,
 }
 
 /// [`GroupedReference::evaluate`]'s answer.
@@ -60,64 +62,111 @@ impl GroupedReference {
     ) -> GroupedReference {
         let whole = Reference::new(original, poses, options);
         let layout = Layout::new(original, groups);
-        let build = |k: usize, template: Option<&[Option<Surface>]>| {
-            let posed = posed_positions(&whole.poses[k], original);
-            layout.parts(&posed, &whole.surfaces[k], options, min_samples, template)
+        let first_parts = match (&whole.first, whole.posed.first()) {
+            (Some(first), Some(posed)) => layout.parts(posed, first, options, min_samples, None),
+            _ => Vec::new(),
         };
-        let mut parts = Vec::with_capacity(whole.poses.len());
-        if !whole.poses.is_empty() {
-            // As for the whole mesh: one tree per group, refitted to the other poses.
-            let first = build(0, None);
-            let rest: Vec<Vec<Option<Surface>>> = (1..whole.poses.len())
-                .into_par_iter()
-                .map(|k| build(k, Some(&first)))
-                .collect();
-            parts.push(first);
-            parts.extend(rest);
-        }
         GroupedReference {
             whole,
             layout,
             min_samples,
-            parts,
+            first_parts,
         }
+    }
+
+    /// `f` of the original's whole surface and group surfaces in pose `k`: the first pose's,
+    /// or their trees refitted.
+    fn with_pose<R>(&self, k: usize, f: impl FnOnce(&Surface, &[Option<Surface>]) -> R) -> R {
+        self.whole.with_surface(k, |whole| {
+            if k == 0 {
+                return f(whole, &self.first_parts);
+            }
+            let options = &self.whole.options;
+            let posed = &self.whole.posed[k];
+            let template = Some(&self.first_parts[..]);
+            let parts = self
+                .layout
+                .parts(posed, whole, options, self.min_samples, template);
+            f(whole, &parts)
+        })
     }
 
     /// Measures `simplified` (its groups numbered as the original's) as a whole and group by
     /// group, at every pose, each mesh posed with its own weights.
     pub fn evaluate(&self, simplified: &SkinnedMesh) -> GroupedReport {
+        self.evaluate_many(&[simplified])
+            .pop()
+            .expect("one report per mesh")
+    }
+
+    /// [`GroupedReference::evaluate`] of each of `simplified` (e.g. the levels of a LOD
+    /// chain), with each pose's original posed once for all of them.
+    pub fn evaluate_many(&self, simplified: &[&SkinnedMesh]) -> Vec<GroupedReport> {
         let groups = self.layout.members.len();
-        let lod_layout = Layout::new(simplified, groups);
+        let layouts: Vec<Layout> = simplified.iter().map(|m| Layout::new(m, groups)).collect();
         let options = &self.whole.options;
-        let triangles = &lod_layout.triangles;
-        let measure = |k: usize, seeds: Option<&PoseSeeds>| {
-            let (original, original_parts) = (&self.whole.surfaces[k], &self.parts[k]);
-            let posed = posed_positions(&self.whole.poses[k], simplified);
-            let lod = Surface::new(&posed, triangles, options);
-            let lod_parts = lod_layout.parts(&posed, &lod, options, self.min_samples, None);
-            let a = (original, original_parts.as_slice(), &self.layout);
-            let b = (&lod, lod_parts.as_slice(), &lod_layout);
-            measure_pose(a, b, seeds)
+        // Per LOD: pose 0's seeds, and its trees to refit in the others.
+        type First = Vec<(Option<PoseSeeds>, Surface, Vec<Option<Surface>>)>;
+        let measure = |k: usize, first: Option<&First>| {
+            self.with_pose(k, |original, original_parts| {
+                let mut stats = Vec::with_capacity(simplified.len());
+                let mut next: First = Vec::with_capacity(simplified.len());
+                for (m, mesh) in simplified.iter().enumerate() {
+                    let lod_layout = &layouts[m];
+                    let triangles = &lod_layout.triangles;
+                    let posed = posed_positions(&self.whole.poses[k], mesh);
+                    let template = first.map(|f| &f[m]);
+                    let lod = match template {
+                        Some((_, t, _)) => t.reposed(&posed, triangles, options),
+                        None => Surface::new(&posed, triangles, options),
+                    };
+                    let parts_template = template.map(|(_, _, p)| &p[..]);
+                    let lod_parts =
+                        lod_layout.parts(&posed, &lod, options, self.min_samples, parts_template);
+                    let a = (original, original_parts, &self.layout);
+                    let b = (&lod, lod_parts.as_slice(), lod_layout);
+                    let seeds = template.and_then(|(s, _, _)| s.as_ref());
+                    let (st, seeds) = measure_pose(a, b, seeds);
+                    stats.push(st);
+                    next.push((seeds, lod, lod_parts));
+                }
+                (stats, Some(next))
+            })
         };
-        let per_pose = seeded_over_poses(self.whole.poses.len(), measure);
+        let mut per_pose = seeded_over_poses(self.whole.poses.len(), measure);
         let fit_count = self.whole.fit_count;
-        let summarise = |pick: &dyn Fn(&PoseStats) -> Option<DistanceStats>| {
-            let fit: Option<Vec<DistanceStats>> = per_pose[..fit_count].iter().map(pick).collect();
-            let heldout: Option<Vec<DistanceStats>> =
-                per_pose[fit_count..].iter().map(pick).collect();
-            Some(ErrorReport {
-                fit: Summary::from_poses(fit?),
-                heldout: Summary::from_poses(heldout?),
+        (0..simplified.len())
+            .rev()
+            .map(|m| {
+                let per_pose: Vec<PoseStats> = per_pose
+                    .iter_mut()
+                    .map(|p| p.pop().expect("a figure per mesh"))
+                    .collect();
+                let summarise = |pick: &dyn Fn(&PoseStats) -> Option<DistanceStats>| {
+                    let fit: Option<Vec<DistanceStats>> =
+                        per_pose[..fit_count].iter().map(pick).collect();
+                    let heldout: Option<Vec<DistanceStats>> =
+                        per_pose[fit_count..].iter().map(pick).collect();
+                    Some(ErrorReport {
+                        fit: Summary::from_poses(fit?),
+                        heldout: Summary::from_poses(heldout?),
+                    })
+                };
+                let whole = summarise(&|p| Some(p.0)).unwrap_or_default();
+                let lod_layout = &layouts[m];
+                let groups = (0..groups)
+                    .map(|g| {
+                        let present =
+                            self.layout.members[g].is_some() && lod_layout.members[g].is_some();
+                        present.then(|| summarise(&|p| p.1[g])).flatten()
+                    })
+                    .collect();
+                GroupedReport { whole, groups }
             })
-        };
-        let whole = summarise(&|p| Some(p.0)).unwrap_or_default();
-        let groups = (0..groups)
-            .map(|g| {
-                let present = self.layout.members[g].is_some() && lod_layout.members[g].is_some();
-                present.then(|| summarise(&|p| p.1[g])).flatten()
-            })
-            .collect();
-        GroupedReport { whole, groups }
+            .collect::<Vec<_>>()
+            .into_iter()
+            .rev()
+            .collect()
     }
 }
 
@@ -468,8 +517,8 @@ mod tests {
             for (k, pose) in all.iter().enumerate() {
                 let a_pos = posed_positions(pose, &model.mesh);
                 let b_pos = posed_positions(pose, &lod);
-                let a_whole = &reference.whole.surfaces[k];
-                let a_part = reference.parts[k][g as usize].as_ref().unwrap();
+                let (a_whole, a_parts) = reference.with_pose(k, |w, p| (w.clone(), p.to_vec()));
+                let (a_whole, a_part) = (&a_whole, a_parts[g as usize].as_ref().unwrap());
                 let b_whole = Surface::new(&b_pos, &lod_layout.triangles, &options);
                 let b_parts = lod_layout.parts(&b_pos, &b_whole, &options, min_samples, None);
                 let b_part = b_parts[g as usize].as_ref().unwrap();

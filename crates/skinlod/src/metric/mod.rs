@@ -16,7 +16,7 @@
 //!   [`TriMesh`]) and a fixed, deterministic set of sample points (area-weighted stratified
 //!   samples plus every vertex).
 //! * [`two_sided`]: the distance between two [`Surface`]s, as [`DistanceStats`].
-//! * [`Reference`]: the original mesh posed at every pose of a [`PoseSet`], built once, so that
+//! * [`Reference`]: the original mesh posed at every pose of a [`PoseSet`], prepared once, so that
 //!   the many simplified meshes of a run (one per face count, per method) are cheap to score.
 //! * [`evaluate`]: the one-call convenience for a single comparison.
 //!
@@ -143,6 +143,7 @@ impl Default for MetricOptions {
 ///
 /// Building the BVH is the expensive part of a distance query set, so a surface is built once
 /// per posed mesh and then queried by every sample of every surface it is compared with.
+#[derive(Clone)]
 pub struct Surface {
     /// The BVH over the usable triangles; `None` for an empty or invalid surface.
     mesh: Option<TriMesh>,
@@ -940,41 +941,59 @@ pub struct ErrorReport {
 /// The original mesh posed at every fit and held-out pose, prepared once so many simplified
 /// versions can be measured against it cheaply.
 ///
-/// Each pose's original [`Surface`] (BVH, samples, diagonal) is cached; evaluating a simplified
-/// mesh only poses and prepares the (much smaller) simplified mesh.
+/// The first pose's [`Surface`] (BVH, samples, diagonal) is built once and kept, and so are
+/// the original's positions in every other pose; an evaluation refits a copy of the first
+/// pose's tree to each other pose as it measures it. Keeping every pose's tree instead would
+/// hold about 100 bytes per triangle per pose (on BrainStem's 61,666 triangles and 31 poses,
+/// with its 60 primitives' own trees, 770 MB), and touching that much fresh memory cost more
+/// than the refits it saved; [`Reference::evaluate_many`] measures several LODs per posed
+/// original, so a chain of levels refits each pose once.
 pub struct Reference {
     /// The poses, fit first, then held-out.
     poses: Vec<Pose>,
     /// Number of fit poses at the front of `poses`.
     fit_count: usize,
-    /// The posed original, one surface per pose in `poses`.
-    surfaces: Vec<Surface>,
+    /// The original's triangles (vertex indices) and its positions in every pose.
+    triangles: Vec<[u32; 3]>,
+    posed: Vec<Vec<DVec3>>,
+    /// The posed original in the first pose, whose tree the others refit.
+    first: Option<Surface>,
     options: MetricOptions,
 }
 
 impl Reference {
-    /// Poses `original` (with its own weights) at every pose of `poses` and prepares each posed
-    /// surface, in parallel over poses.
+    /// Poses `original` (with its own weights) at every pose of `poses` and prepares the
+    /// first posed surface.
     pub fn new(original: &SkinnedMesh, poses: &PoseSet, options: &MetricOptions) -> Reference {
         let all: Vec<Pose> = poses.fit.iter().chain(&poses.heldout).cloned().collect();
         let triangles = safe_vertex_triangles(original);
-        // One BVH, built in the first pose (the bind pose, where poses come from a file) and refitted
-        // to the others: building is most of the cost of a reference.
-        let mut surfaces: Vec<Surface> = Vec::with_capacity(all.len());
-        if let Some(first) = all.first() {
-            let first = Surface::new(&posed_positions(first, original), &triangles, options);
-            let rest: Vec<Surface> = all[1..]
-                .par_iter()
-                .map(|pose| first.reposed(&posed_positions(pose, original), &triangles, options))
-                .collect();
-            surfaces.push(first);
-            surfaces.extend(rest);
-        }
+        let posed: Vec<Vec<DVec3>> = all
+            .par_iter()
+            .map(|pose| posed_positions(pose, original))
+            .collect();
+        // One BVH, built in the first pose (the bind pose, where poses come from a file) and
+        // refitted to the others: building is most of the cost of a posed surface.
+        let first = posed.first().map(|p| Surface::new(p, &triangles, options));
         Reference {
             poses: all,
             fit_count: poses.fit.len(),
-            surfaces,
+            triangles,
+            posed,
+            first,
             options: options.clone(),
+        }
+    }
+
+    /// The posed original in pose `k`: the first pose's surface, or its tree refitted.
+    fn with_surface<R>(&self, k: usize, f: impl FnOnce(&Surface) -> R) -> R {
+        let first = self
+            .first
+            .as_ref()
+            .expect("a reference with poses has a first");
+        if k == 0 {
+            f(first)
+        } else {
+            f(&first.reposed(&self.posed[k], &self.triangles, &self.options))
         }
     }
 
@@ -983,21 +1002,50 @@ impl Reference {
     ///
     /// Each pose's distance is [`two_sided`] divided by the posed original's diagonal.
     pub fn evaluate(&self, simplified: &SkinnedMesh) -> ErrorReport {
-        let triangles = safe_vertex_triangles(simplified);
-        let measure = |k: usize, seeds: Option<&(Seeds, Seeds)>| {
-            let original = &self.surfaces[k];
-            let posed = posed_positions(&self.poses[k], simplified);
-            let s = Surface::new(&posed, &triangles, &self.options);
-            two_sided_seeded(original, &s, original.diagonal(), seeds)
+        self.evaluate_many(&[simplified])
+            .pop()
+            .expect("one report per mesh")
+    }
+
+    /// [`Reference::evaluate`] of each of `simplified` (e.g. the levels of a LOD chain), with
+    /// each pose's original posed once for all of them.
+    pub fn evaluate_many(&self, simplified: &[&SkinnedMesh]) -> Vec<ErrorReport> {
+        let triangles: Vec<Vec<[u32; 3]>> = simplified
+            .iter()
+            .map(|m| safe_vertex_triangles(m))
+            .collect();
+        type PoseSeeds = Vec<(Option<(Seeds, Seeds)>, Surface)>;
+        // Pose 0's answers seed the other poses' queries, and its LOD trees are refitted to
+        // them (the figures are those of unseeded queries on fresh trees).
+        let measure = |k: usize, first: Option<&PoseSeeds>| {
+            self.with_surface(k, |original| {
+                let mut stats = Vec::with_capacity(simplified.len());
+                let mut next: PoseSeeds = Vec::with_capacity(simplified.len());
+                for (m, mesh) in simplified.iter().enumerate() {
+                    let posed = posed_positions(&self.poses[k], mesh);
+                    let template = first.map(|f| &f[m]);
+                    let s = match template {
+                        Some((_, t)) => t.reposed(&posed, &triangles[m], &self.options),
+                        None => Surface::new(&posed, &triangles[m], &self.options),
+                    };
+                    let seeds = template.and_then(|(s, _)| s.as_ref());
+                    let (st, seeds) = two_sided_seeded(original, &s, original.diagonal(), seeds);
+                    stats.push(st);
+                    next.push((seeds, s));
+                }
+                (stats, Some(next))
+            })
         };
-        let stats = seeded_over_poses(self.poses.len(), measure);
-        let heldout = stats[self.fit_count..].to_vec();
-        let mut fit = stats;
-        fit.truncate(self.fit_count);
-        ErrorReport {
-            fit: Summary::from_poses(fit),
-            heldout: Summary::from_poses(heldout),
-        }
+        let per_pose = seeded_over_poses(self.poses.len(), measure);
+        (0..simplified.len())
+            .map(|m| {
+                let stats: Vec<DistanceStats> = per_pose.iter().map(|p| p[m]).collect();
+                ErrorReport {
+                    fit: Summary::from_poses(stats[..self.fit_count].to_vec()),
+                    heldout: Summary::from_poses(stats[self.fit_count..].to_vec()),
+                }
+            })
+            .collect()
     }
 }
 
@@ -1060,9 +1108,9 @@ mod tests {
             seed: 1,
         };
         let reference = Reference::new(&model.mesh, &model.poses, &options);
-        assert!(reference.surfaces.len() > 2);
-        assert!(!reference.surfaces[0].refitted());
-        assert!(reference.surfaces[1..].iter().all(Surface::refitted));
+        assert!(reference.posed.len() > 2);
+        assert!(reference.with_surface(0, |s| !s.refitted()));
+        assert!((1..reference.posed.len()).all(|k| reference.with_surface(k, Surface::refitted)));
     }
 
     /// Seeds carry one pose's nearest triangles to another pose's samples (each vertex its
