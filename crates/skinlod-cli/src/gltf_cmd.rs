@@ -126,9 +126,10 @@ pub struct CommonArgs {
     #[arg(long, value_enum, default_value = "price")]
     pub seams: SeamsArg,
     /// Refit the articulated method's vertex positions to the original surface in the fit
-    /// poses once the collapses are done (triangles and weights kept; kept only where it
-    /// lowers the fit poses' error): `off` leaves the collapses' own positions, faster and
-    /// less accurate (on the shared models at 0.1 the refit lowers held-out RMS by 5-38%).
+    /// poses once the collapses are done (rigid meshes in the bind pose; triangles and
+    /// weights kept; kept only where it lowers the fit poses' error): `off` leaves the
+    /// collapses' own positions, faster and less accurate (on the shared models at 0.1 the
+    /// refit lowers held-out RMS by 5-38%, RobotExpressive's rigid parts by 29%).
     #[arg(long, value_enum, default_value = "on")]
     pub refit: OnOff,
     /// Read external buffers and images outside the input's folder too (refused by

@@ -9,7 +9,8 @@
 //!
 //! Skinned meshes are simplified with the chosen method against poses sampled from the file's
 //! animations; rigid meshes (no skin, e.g. hanging under a joint node) always with
-//! [`Method::Static`], since no pose deforms them. [`AssetPlan::new`] makes these choices once;
+//! [`Method::Static`], since no pose deforms them (under articulated, with its final refit
+//! of the positions against the bind pose). [`AssetPlan::new`] makes these choices once;
 //! [`AssetPlan::simplify`] then makes any number of levels in one pass per weld, and
 //! [`AssetPlan::measure`](crate::AssetPlan::measure) reports their errors. [`crate::make_lods`]
 //! runs these stages and writes the files.
@@ -56,8 +57,9 @@ pub struct LodOptions {
     /// ([`Seams`]).
     pub seams: Seams,
     /// Refit the articulated method's positions to the original surface in the fit poses
-    /// once the connectivity is final ([`skinlod::refit`]); off makes the collapses' own
-    /// positions the result (faster, less accurate).
+    /// once the connectivity is final ([`skinlod::refit`]), and a rigid mesh's in the bind
+    /// pose when the method is articulated; off makes the collapses' own positions the
+    /// result (faster, less accurate).
     pub refit: bool,
 }
 
@@ -381,7 +383,7 @@ impl<'a> AssetPlan<'a> {
         };
         let simplify = |weld: &Weld, progress: &mut dyn FnMut(f64)| {
             let joined = &weld.joined;
-            skinlod::simplify_parts_chain(
+            let mut chain = skinlod::simplify_parts_chain(
                 &joined.part.mesh,
                 weld.fit_poses(),
                 joined.parts(),
@@ -392,7 +394,18 @@ impl<'a> AssetPlan<'a> {
             .map_err(|source| PlanError::Simplify {
                 what: weld_label(asset, &joined.members),
                 source,
-            })
+            })?;
+            // A rigid weld is simplified statically (it only ever moves rigidly, so the
+            // bind pose's error is every pose's), which has no refit of its own; under the
+            // articulated method it gets the same final refit, against the bind pose.
+            let mesh = &joined.part.mesh;
+            if joined.part.is_rigid() && self.options.method == Method::Articulated {
+                let bind = [skinlod::Pose::bind(mesh.bone_count)];
+                for level in &mut chain {
+                    skinlod::refit::refit(mesh, level, &bind, &weld.options.refit);
+                }
+            }
+            Ok(chain)
         };
         // The welds are independent: simplified in parallel (each is deterministic, so the
         // result does not depend on the thread count), which matters on files of many small
