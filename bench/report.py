@@ -677,7 +677,8 @@ triangle in any fit pose or break the mesh's manifoldness. Where those rules hol
 closed surface of a few dozen vertices, like Fox at 0.05) it can stop above the target too; it
 also keeps every influence it optimises within the limit of 4, while meshoptimizer and gltfpack
 carry the original influences unchanged. Articulated's LODs get its final refit of the rest
-positions to the original surface in the fit poses (`--refit on`, the default).
+positions to the original surface in the fit poses (`--refit on`, the default; a rigid mesh's in
+the bind pose).
 
 **The frames.** The built-in models are written as .glb with two clips (`fit`, `heldout`, the
 models' own pose sets), and `simplify` samples 30 frames per clip from both, so the held-out
