@@ -318,7 +318,11 @@ impl<'a> AssetPlan<'a> {
                 max_error: options.max_error,
                 seams: options.seams,
                 refit: if options.refit {
-                    skinlod::refit::RefitOptions::default()
+                    skinlod::refit::RefitOptions {
+                        budget_share: part.mesh.triangle_count() as f64
+                            / asset.triangle_count().max(1) as f64,
+                        ..Default::default()
+                    }
                 } else {
                     skinlod::refit::RefitOptions::OFF
                 },

@@ -494,14 +494,18 @@ fn heldout_or_rigid(u: &Share) -> Option<ErrorPair> {
 
 /// Triangle-weighted mean RMS and worst maximum over the shares that have the summary.
 fn combine(shares: &[Share], pick: fn(&Share) -> Option<ErrorPair>) -> Option<ErrorPair> {
+    let picked: Vec<(&Share, ErrorPair)> =
+        shares.iter().filter_map(|u| Some((u, pick(u)?))).collect();
+    // One unit is its own mean, exactly (t * rms / t can be an ulp off).
+    if let [(_, e)] = picked[..] {
+        return Some(e);
+    }
     let (mut w, mut rms, mut max) = (0.0, 0.0, 0.0f64);
-    for u in shares {
-        if let Some(e) = pick(u) {
-            let t = u.triangles_in.max(1) as f64;
-            w += t;
-            rms += t * e.rms;
-            max = max.max(e.max);
-        }
+    for (u, e) in picked {
+        let t = u.triangles_in.max(1) as f64;
+        w += t;
+        rms += t * e.rms;
+        max = max.max(e.max);
     }
     (w > 0.0).then(|| ErrorPair { rms: rms / w, max })
 }

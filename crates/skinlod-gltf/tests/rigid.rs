@@ -93,7 +93,7 @@ fn lod(asset: &skinlod_gltf::Asset, method: Method, refit: bool) -> SkinnedMesh 
 fn error(original: &SkinnedMesh, lod: &SkinnedMesh) -> f64 {
     let options = MetricOptions {
         samples: 20_000,
-        seed: 0x5EED_0F_0AD,
+        seed: 0x5EED_F0AD,
     };
     let a = Surface::new(&original.positions, &original.vertex_triangles(), &options);
     let b = Surface::new(&lod.positions, &lod.vertex_triangles(), &options);

@@ -36,7 +36,9 @@ use rayon::prelude::*;
 /// How hard the refit works.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RefitOptions {
-    /// Rounds of correspondence search and solve (0 turns the refit off).
+    /// Rounds of correspondence search and solve of a LOD with the full sample budget (0
+    /// turns the refit off); a smaller LOD gets up to four times as many, within the same
+    /// number of queries per pose times [`RefitOptions::budget_share`].
     pub iterations: usize,
     /// Most area samples of the original per pose and round (a small LOD gets fewer: 20 per
     /// vertex, at least 500); the LOD is sampled with three points per triangle, at most
@@ -45,6 +47,10 @@ pub struct RefitOptions {
     /// Weight of the proximal term relative to each vertex's own share of the fit: larger
     /// values take smaller, safer steps.
     pub damping: f64,
+    /// The share of a full-size LOD's queries this one may spend on extra rounds: 1 for a
+    /// mesh on its own; a mesh of a file of several gets its share of the file's triangles,
+    /// so that a file of many small meshes takes no longer than one of its size.
+    pub budget_share: f64,
 }
 
 impl RefitOptions {
@@ -53,16 +59,19 @@ impl RefitOptions {
         iterations: 0,
         samples: 4_000,
         damping: 0.1,
+        budget_share: 1.0,
     };
 }
 
 impl Default for RefitOptions {
-    /// Two rounds of 4,000 samples per pose, damping 0.1.
+    /// Two rounds of 4,000 samples per pose (more for a small LOD), damping 0.1, the whole
+    /// budget.
     fn default() -> Self {
         RefitOptions {
             iterations: 2,
             samples: 4_000,
             damping: 0.1,
+            budget_share: 1.0,
         }
     }
 }
@@ -74,6 +83,9 @@ const LOD_SAMPLES: [[f64; 3]; 3] = [
     [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0],
     [1.0 / 6.0, 1.0 / 6.0, 2.0 / 3.0],
 ];
+
+/// The most rounds a small LOD gets per round of [`RefitOptions::iterations`] (see `refit`).
+const MAX_ROUNDS_PER_ITERATION: usize = 4;
 
 /// Samples of the original per LOD vertex and pose, below [`RefitOptions::samples`].
 const SAMPLES_PER_VERTEX: usize = 20;
@@ -145,6 +157,7 @@ pub fn refit(
             })
         })
         .collect();
+    let rounds = rounds(options, options.samples + lod_points.len());
     let lod_metric = MetricOptions {
         samples: 0,
         ..metric
@@ -155,7 +168,7 @@ pub fn refit(
     let mut seeds: Vec<(Vec<u32>, Vec<u32>)> = vec![(Vec::new(), Vec::new()); poses.len()];
     let mut template: Option<Surface> = None;
     let start = lod.positions.clone();
-    for _ in 0..options.iterations {
+    for _ in 0..rounds {
         let current = lod.positions.clone();
         // One pose's share of the normal equations, and its queries' triangles as seeds.
         let fit_pose = |j: usize, template: Option<&Surface>, seeds: &(Vec<u32>, Vec<u32>)| {
@@ -250,6 +263,25 @@ pub fn refit(
     if !(after < before) {
         lod.positions = start;
     }
+}
+
+/// The rounds of a LOD whose rounds make `queries` queries per pose (see
+/// [`RefitOptions::iterations`]).
+///
+/// A small LOD's queries are few: it gets more rounds, as many as keep its queries per pose
+/// within a full-size LOD's (`iterations` rounds of `samples` plus twice as many LOD points)
+/// times its [`RefitOptions::budget_share`], up to four times `iterations`. The proximal
+/// term makes each round a short step, and on the shared models at 0.1 and 0.05 the LODs of
+/// up to a few hundred vertices were still improving after two (Fox 0.05 -16%, KayKit -15% at
+/// eight rounds); a large LOD with fewer samples than unknowns overfits them with more
+/// (BrainStem 0.1 +5.5% at eight), and keeps `iterations`.
+fn rounds(options: &RefitOptions, queries: usize) -> usize {
+    let full = (options.iterations * 3 * RefitOptions::default().samples) as f64;
+    let budget = (full * options.budget_share.clamp(0.0, 1.0)) as usize;
+    (budget / queries.max(1)).clamp(
+        options.iterations,
+        MAX_ROUNDS_PER_ITERATION * options.iterations,
+    )
 }
 
 /// Most triangles times fit poses whose posed originals [`PosedOriginals`] keeps in memory
@@ -801,6 +833,26 @@ mod tests {
                 })
         };
         assert_eq!(run(1), run(2));
+    }
+
+    #[test]
+    fn small_lods_get_more_rounds_within_the_budget() {
+        let full = RefitOptions::default();
+        // A full-size LOD (4,000 samples and 8,000 LOD points) keeps its two rounds.
+        assert_eq!(rounds(&full, 12_000), 2);
+        assert_eq!(rounds(&full, 40_000), 2);
+        // Half the queries, twice the rounds; a tiny LOD at most four times as many.
+        assert_eq!(rounds(&full, 6_000), 4);
+        assert_eq!(rounds(&full, 100), 8);
+        // A mesh of a tenth of a file spends a tenth of the budget.
+        let tenth = RefitOptions {
+            budget_share: 0.1,
+            ..full
+        };
+        assert_eq!(rounds(&tenth, 1_200), 2);
+        assert_eq!(rounds(&tenth, 600), 4);
+        // Off stays off.
+        assert_eq!(rounds(&RefitOptions::OFF, 100), 0);
     }
 
     #[test]
