@@ -227,21 +227,22 @@ def test_a_time_limit_fails_the_slow_file_alone(tmp_path):
 
 
 def test_a_memory_limit_fails_the_big_file_alone(tmp_path):
-    """Under a 20 MB heap (skinlod's counting allocator; measured: SimpleSkin passes at 3 MB,
-    RiggedFigure at 10 MB, CesiumMan needs over 40 MB) only CesiumMan fails, as in the CLI."""
+    """Under a 10 MB heap (skinlod's counting allocator; measured: SimpleSkin and RiggedFigure
+    pass at 4 MB, CesiumMan needs about 19 MB since the report holds one posed original per
+    thread, over 40 MB before) only CesiumMan fails, as in the CLI."""
     src = tmp_path / "src"
     for rel in ("SimpleSkin.gltf", "RiggedFigure.glb", "CesiumMan.glb"):
         link(src, rel, "SimpleSkin/SimpleSkin.gltf" if rel == "SimpleSkin.gltf" else rel)
     out, cli = tmp_path / "out", tmp_path / "cli"
-    skinlod.batch(src, out, ratio=0.25, jobs=2, max_memory="20M", progress=False)
+    skinlod.batch(src, out, ratio=0.25, jobs=2, max_memory="10M", progress=False)
     lines = manifest(out)
     assert {k: l["status"] for k, l in lines.items()} == {
         "CesiumMan.glb": "failed", "RiggedFigure.glb": "ok", "SimpleSkin.gltf": "ok"
     }
     assert lines["CesiumMan.glb"]["error"] == (
-        f"{src}/CesiumMan.glb: needed more than 0.02 GB of memory, the batch's limit (--max-memory); nothing was written"
+        f"{src}/CesiumMan.glb: needed more than 0.01 GB of memory, the batch's limit (--max-memory); nothing was written"
     )
-    run_cli("batch", src, "-o", cli, "--ratio", "0.25", "--max-memory", "20M", "-q", check=False)
+    run_cli("batch", src, "-o", cli, "--ratio", "0.25", "--max-memory", "10M", "-q", check=False)
     assert manifest(cli) == lines
     assert outputs(cli) == outputs(out)
 
@@ -380,12 +381,12 @@ def test_ray_batch_on_two_nodes_writes_what_the_cli_batch_writes(ray_cluster, li
     limited = tmp_path / "limited"
     r = subprocess.run(
         [sys.executable, "-m", "skinlod.batch", str(src), "-o", str(limited), "--ray", address, "--ratio", "0.25",
-         "--max-memory", "20M", "-q"],
+         "--max-memory", "10M", "-q"],
         env=env, capture_output=True, text=True, timeout=600,
     )
     assert r.returncode == 1, r.stderr
     lines = manifest(limited)
     assert lines["SimpleSkin.gltf"]["status"] == "ok"
     assert lines["CesiumMan.glb"]["error"] == (
-        f"{src}/CesiumMan.glb: needed more than 0.02 GB of memory, the batch's limit (--max-memory); nothing was written"
+        f"{src}/CesiumMan.glb: needed more than 0.01 GB of memory, the batch's limit (--max-memory); nothing was written"
     )
