@@ -129,7 +129,7 @@ pub struct CommonArgs {
     /// poses once the collapses are done (rigid meshes in the bind pose; triangles and
     /// weights kept; kept only where it lowers the fit poses' error): `off` leaves the
     /// collapses' own positions, faster and less accurate (on the shared models at 0.1 the
-    /// refit lowers held-out RMS by 5-38%, RobotExpressive's rigid parts by 29%).
+    /// refit lowers held-out RMS by 14-38%).
     #[arg(long, value_enum, default_value = "on")]
     pub refit: OnOff,
     /// Read external buffers and images outside the input's folder too (refused by

@@ -250,20 +250,23 @@ impl MeshReference {
         outs: &[SkinnedMesh],
     ) -> Vec<MeshReport> {
         let outs_ref: Vec<&SkinnedMesh> = outs.iter().collect();
-        match self {
+        let figures: Vec<(ErrorReport, Vec<Option<ErrorReport>>)> = match self {
             MeshReference::Single(r) => r
                 .evaluate_many(&outs_ref)
                 .into_iter()
-                .zip(outs)
-                .map(|(e, out)| self.record(asset, part, weld, out, e, Vec::new()))
+                .map(|e| (e, Vec::new()))
                 .collect(),
             MeshReference::Grouped(r, _) => r
                 .evaluate_many(&outs_ref)
                 .into_iter()
-                .zip(outs)
-                .map(|(e, out)| self.record(asset, part, weld, out, e.whole, e.groups))
+                .map(|e| (e.whole, e.groups))
                 .collect(),
-        }
+        };
+        figures
+            .into_iter()
+            .zip(outs)
+            .map(|((whole, groups), out)| self.record(asset, part, weld, out, whole, groups))
+            .collect()
     }
 
     /// The report of `out`, a LOD of `part`, from its figures as a whole and per group.

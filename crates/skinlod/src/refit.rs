@@ -84,7 +84,7 @@ const LOD_SAMPLES: [[f64; 3]; 3] = [
     [1.0 / 6.0, 1.0 / 6.0, 2.0 / 3.0],
 ];
 
-/// The most rounds a small LOD gets per round of [`RefitOptions::iterations`] (see `refit`).
+/// The most rounds a small LOD gets per round of [`RefitOptions::iterations`] (see `rounds`).
 const MAX_ROUNDS_PER_ITERATION: usize = 4;
 
 /// Samples of the original per LOD vertex and pose, below [`RefitOptions::samples`].
@@ -118,6 +118,8 @@ pub fn refit(
     let samples = options
         .samples
         .min((SAMPLES_PER_VERTEX * n).max(MIN_SAMPLES));
+    // A full-size LOD's queries per pose and round: all the samples, twice as many points.
+    let full_queries = 3 * options.samples;
     let options = &RefitOptions {
         samples,
         ..*options
@@ -157,7 +159,7 @@ pub fn refit(
             })
         })
         .collect();
-    let rounds = rounds(options, options.samples + lod_points.len());
+    let rounds = rounds(options, options.samples + lod_points.len(), full_queries);
     let lod_metric = MetricOptions {
         samples: 0,
         ..metric
@@ -265,18 +267,18 @@ pub fn refit(
     }
 }
 
-/// The rounds of a LOD whose rounds make `queries` queries per pose (see
-/// [`RefitOptions::iterations`]).
+/// The rounds of a LOD whose rounds make `queries` queries per pose, where a full-size LOD's
+/// make `full_queries` (see [`RefitOptions::iterations`]).
 ///
 /// A small LOD's queries are few: it gets more rounds, as many as keep its queries per pose
-/// within a full-size LOD's (`iterations` rounds of `samples` plus twice as many LOD points)
-/// times its [`RefitOptions::budget_share`], up to four times `iterations`. The proximal
+/// within a full-size LOD's `iterations` rounds times its [`RefitOptions::budget_share`], up
+/// to four times `iterations`. The proximal
 /// term makes each round a short step, and on the shared models at 0.1 and 0.05 the LODs of
 /// up to a few hundred vertices were still improving after two (Fox 0.05 -16%, KayKit -15% at
 /// eight rounds); a large LOD with fewer samples than unknowns overfits them with more
 /// (BrainStem 0.1 +5.5% at eight), and keeps `iterations`.
-fn rounds(options: &RefitOptions, queries: usize) -> usize {
-    let full = (options.iterations * 3 * RefitOptions::default().samples) as f64;
+fn rounds(options: &RefitOptions, queries: usize, full_queries: usize) -> usize {
+    let full = (options.iterations * full_queries) as f64;
     let budget = (full * options.budget_share.clamp(0.0, 1.0)) as usize;
     (budget / queries.max(1)).clamp(
         options.iterations,
@@ -285,7 +287,8 @@ fn rounds(options: &RefitOptions, queries: usize) -> usize {
 }
 
 /// Most triangles times fit poses whose posed originals [`PosedOriginals`] keeps in memory
-/// (a tree takes about 100 bytes per triangle, so about 200 MB): below it every pose is
+/// (measured: the creature's 197,504 triangles in 5 more poses added 175 MB of peak heap in
+/// `skinlod bench`, so at most about 350 MB): below it every pose is
 /// posed once for all rounds and the check, and the poses run in parallel; above it, one
 /// posed original at a time, made again when needed.
 const CACHED_TRIANGLE_POSES: usize = 2_000_000;
@@ -293,7 +296,7 @@ const CACHED_TRIANGLE_POSES: usize = 2_000_000;
 /// The original posed in each fit pose: a BVH built in the first pose and refitted to the
 /// others, kept for every pose where they fit in [`CACHED_TRIANGLE_POSES`], else made one at
 /// a time as they are needed, so that memory holds one posed original whatever the number of
-/// poses (a million triangles take about 100 MB of tree each).
+/// poses.
 struct PosedOriginals<'a> {
     original: &'a SkinnedMesh,
     triangles: &'a [[u32; 3]],
@@ -839,20 +842,20 @@ mod tests {
     fn small_lods_get_more_rounds_within_the_budget() {
         let full = RefitOptions::default();
         // A full-size LOD (4,000 samples and 8,000 LOD points) keeps its two rounds.
-        assert_eq!(rounds(&full, 12_000), 2);
-        assert_eq!(rounds(&full, 40_000), 2);
+        assert_eq!(rounds(&full, 12_000, 12_000), 2);
+        assert_eq!(rounds(&full, 40_000, 12_000), 2);
         // Half the queries, twice the rounds; a tiny LOD at most four times as many.
-        assert_eq!(rounds(&full, 6_000), 4);
-        assert_eq!(rounds(&full, 100), 8);
+        assert_eq!(rounds(&full, 6_000, 12_000), 4);
+        assert_eq!(rounds(&full, 100, 12_000), 8);
         // A mesh of a tenth of a file spends a tenth of the budget.
         let tenth = RefitOptions {
             budget_share: 0.1,
             ..full
         };
-        assert_eq!(rounds(&tenth, 1_200), 2);
-        assert_eq!(rounds(&tenth, 600), 4);
+        assert_eq!(rounds(&tenth, 1_200, 12_000), 2);
+        assert_eq!(rounds(&tenth, 600, 12_000), 4);
         // Off stays off.
-        assert_eq!(rounds(&RefitOptions::OFF, 100), 0);
+        assert_eq!(rounds(&RefitOptions::OFF, 100, 12_000), 0);
     }
 
     #[test]

@@ -133,23 +133,17 @@ impl GroupedReference {
                 (stats, Some(next))
             })
         };
-        let mut per_pose = seeded_over_poses(self.whole.poses.len(), measure);
+        let per_pose = seeded_over_poses(self.whole.poses.len(), measure);
         let fit_count = self.whole.fit_count;
         (0..simplified.len())
-            .rev()
             .map(|m| {
-                let per_pose: Vec<PoseStats> = per_pose
-                    .iter_mut()
-                    .map(|p| p.pop().expect("a figure per mesh"))
-                    .collect();
                 let summarise = |pick: &dyn Fn(&PoseStats) -> Option<DistanceStats>| {
-                    let fit: Option<Vec<DistanceStats>> =
-                        per_pose[..fit_count].iter().map(pick).collect();
-                    let heldout: Option<Vec<DistanceStats>> =
-                        per_pose[fit_count..].iter().map(pick).collect();
+                    let over = |poses: &[Vec<PoseStats>]| -> Option<Vec<DistanceStats>> {
+                        poses.iter().map(|p| pick(&p[m])).collect()
+                    };
                     Some(ErrorReport {
-                        fit: Summary::from_poses(fit?),
-                        heldout: Summary::from_poses(heldout?),
+                        fit: Summary::from_poses(over(&per_pose[..fit_count])?),
+                        heldout: Summary::from_poses(over(&per_pose[fit_count..])?),
                     })
                 };
                 let whole = summarise(&|p| Some(p.0)).unwrap_or_default();
@@ -163,9 +157,6 @@ impl GroupedReference {
                     .collect();
                 GroupedReport { whole, groups }
             })
-            .collect::<Vec<_>>()
-            .into_iter()
-            .rev()
             .collect()
     }
 }

@@ -943,10 +943,10 @@ pub struct ErrorReport {
 ///
 /// The first pose's [`Surface`] (BVH, samples, diagonal) is built once and kept, and so are
 /// the original's positions in every other pose; an evaluation refits a copy of the first
-/// pose's tree to each other pose as it measures it. Keeping every pose's tree instead would
-/// hold about 100 bytes per triangle per pose (on BrainStem's 61,666 triangles and 31 poses,
-/// with its 60 primitives' own trees, 770 MB), and touching that much fresh memory cost more
-/// than the refits it saved; [`Reference::evaluate_many`] measures several LODs per posed
+/// pose's tree to each other pose as it measures it. Keeping every pose's tree instead (as
+/// this once did) made `skinlod simplify` on BrainStem (61,666 triangles, 31 poses, and its
+/// 60 primitives' own trees) peak at 774 MB instead of 177 MB, and touching that much fresh
+/// memory cost more than the refits it saved; [`Reference::evaluate_many`] measures several LODs per posed
 /// original, so a chain of levels refits each pose once.
 pub struct Reference {
     /// The poses, fit first, then held-out.
