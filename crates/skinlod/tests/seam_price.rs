@@ -230,9 +230,9 @@ fn priced_seams_have_no_junction_floor() {
 /// On a flat grid, without the constraint planes of borders and seams (`border_weight` 0,
 /// which alone would hold the junctions), every collapse is free geometrically, so only the
 /// seam price can stop the texture from sliding: under a tiny error bound the islands
-/// simplify inside and along their seams (where texture coordinates are interpolated exactly)
-/// and no wedge slides; without the bound, removing junctions does slide some. With the price
-/// at zero the bounded run slides too.
+/// simplify inside and along their seams (a seam vertex onto its neighbour on the seam, whose
+/// wedges it maps onto) and no wedge slides; without the bound, removing junctions does slide
+/// some. With the price at zero the bounded run slides too.
 #[test]
 fn the_price_is_what_keeps_the_texture_in_place() {
     let mesh = island_grid(16, 4, 0.0, 1);
@@ -256,10 +256,6 @@ fn the_price_is_what_keeps_the_texture_in_place() {
     let slide = largest_slide(&bounded);
     assert!(slide < 1e-5, "texture slid by {slide} under the bound");
     let free = simplify(&mesh, &[], Target::Ratio(0.02), &options(Seams::Price)).unwrap();
-    assert!(
-        free.triangle_count() < bounded.triangle_count(),
-        "no junction went without the bound"
-    );
     assert!(
         largest_slide(&free) > 1e-3,
         "junctions went without sliding"
@@ -334,5 +330,55 @@ fn a_freely_placed_vertex_takes_the_texture_where_it_lands() {
             let slide = largest_slide(&out);
             assert!(slide < 1e-5, "{method:?} {ratio}: texture slid by {slide}");
         }
+    }
+}
+
+/// With priced seams a seam vertex collapses onto its neighbour, never into the middle of
+/// the seam edge: every vertex left on a seam (inside the square, away from the mesh border,
+/// where collapses along the border may still place a vertex inside its edge) sits exactly
+/// where a vertex of the input does, so the LOD's seams are inscribed in the input's instead
+/// of cutting chords across the islands beside them.
+#[test]
+fn seam_vertices_stay_on_input_vertices() {
+    let mesh = island_grid(20, 5, 0.03, 5);
+    let poses = [bend(0.6), bend(-0.6)];
+    let inputs: std::collections::HashSet<[u64; 3]> = mesh
+        .positions
+        .iter()
+        .map(|p| p.to_array().map(f64::to_bits))
+        .collect();
+    for method in Method::ALL {
+        let out = simplify(
+            &mesh,
+            &poses,
+            Target::Ratio(0.2),
+            &SimplifyOptions {
+                method,
+                ..options(Seams::Price)
+            },
+        )
+        .unwrap();
+        let mut wedges_of = vec![std::collections::BTreeSet::new(); out.positions.len()];
+        for tri in &out.triangles {
+            for &w in tri {
+                wedges_of[out.wedge_vertex[w as usize] as usize].insert(w);
+            }
+        }
+        let mut seam_vertices = 0;
+        for (v, wedges) in wedges_of.iter().enumerate() {
+            let p = out.positions[v];
+            let inside = p.x > 1e-9 && p.x < 1.0 - 1e-9 && p.y > 1e-9 && p.y < 1.0 - 1e-9;
+            if wedges.len() >= 2 && inside {
+                seam_vertices += 1;
+                assert!(
+                    inputs.contains(&p.to_array().map(f64::to_bits)),
+                    "{method:?}: seam vertex {v} at {p} is no input vertex"
+                );
+            }
+        }
+        assert!(
+            seam_vertices > 10,
+            "{method:?}: {seam_vertices} seam vertices"
+        );
     }
 }

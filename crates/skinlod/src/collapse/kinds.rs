@@ -15,6 +15,8 @@
 //! across the surface (the merged vertex at the kept one), and both directions of such an
 //! edge and of a feature edge are candidates: removing a seam junction, not only the plain
 //! seam vertex beside it, is then possible, and the engine keeps the cheaper direction.
+//! Along a seam edge the merged vertex then stays at the kept endpoint too (along a border
+//! it may still go anywhere on the edge), so the LOD's seams stay inscribed in the input's.
 //!
 //! Wedges are mapped through the triangles that share the edge: each wedge of the removed
 //! vertex must map to exactly one wedge of the kept vertex
@@ -102,7 +104,12 @@ pub(super) fn priced_directions(
     let (lo, hi) = (x.min(y), x.max(y));
     match rule(kinds[x as usize], kinds[y as usize]) {
         Rule::AlongFeatureEdge => {
-            let placement = if conn.is_feature_edge(x, y) {
+            // Along a border the merged vertex may go anywhere on the edge; along a seam, and
+            // across the surface, it stays at the kept endpoint (both directions are tried): a
+            // vertex placed inside a seam edge would lie on the chord of the original's seam
+            // curve, and the strip between chord and curve would take the other island's
+            // texture, while at an endpoint the seam stays inscribed in the original's.
+            let placement = if conn.edge_triangles(x, y).len() == 1 {
                 Placement::Segment
             } else {
                 Placement::AtKept
