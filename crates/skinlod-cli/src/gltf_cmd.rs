@@ -127,9 +127,11 @@ pub struct CommonArgs {
     pub seams: SeamsArg,
     /// Refit the articulated method's vertex positions to the original surface in the fit
     /// poses once the collapses are done (rigid meshes in the bind pose; triangles and
-    /// weights kept; kept only where it lowers the fit poses' error): `off` leaves the
-    /// collapses' own positions, faster and less accurate (on the shared models at 0.1 the
-    /// refit lowers held-out RMS by 14-38%).
+    /// weights kept; kept only where it lowers the fit poses' error), then the texture
+    /// coordinates to the original's at corresponding points (kept only where they move
+    /// less of the texture): `off` leaves the collapses' own positions and coordinates,
+    /// faster and less accurate (on the shared models at 0.1 the refit lowers held-out RMS
+    /// by 14-38%).
     #[arg(long, value_enum, default_value = "on")]
     pub refit: OnOff,
     /// Read external buffers and images outside the input's folder too (refused by

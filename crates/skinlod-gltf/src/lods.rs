@@ -58,8 +58,9 @@ pub struct LodOptions {
     pub seams: Seams,
     /// Refit the articulated method's positions to the original surface in the fit poses
     /// once the connectivity is final ([`skinlod::refit`]), and a rigid mesh's in the bind
-    /// pose when the method is articulated; off makes the collapses' own positions the
-    /// result (faster, less accurate).
+    /// pose when the method is articulated, then every mesh's texture coordinates to the
+    /// original's at corresponding points ([`skinlod::texcoord_fit`]); off makes the
+    /// collapses' own positions and coordinates the result (faster, less accurate).
     pub refit: bool,
 }
 
@@ -407,6 +408,22 @@ impl<'a> AssetPlan<'a> {
                 let bind = [skinlod::Pose::bind(mesh.bone_count)];
                 for level in &mut chain {
                     skinlod::refit::refit(mesh, level, &bind, &weld.options.refit);
+                }
+            }
+            // Refitted positions slid along the surface with their old texture coordinates:
+            // the coordinates follow, fitted to the original's at corresponding points.
+            if self.options.method == Method::Articulated && self.options.refit {
+                let pairs: Vec<usize> = joined
+                    .part
+                    .layout
+                    .columns
+                    .iter()
+                    .filter(|c| matches!(c.kind, crate::AttributeKind::TexCoord(_)))
+                    .map(|c| c.offset)
+                    .collect();
+                let fit = skinlod::texcoord_fit::TexcoordFitOptions::default();
+                for level in &mut chain {
+                    skinlod::texcoord_fit::fit_texcoords(mesh, level, &pairs, &fit);
                 }
             }
             Ok(chain)

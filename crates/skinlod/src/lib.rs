@@ -23,6 +23,7 @@
 //! quadrics), [`weights`] (the simplex QP), [`solve`] (alternating minimisation),
 //! [`influence`] (the n-influence limit), [`collapse`] (queue, topology checks, seams),
 //! [`refit`] (the articulated method's last step: positions fitted to the original surface),
+//! [`texcoord_fit`] (then texture coordinates fitted to the original's at corresponding points),
 //! [`decoro`] (the DeCoro & Rusinkiewicz 2005 baseline's expected quadric),
 //! [`join`] (meshes that share a border, simplified as one),
 //! [`metric`] (pose-aware surface distance), [`models`] (built-in procedural characters).
@@ -45,6 +46,7 @@ pub mod quadric;
 pub mod refit;
 pub mod rng;
 pub mod solve;
+pub mod texcoord_fit;
 pub mod topology;
 pub mod weights;
 

@@ -715,7 +715,7 @@ pub(crate) fn draw_area_samples(
 /// `i` falls in the `i`-th of `count` equal slices of total area, so every part of the surface
 /// gets its share (lower variance than independent draws). Inside its triangle a sample is
 /// uniform. Triangles with zero (or non-finite) area are skipped.
-fn area_samples(
+pub(crate) fn area_samples(
     positions: &[DVec3],
     triangles: &[[u32; 3]],
     options: &MetricOptions,

@@ -94,7 +94,12 @@ pub fn texcoord_error(
     keys.dedup();
     let trees: Vec<(u32, MaterialTree)> = keys
         .iter()
-        .filter_map(|&k| MaterialTree::new(lod, k, &finite).map(|t| (k, t)))
+        .filter_map(|&k| {
+            let members = (0..lod.triangles.len())
+                .filter(|&t| lod.materials[t] == k && finite(lod, t))
+                .collect();
+            MaterialTree::new(lod.positions, lod.triangles, members).map(|t| (k, t))
+        })
         .collect();
     let errors: Vec<f64> = points
         .par_iter()
@@ -137,35 +142,38 @@ fn summarise(mut errors: Vec<f64>, threshold: f64) -> TexcoordError {
     }
 }
 
-/// The LOD's triangles of one material, for closest-point queries.
-struct MaterialTree {
+/// One material's (or group's) triangles of a surface, for closest-point queries.
+pub(crate) struct MaterialTree {
     mesh: TriMesh,
-    /// The LOD triangle of each leaf.
+    /// The surface triangle of each leaf.
     triangles: Vec<usize>,
 }
 
 impl MaterialTree {
-    fn new(
-        lod: &TexturedSurface,
-        key: u32,
-        finite: &dyn Fn(&TexturedSurface, usize) -> bool,
+    /// A tree over `members`, indices into `triangles` (vertex indices into `positions`);
+    /// `None` when there is none to build (no member, or parry refuses the soup).
+    pub(crate) fn new(
+        positions: &[DVec3],
+        triangles: &[[u32; 3]],
+        members: Vec<usize>,
     ) -> Option<MaterialTree> {
-        let triangles: Vec<usize> = (0..lod.triangles.len())
-            .filter(|&t| lod.materials[t] == key && finite(lod, t))
-            .collect();
-        let mut vertices: Vec<PVec> = Vec::with_capacity(triangles.len() * 3);
-        let mut indices = Vec::with_capacity(triangles.len());
-        for &t in &triangles {
+        let mut vertices: Vec<PVec> = Vec::with_capacity(members.len() * 3);
+        let mut indices = Vec::with_capacity(members.len());
+        for &t in &members {
             let base = vertices.len() as u32;
-            vertices.extend(lod.triangles[t].map(|v| to_parry(lod.positions[v as usize])));
+            vertices.extend(triangles[t].map(|v| to_parry(positions[v as usize])));
             indices.push([base, base + 1, base + 2]);
         }
         let mesh = TriMesh::new(vertices, indices).ok()?;
-        Some(MaterialTree { mesh, triangles })
+        Some(MaterialTree {
+            mesh,
+            triangles: members,
+        })
     }
 
-    /// The LOD's texture coordinate at the point of this material nearest to `p`.
-    fn uv_at(&self, lod: &TexturedSurface, p: DVec3) -> DVec2 {
+    /// The member triangle nearest to `p` and the barycentric coordinates of its point
+    /// nearest to `p`.
+    pub(crate) fn nearest(&self, p: DVec3) -> Option<(usize, [f64; 3])> {
         let q = to_parry(p);
         let vertices = self.mesh.vertices();
         let best = self.mesh.bvh().find_best(
@@ -183,8 +191,13 @@ impl MaterialTree {
                 })
             },
         );
-        match best {
-            Some((leaf, c)) => interpolate(&lod.corner_uvs[self.triangles[leaf as usize]], c.w),
+        best.map(|(leaf, c)| (self.triangles[leaf as usize], c.w))
+    }
+
+    /// The LOD's texture coordinate at the point of this material nearest to `p`.
+    fn uv_at(&self, lod: &TexturedSurface, p: DVec3) -> DVec2 {
+        match self.nearest(p) {
+            Some((t, w)) => interpolate(&lod.corner_uvs[t], w),
             None => DVec2::splat(f64::INFINITY),
         }
     }
@@ -208,7 +221,7 @@ fn interpolate(uv: &[DVec2; 3], w: [f64; 3]) -> DVec2 {
 
 /// Barycentric coordinates of `p` (a point of triangle `abc`'s plane) in the triangle;
 /// the centroid's for a triangle without area.
-fn barycentric_of(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> [f64; 3] {
+pub(crate) fn barycentric_of(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> [f64; 3] {
     let (e0, e1, ep) = (b - a, c - a, p - a);
     let (d00, d01, d11) = (e0.dot(e0), e0.dot(e1), e1.dot(e1));
     let (d20, d21) = (ep.dot(e0), ep.dot(e1));

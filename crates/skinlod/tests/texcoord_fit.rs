@@ -1,0 +1,269 @@
+//! The texture-coordinate refit against known answers: grids cut into square UV islands whose
+//! coordinates are a linear map of the rest position (each island offset far from the
+//! others), so the coordinate every point *should* have is known in closed form.
+
+use glam::{DVec2, DVec3};
+use proptest::prelude::*;
+use skinlod::metric::texcoord::{texcoord_error, TexcoordError, TexturedSurface, MOVED_THRESHOLD};
+use skinlod::metric::MetricOptions;
+use skinlod::texcoord_fit::{fit_texcoords, TexcoordFitOptions};
+use skinlod::{Influences, SkinnedMesh};
+
+/// The coordinate island `island` has at rest position `p`.
+fn island_uv(island: u32, p: DVec3) -> [f64; 2] {
+    [0.4 * p.x + 2.0 * island as f64, 0.4 * p.y]
+}
+
+/// An `n` x `n` quad grid over the unit square, islands of `block` x `block` quads, heights
+/// `bump * noise`. Attributes per wedge: `u, v` and the island id.
+fn island_grid(n: u32, block: u32, bump: f64, seed: u64) -> SkinnedMesh {
+    let mut rng = skinlod::models::SplitMix64(seed);
+    let side = n + 1;
+    let positions: Vec<DVec3> = (0..side * side)
+        .map(|k| {
+            let (x, y) = ((k % side) as f64 / n as f64, (k / side) as f64 / n as f64);
+            DVec3::new(x, y, bump * rng.range(-1.0, 1.0))
+        })
+        .collect();
+    let influences = vec![Influences::from_pairs([(0, 1.0)]); positions.len()];
+    let per_row = n.div_ceil(block);
+    let (mut wedge_vertex, mut values) = (Vec::new(), Vec::new());
+    let mut wedge_of = std::collections::HashMap::new();
+    let mut triangles = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            let island = (j / block) * per_row + i / block;
+            let quad = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)].map(|(a, b)| b * side + a);
+            let w = quad.map(|v| {
+                *wedge_of.entry((v, island)).or_insert_with(|| {
+                    wedge_vertex.push(v);
+                    let [u, t] = island_uv(island, positions[v as usize]);
+                    values.extend([u as f32, t as f32, island as f32]);
+                    (wedge_vertex.len() - 1) as u32
+                })
+            });
+            triangles.push([w[0], w[1], w[2]]);
+            triangles.push([w[0], w[2], w[3]]);
+        }
+    }
+    let t = triangles.len();
+    SkinnedMesh {
+        positions,
+        influences,
+        bone_count: 1,
+        wedge_vertex,
+        attributes: skinlod::Attributes { dim: 3, values },
+        triangles,
+        triangle_group: vec![0; t],
+    }
+}
+
+/// Adds `noise`-sized random offsets to every wedge's coordinates.
+fn smear(mesh: &mut SkinnedMesh, noise: f64, seed: u64) {
+    let mut rng = skinlod::models::SplitMix64(seed);
+    for w in 0..mesh.wedge_vertex.len() {
+        for k in 0..2 {
+            mesh.attributes.values[w * 3 + k] += rng.range(-noise, noise) as f32;
+        }
+    }
+}
+
+/// The farthest any wedge's coordinates are from its island's at the wedge's position.
+fn worst_wedge(mesh: &SkinnedMesh) -> f64 {
+    (0..mesh.wedge_vertex.len())
+        .map(|w| {
+            let row = mesh.attributes.row(w);
+            let want = island_uv(row[2] as u32, mesh.positions[mesh.wedge_vertex[w] as usize]);
+            (row[0] as f64 - want[0]).hypot(row[1] as f64 - want[1])
+        })
+        .fold(0.0, f64::max)
+}
+
+/// `lod`'s texture error against `original` by the metric's own measure (another seed than
+/// the fit's), every triangle one material.
+fn measured(original: &SkinnedMesh, lod: &SkinnedMesh) -> TexcoordError {
+    let owned = |m: &SkinnedMesh| {
+        let tris = m.vertex_triangles();
+        let uvs: Vec<[DVec2; 3]> = m
+            .triangles
+            .iter()
+            .map(|t| {
+                t.map(|w| {
+                    let r = m.attributes.row(w as usize);
+                    DVec2::new(r[0] as f64, r[1] as f64)
+                })
+            })
+            .collect();
+        (tris, uvs, vec![0u32; m.triangles.len()])
+    };
+    let (a, b) = (owned(original), owned(lod));
+    texcoord_error(
+        &TexturedSurface {
+            positions: &original.positions,
+            triangles: &a.0,
+            corner_uvs: &a.1,
+            materials: &a.2,
+        },
+        &TexturedSurface {
+            positions: &lod.positions,
+            triangles: &b.0,
+            corner_uvs: &b.1,
+            materials: &b.2,
+        },
+        &MetricOptions {
+            samples: 20_000,
+            seed: 5,
+        },
+        MOVED_THRESHOLD,
+    )
+}
+
+#[test]
+fn a_smeared_copy_gets_its_texture_back() {
+    let original = island_grid(16, 4, 0.05, 1);
+    let mut lod = original.clone();
+    smear(&mut lod, 0.03, 2);
+    let before = measured(&original, &lod);
+    let fit = fit_texcoords(&original, &mut lod, &[0], &TexcoordFitOptions::default());
+    let after = measured(&original, &lod);
+    assert_eq!(fit.kept, fit.tried, "{fit:?}");
+    assert!(fit.tried > 0);
+    assert!(before.median > 0.01, "{before:?}");
+    assert!(after.median < 1e-4 && after.p95 < 1e-3, "{after:?}");
+    assert!(worst_wedge(&lod) < 2e-3, "{}", worst_wedge(&lod));
+    // Only the coordinates change: the island ids and everything else stay.
+    let islands = |m: &SkinnedMesh| -> Vec<f32> {
+        (0..m.wedge_vertex.len())
+            .map(|w| m.attributes.row(w)[2])
+            .collect()
+    };
+    assert_eq!(islands(&lod), islands(&original));
+    assert_eq!(lod.positions, original.positions);
+}
+
+#[test]
+fn exact_coordinates_stay_exact() {
+    // A coarser flat grid over the same square, cut at the same island borders: its linear
+    // coordinates are already the original's at every corresponding point.
+    let original = island_grid(16, 4, 0.0, 1);
+    let mut lod = island_grid(4, 1, 0.0, 1);
+    let fit = fit_texcoords(&original, &mut lod, &[0], &TexcoordFitOptions::default());
+    assert!(worst_wedge(&lod) < 1e-5, "{} ({fit:?})", worst_wedge(&lod));
+}
+
+#[test]
+fn samples_across_a_seam_do_not_drag_an_island() {
+    // The LOD slid by a tenth of a quad along x: samples of the original in the strip just
+    // left of each seam find the triangle of the island to the right, whose coordinates are
+    // far away (2 UV units). Plain least squares would pull the right island's border wedges
+    // towards the left island's coordinates; the robust weights let those samples go.
+    let original = island_grid(16, 4, 0.0, 3);
+    let mut lod = original.clone();
+    for p in &mut lod.positions {
+        if p.x > 0.0 && p.x < 1.0 {
+            p.x += 0.1 / 16.0;
+        }
+    }
+    // The coordinates the slid LOD should have: the island's at the point each wedge stands
+    // for, which is where the vertex was.
+    let truth = original.attributes.clone();
+    smear(&mut lod, 0.02, 4);
+    let fit = fit_texcoords(&original, &mut lod, &[0], &TexcoordFitOptions::default());
+    assert_eq!(fit.kept, fit.tried, "{fit:?}");
+    let worst = (0..lod.wedge_vertex.len())
+        .map(|w| {
+            let (a, b) = (lod.attributes.row(w), truth.row(w));
+            ((a[0] - b[0]) as f64).hypot((a[1] - b[1]) as f64)
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        worst < 0.01,
+        "a wedge moved {worst} UV units from its own island's"
+    );
+}
+
+#[test]
+fn a_fit_that_does_not_help_is_not_kept() {
+    // Plain least squares (no robust weights) on the slid LOD: the samples across the seams
+    // drag the border wedges towards the neighbouring islands, which raises the error on the
+    // check's samples, so the fit is dropped and the coordinates stay as they were.
+    let original = island_grid(16, 4, 0.0, 3);
+    let mut lod = original.clone();
+    for p in &mut lod.positions {
+        if p.x > 0.0 && p.x < 1.0 {
+            p.x += 0.1 / 16.0;
+        }
+    }
+    smear(&mut lod, 0.02, 4);
+    let smeared = lod.attributes.clone();
+    let plain = TexcoordFitOptions {
+        scale: 1e9,
+        ..TexcoordFitOptions::default()
+    };
+    let fit = fit_texcoords(&original, &mut lod, &[0], &plain);
+    assert_eq!((fit.tried, fit.kept), (1, 0));
+    assert_eq!(lod.attributes, smeared);
+}
+
+#[test]
+fn the_same_coordinates_on_one_and_two_threads() {
+    let original = island_grid(16, 4, 0.05, 1);
+    let mut lod = island_grid(6, 2, 0.05, 9);
+    smear(&mut lod, 0.02, 3);
+    let run = |threads: usize| {
+        let mut l = lod.clone();
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| fit_texcoords(&original, &mut l, &[0], &TexcoordFitOptions::default()));
+        l.attributes.values
+    };
+    let (one, two) = (run(1), run(2));
+    assert!(one
+        .iter()
+        .zip(&two)
+        .all(|(a, b)| a.to_bits() == b.to_bits()));
+}
+
+#[test]
+fn off_and_out_of_range_pairs_change_nothing() {
+    let original = island_grid(8, 4, 0.05, 7);
+    let mut lod = original.clone();
+    smear(&mut lod, 0.02, 1);
+    let smeared = lod.clone();
+    let off = TexcoordFitOptions {
+        rounds: 0,
+        ..TexcoordFitOptions::default()
+    };
+    assert_eq!(fit_texcoords(&original, &mut lod, &[0], &off).tried, 0);
+    assert_eq!(
+        fit_texcoords(&original, &mut lod, &[2, 5], &TexcoordFitOptions::default()).tried,
+        0
+    );
+    assert_eq!(lod, smeared);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+    /// On random bumpy grids and smears, the fit never raises the metric's error (measured
+    /// with samples of another seed than both of the fit's) beyond sampling noise, and brings
+    /// a copy's median back to near zero.
+    #[test]
+    fn the_fit_lowers_the_measured_error(
+        seed in any::<u64>(),
+        noise in 0.005f64..0.05,
+        bump in 0.0f64..0.1,
+        block in 2u32..6,
+    ) {
+        let original = island_grid(12, block, bump, seed);
+        let mut lod = original.clone();
+        smear(&mut lod, noise, seed ^ 1);
+        let before = measured(&original, &lod);
+        fit_texcoords(&original, &mut lod, &[0], &TexcoordFitOptions::default());
+        let after = measured(&original, &lod);
+        prop_assert!(after.median <= before.median, "{before:?} -> {after:?}");
+        prop_assert!(after.moved <= before.moved + 0.005, "{before:?} -> {after:?}");
+        prop_assert!(after.median < 0.1 * noise, "{before:?} -> {after:?}");
+    }
+}
