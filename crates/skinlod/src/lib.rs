@@ -46,6 +46,8 @@ pub mod quadric;
 pub mod refit;
 pub mod rng;
 pub mod solve;
+#[cfg(test)]
+mod test_support;
 pub mod texcoord_fit;
 pub mod topology;
 pub mod weights;

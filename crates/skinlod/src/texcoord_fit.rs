@@ -65,7 +65,8 @@ impl Default for TexcoordFitOptions {
 /// What [`fit_texcoords`] did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct TexcoordFit {
-    /// (group, coordinate pair) fits tried: those with samples.
+    /// (group, coordinate pair) fits tried: those whose coordinates were off at some check
+    /// sample (a group already exact has nothing to fit).
     pub tried: usize,
     /// Of those, the fits kept (the others failed the check on independent samples).
     pub kept: usize,
@@ -497,31 +498,6 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    /// Gaussian elimination with partial pivoting: the reference the sparse solve must match.
-    fn dense_solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
-        let n = b.len();
-        for c in 0..n {
-            let p = (c..n)
-                .max_by(|&i, &j| a[i][c].abs().total_cmp(&a[j][c].abs()))
-                .unwrap();
-            a.swap(c, p);
-            b.swap(c, p);
-            for r in c + 1..n {
-                let f = a[r][c] / a[c][c];
-                for k in c..n {
-                    a[r][k] -= f * a[c][k];
-                }
-                b[r] -= f * b[c];
-            }
-        }
-        let mut x = vec![0.0; n];
-        for r in (0..n).rev() {
-            let s: f64 = (r + 1..n).map(|k| a[r][k] * x[k]).sum();
-            x[r] = (b[r] - s) / a[r][r];
-        }
-        x
-    }
-
     proptest! {
         /// Normal equations of random samples on random triangles of a few wedges, plus the
         /// proximal shift: the conjugate gradients give the dense answer.
@@ -561,7 +537,7 @@ mod tests {
             }
             let csr = Csr::new(&pattern, stored);
             let got = csr.solve(shift, &b, vec![0.0; n], 1e-28);
-            let want = dense_solve(dense, b);
+            let want = crate::test_support::dense_solve(dense, b);
             for (g, w) in got.iter().zip(&want) {
                 prop_assert!((g - w).abs() <= 1e-7 * (1.0 + w.abs()), "{got:?} vs {want:?}");
             }

@@ -1,62 +1,17 @@
 //! The texture-coordinate refit against known answers: grids cut into square UV islands whose
 //! coordinates are a linear map of the rest position (each island offset far from the
-//! others), so the coordinate every point *should* have is known in closed form.
+//! others; `common::island_grid`), so the coordinate every point *should* have is known in
+//! closed form.
 
-use glam::{DVec2, DVec3};
+mod common;
+
+use common::{island_grid, largest_slide};
+use glam::DVec2;
 use proptest::prelude::*;
 use skinlod::metric::texcoord::{texcoord_error, TexcoordError, TexturedSurface, MOVED_THRESHOLD};
 use skinlod::metric::MetricOptions;
 use skinlod::texcoord_fit::{fit_texcoords, TexcoordFitOptions};
-use skinlod::{Influences, SkinnedMesh};
-
-/// The coordinate island `island` has at rest position `p`.
-fn island_uv(island: u32, p: DVec3) -> [f64; 2] {
-    [0.4 * p.x + 2.0 * island as f64, 0.4 * p.y]
-}
-
-/// An `n` x `n` quad grid over the unit square, islands of `block` x `block` quads, heights
-/// `bump * noise`. Attributes per wedge: `u, v` and the island id.
-fn island_grid(n: u32, block: u32, bump: f64, seed: u64) -> SkinnedMesh {
-    let mut rng = skinlod::models::SplitMix64(seed);
-    let side = n + 1;
-    let positions: Vec<DVec3> = (0..side * side)
-        .map(|k| {
-            let (x, y) = ((k % side) as f64 / n as f64, (k / side) as f64 / n as f64);
-            DVec3::new(x, y, bump * rng.range(-1.0, 1.0))
-        })
-        .collect();
-    let influences = vec![Influences::from_pairs([(0, 1.0)]); positions.len()];
-    let per_row = n.div_ceil(block);
-    let (mut wedge_vertex, mut values) = (Vec::new(), Vec::new());
-    let mut wedge_of = std::collections::HashMap::new();
-    let mut triangles = Vec::new();
-    for j in 0..n {
-        for i in 0..n {
-            let island = (j / block) * per_row + i / block;
-            let quad = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)].map(|(a, b)| b * side + a);
-            let w = quad.map(|v| {
-                *wedge_of.entry((v, island)).or_insert_with(|| {
-                    wedge_vertex.push(v);
-                    let [u, t] = island_uv(island, positions[v as usize]);
-                    values.extend([u as f32, t as f32, island as f32]);
-                    (wedge_vertex.len() - 1) as u32
-                })
-            });
-            triangles.push([w[0], w[1], w[2]]);
-            triangles.push([w[0], w[2], w[3]]);
-        }
-    }
-    let t = triangles.len();
-    SkinnedMesh {
-        positions,
-        influences,
-        bone_count: 1,
-        wedge_vertex,
-        attributes: skinlod::Attributes { dim: 3, values },
-        triangles,
-        triangle_group: vec![0; t],
-    }
-}
+use skinlod::SkinnedMesh;
 
 /// Adds `noise`-sized random offsets to every wedge's coordinates.
 fn smear(mesh: &mut SkinnedMesh, noise: f64, seed: u64) {
@@ -66,17 +21,6 @@ fn smear(mesh: &mut SkinnedMesh, noise: f64, seed: u64) {
             mesh.attributes.values[w * 3 + k] += rng.range(-noise, noise) as f32;
         }
     }
-}
-
-/// The farthest any wedge's coordinates are from its island's at the wedge's position.
-fn worst_wedge(mesh: &SkinnedMesh) -> f64 {
-    (0..mesh.wedge_vertex.len())
-        .map(|w| {
-            let row = mesh.attributes.row(w);
-            let want = island_uv(row[2] as u32, mesh.positions[mesh.wedge_vertex[w] as usize]);
-            (row[0] as f64 - want[0]).hypot(row[1] as f64 - want[1])
-        })
-        .fold(0.0, f64::max)
 }
 
 /// `lod`'s texture error against `original` by the metric's own measure (another seed than
@@ -130,7 +74,7 @@ fn a_smeared_copy_gets_its_texture_back() {
     assert!(fit.tried > 0);
     assert!(before.median > 0.01, "{before:?}");
     assert!(after.median < 1e-4 && after.p95 < 1e-3, "{after:?}");
-    assert!(worst_wedge(&lod) < 2e-3, "{}", worst_wedge(&lod));
+    assert!(largest_slide(&lod) < 2e-3, "{}", largest_slide(&lod));
     // Only the coordinates change: the island ids and everything else stay.
     let islands = |m: &SkinnedMesh| -> Vec<f32> {
         (0..m.wedge_vertex.len())
@@ -148,14 +92,18 @@ fn exact_coordinates_stay_exact() {
     let original = island_grid(16, 4, 0.0, 1);
     let mut lod = island_grid(4, 1, 0.0, 1);
     let fit = fit_texcoords(&original, &mut lod, &[0], &TexcoordFitOptions::default());
-    assert!(worst_wedge(&lod) < 1e-5, "{} ({fit:?})", worst_wedge(&lod));
+    assert!(
+        largest_slide(&lod) < 1e-5,
+        "{} ({fit:?})",
+        largest_slide(&lod)
+    );
 }
 
 #[test]
 fn samples_across_a_seam_do_not_drag_an_island() {
     // The LOD slid by a tenth of a quad along x: samples of the original in the strip just
     // left of each seam find the triangle of the island to the right, whose coordinates are
-    // far away (2 UV units). Plain least squares would pull the right island's border wedges
+    // far away (10 UV units). Plain least squares would pull the right island's border wedges
     // towards the left island's coordinates; the robust weights let those samples go.
     let original = island_grid(16, 4, 0.0, 3);
     let mut lod = original.clone();
