@@ -153,17 +153,26 @@ pub fn fit_texcoords(
                 [row[c] as f64, row[c + 1] as f64]
             })
             .collect();
-        let after = fit_pair(&fit, &pattern, k, pairs.len(), &before, options);
+        let after = fit_pair(
+            &fit,
+            &lod.triangles,
+            &pattern,
+            k,
+            pairs.len(),
+            &before,
+            options,
+        );
         // Per group: moved samples and summed distance, before and after.
         let mut tally: Vec<(u32, [usize; 2], [f64; 2])> =
             groups.iter().map(|&g| (g, [0; 2], [0.0; 2])).collect();
         for (n, s) in check.samples.iter().enumerate() {
             let target = check.targets[n * pairs.len() + k];
+            let group = lod.triangle_group[s.triangle as usize];
             let i = groups
-                .binary_search(&s.group)
+                .binary_search(&group)
                 .expect("a sampled group of the LOD");
             for (j, x) in [&before, &after].into_iter().enumerate() {
-                let r = s.residual(x, target);
+                let r = s.residual(&lod.triangles, x, target);
                 tally[i].1[j] += usize::from(r > MOVED_THRESHOLD);
                 tally[i].2[j] += r;
             }
@@ -208,23 +217,20 @@ struct Setup<'a> {
 
 /// A sample of the original and its corresponding point on the LOD.
 struct Sample {
-    /// The LOD triangle of the corresponding point.
+    /// The LOD triangle of the corresponding point (of the sample's group).
     triangle: u32,
-    /// That triangle's wedges.
-    wedges: [u32; 3],
     /// Barycentric coordinates of the corresponding point in that triangle.
     w: [f64; 3],
-    /// The group of both triangles.
-    group: u32,
 }
 
 impl Sample {
     /// The UV distance between the LOD's coordinates `x` at the corresponding point and
-    /// `target`.
-    fn residual(&self, x: &[[f64; 2]], target: [f64; 2]) -> f64 {
+    /// `target`; `triangles` are the LOD's (of wedges).
+    fn residual(&self, triangles: &[[u32; 3]], x: &[[f64; 2]], target: [f64; 2]) -> f64 {
+        let wedges = triangles[self.triangle as usize];
         let mut at = [0.0; 2];
         for i in 0..3 {
-            let xi = x[self.wedges[i] as usize];
+            let xi = x[wedges[i] as usize];
             at[0] += self.w[i] * xi[0];
             at[1] += self.w[i] * xi[1];
         }
@@ -283,9 +289,7 @@ impl Setup<'_> {
                 finite.then_some((
                     Sample {
                         triangle: u as u32,
-                        wedges,
                         w,
-                        group,
                     },
                     targets,
                 ))
@@ -308,6 +312,7 @@ impl Setup<'_> {
 /// ([`Pattern::of_triangles`]).
 fn fit_pair(
     fit: &Correspondences,
+    triangles: &[[u32; 3]],
     pattern: &Pattern,
     k: usize,
     pairs: usize,
@@ -322,13 +327,13 @@ fn fit_pair(
         let mut rhs = vec![[0.0; 2]; n];
         for (i, s) in fit.samples.iter().enumerate() {
             let target = fit.targets[i * pairs + k];
-            let r = s.residual(&x, target) / options.scale;
+            let r = s.residual(triangles, &x, target) / options.scale;
             let weight = 1.0 / (1.0 + r * r);
             let t = s.triangle as usize;
-            let slots = &pattern.slots[t * 9..t * 9 + 9];
+            let (wedges, slots) = (triangles[t], &pattern.slots[t * 9..t * 9 + 9]);
             for a in 0..3 {
                 let wa = weight * s.w[a];
-                let ra = &mut rhs[s.wedges[a] as usize];
+                let ra = &mut rhs[wedges[a] as usize];
                 ra[0] += wa * target[0];
                 ra[1] += wa * target[1];
                 for b in 0..3 {
