@@ -230,6 +230,9 @@ impl Weld {
     }
 }
 
+/// Simplifies weld `w` of a plan through a chain of targets, as [`AssetPlan::simplify`] does.
+type SimplifyWeld<'s> = dyn Fn(usize, &[Target]) -> Result<Vec<SkinnedMesh>, PlanError> + Sync + 's;
+
 /// A file ready to simplify: its meshes in welds, each with its poses and options.
 pub struct AssetPlan<'a> {
     /// The file.
@@ -371,8 +374,9 @@ impl<'a> AssetPlan<'a> {
 
     /// Simplifies every weld through `targets` in one pass per weld, each mesh to its own
     /// share of each target (rigid welds against the bind pose alone), calling `progress`
-    /// with the fraction of the file's triangles done, and notes the meshes that stopped
-    /// above their share.
+    /// with the fraction of the file's triangles done; where a weld stopped above its share,
+    /// the others are simplified again below theirs so that the file meets the target
+    /// (`rebalance`), and both are noted.
     pub fn simplify(
         &self,
         targets: &[Target],
@@ -386,7 +390,7 @@ impl<'a> AssetPlan<'a> {
             targets: targets.to_vec(),
             notes: Vec::new(),
         };
-        let simplify = |weld: &Weld, progress: &mut dyn FnMut(f64)| {
+        let simplify = |weld: &Weld, targets: &[Target], progress: &mut dyn FnMut(f64)| {
             let joined = &weld.joined;
             let mut chain = skinlod::simplify_parts_chain(
                 &joined.part.mesh,
@@ -437,7 +441,7 @@ impl<'a> AssetPlan<'a> {
                 let chains: Vec<_> = self
                     .welds
                     .par_iter()
-                    .map(|weld| simplify(weld, &mut |_| {}))
+                    .map(|weld| simplify(weld, targets, &mut |_| {}))
                     .collect();
                 let mut done = 0.0;
                 for weld in &self.welds {
@@ -455,7 +459,7 @@ impl<'a> AssetPlan<'a> {
                             .par_iter()
                             .enumerate()
                             .map_with(sender, |sender, (w, weld)| {
-                                simplify(weld, &mut |f| {
+                                simplify(weld, targets, &mut |f| {
                                     let _ = sender.send((w, f));
                                 })
                             })
@@ -476,9 +480,12 @@ impl<'a> AssetPlan<'a> {
                     out.recv().expect("the welds' results")
                 })
             };
+        let mut chains = chains.into_iter().collect::<Result<Vec<_>, _>>()?;
+        self.rebalance(targets, &mut chains, &mut lods.notes, &|w, t| {
+            simplify(&self.welds[w], t, &mut |_| {})
+        })?;
         for (weld, chain) in self.welds.iter().zip(chains) {
             let joined = &weld.joined;
-            let chain = chain?;
             for (lod, &t) in chain.iter().zip(targets) {
                 if let Some(note) = self.short_stop(&joined.members, lod, t) {
                     lods.notes.push(note);
@@ -497,6 +504,121 @@ impl<'a> AssetPlan<'a> {
             }
         }
         Ok(lods)
+    }
+
+    /// The triangles a weld is asked for at `target`: its meshes' shares, summed.
+    fn share(&self, weld: usize, target: Target) -> usize {
+        self.welds[weld]
+            .joined
+            .members
+            .iter()
+            .map(|&m| target.triangles(self.asset.parts[m].mesh.triangle_count()))
+            .sum()
+    }
+
+    /// Hands the triangles of welds that stopped above their share of a level to the welds
+    /// that reached theirs, which are simplified again (`simplify(weld, targets)`) to lower
+    /// counts, so that the file as a whole meets the target: a mesh held up by its seams or
+    /// folds must not make the file larger than asked. Each receiver gives up triangles in
+    /// proportion to its count (a large mesh loses a little of its detail, a 4-triangle
+    /// foot keeps its shape); a receiver that floors in turn hands on its part, over at
+    /// most three rounds. Nothing changes under an error bound (the bound, not the count, is
+    /// the promise there) or where every weld reached its share.
+    fn rebalance(
+        &self,
+        targets: &[Target],
+        chains: &mut [Vec<SkinnedMesh>],
+        notes: &mut Vec<String>,
+        simplify: &SimplifyWeld,
+    ) -> Result<(), PlanError> {
+        let welds = self.welds.len();
+        if self.options.max_error.is_some() || welds < 2 {
+            return Ok(());
+        }
+        let count =
+            |chains: &[Vec<SkinnedMesh>], w: usize, level: usize| chains[w][level].triangle_count();
+        // `asked[w][level]`: what weld `w` is asked for now (its share, then lowered).
+        let mut asked: Vec<Vec<usize>> = (0..welds)
+            .map(|w| targets.iter().map(|&t| self.share(w, t)).collect())
+            .collect();
+        let mut weld_targets: Vec<Vec<Target>> = vec![targets.to_vec(); welds];
+        let mut held = vec![vec![false; targets.len()]; welds];
+        for _round in 0..3 {
+            let mut changed = vec![false; welds];
+            for level in 0..targets.len() {
+                let want: usize = (0..welds).map(|w| self.share(w, targets[level])).sum();
+                let got: usize = (0..welds).map(|w| count(chains, w, level)).sum();
+                if got <= want {
+                    continue;
+                }
+                for w in 0..welds {
+                    if count(chains, w, level) > asked[w][level] {
+                        held[w][level] = true;
+                    }
+                }
+                // A receiver keeps at least one triangle per primitive (the simplifier
+                // never lets a part vanish).
+                let floor = |w: usize| self.welds[w].joined.parts().len().max(1);
+                let receivers: Vec<usize> = (0..welds)
+                    .filter(|&w| !held[w][level] && count(chains, w, level) > floor(w))
+                    .collect();
+                // Given in pairs: an interior collapse removes two triangles, so asking a
+                // mesh for one fewer takes two, and spreading single triangles over many
+                // meshes would overshoot.
+                let room: Vec<usize> = receivers
+                    .iter()
+                    .map(|&w| (count(chains, w, level) - floor(w)) / 2)
+                    .collect();
+                let pairs = (got - want).div_ceil(2).min(room.iter().sum());
+                for (&w, give) in receivers.iter().zip(apportion(pairs, &room)) {
+                    let give = 2 * give;
+                    if give > 0 {
+                        asked[w][level] = count(chains, w, level) - give;
+                        weld_targets[w][level] = Target::Triangles(asked[w][level]);
+                        changed[w] = true;
+                    }
+                }
+            }
+            let again: Vec<usize> = (0..welds).filter(|&w| changed[w]).collect();
+            if again.is_empty() {
+                break;
+            }
+            let redone: Vec<Result<Vec<SkinnedMesh>, PlanError>> = again
+                .par_iter()
+                .map(|&w| simplify(w, &weld_targets[w]))
+                .collect();
+            for (&w, chain) in again.iter().zip(redone) {
+                chains[w] = chain?;
+            }
+        }
+        for (level, &target) in targets.iter().enumerate() {
+            let lowered: Vec<usize> = (0..welds)
+                .filter(|&w| weld_targets[w][level] != target)
+                .collect();
+            if lowered.is_empty() || !(0..welds).any(|w| held[w][level]) {
+                continue;
+            }
+            let want: usize = (0..welds).map(|w| self.share(w, target)).sum();
+            let got: usize = (0..welds).map(|w| count(chains, w, level)).sum();
+            let members: Vec<usize> = lowered
+                .iter()
+                .flat_map(|&w| self.welds[w].joined.members.iter().copied())
+                .collect();
+            let which = if members.len() <= 3 {
+                weld_label(self.asset, &members)
+            } else {
+                format!("{} other meshes", members.len())
+            };
+            let level = if targets.len() > 1 {
+                format!("level {}: ", level + 1)
+            } else {
+                String::new()
+            };
+            notes.push(format!(
+                "{level}{which} went below their share to make up for the meshes that stopped above theirs: {got} triangles for the {want} asked"
+            ));
+        }
+        Ok(())
     }
 
     /// Says so when a mesh, or a weld, stopped well above its share of the target: the file
@@ -536,5 +658,69 @@ impl<'a> AssetPlan<'a> {
             weld_label(asset, members),
             out.triangle_count()
         ))
+    }
+}
+
+/// Splits `total` into integers in proportion to `weights`, each at most its weight, summing
+/// to `total` (when the weights allow): the largest remainders round up, ties to the
+/// larger weight, then to the earlier index, so the split is deterministic.
+fn apportion(total: usize, weights: &[usize]) -> Vec<usize> {
+    let sum: usize = weights.iter().sum();
+    if sum == 0 {
+        return vec![0; weights.len()];
+    }
+    let total = total.min(sum);
+    let mut out: Vec<usize> = weights.iter().map(|&w| total * w / sum).collect();
+    let mut order: Vec<usize> = (0..weights.len()).collect();
+    // Remainders compared exactly: (total * w) mod sum.
+    order.sort_by_key(|&i| {
+        (
+            std::cmp::Reverse(total * weights[i] % sum),
+            std::cmp::Reverse(weights[i]),
+            i,
+        )
+    });
+    let mut left = total - out.iter().sum::<usize>();
+    for &i in order.iter().cycle().take(2 * weights.len()) {
+        if left == 0 {
+            break;
+        }
+        if out[i] < weights[i] {
+            out[i] += 1;
+            left -= 1;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::apportion;
+
+    #[test]
+    fn apportion_is_proportional_and_exact() {
+        assert_eq!(apportion(9, &[36, 22, 4, 4]), vec![5, 3, 1, 0]);
+        assert_eq!(apportion(0, &[3, 4]), vec![0, 0]);
+        assert_eq!(apportion(5, &[0, 0]), vec![0, 0]);
+        assert_eq!(apportion(10, &[2, 3]), vec![2, 3]);
+        assert_eq!(apportion(3, &[1, 1, 1, 1]), vec![1, 1, 1, 0]);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn apportion_sums_and_stays_within_weights(
+            total in 0usize..200,
+            weights in proptest::collection::vec(0usize..60, 1..12),
+        ) {
+            let out = apportion(total, &weights);
+            let sum: usize = weights.iter().sum();
+            proptest::prop_assert_eq!(out.iter().sum::<usize>(), total.min(sum));
+            for (o, w) in out.iter().zip(&weights) {
+                proptest::prop_assert!(o <= w);
+                // Within one of the exact proportion.
+                let exact = total.min(sum) as f64 * *w as f64 / sum.max(1) as f64;
+                proptest::prop_assert!((*o as f64 - exact).abs() < 1.0 + 1e-9);
+            }
+        }
     }
 }
