@@ -37,8 +37,9 @@ use rayon::prelude::*;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RefitOptions {
     /// Rounds of correspondence search and solve of a LOD with the full sample budget (0
-    /// turns the refit off); a smaller LOD gets up to four times as many, within the same
-    /// number of queries per pose times [`RefitOptions::budget_share`].
+    /// turns the refit off); a smaller LOD gets up to sixteen times as many, within the same
+    /// number of queries per pose times [`RefitOptions::budget_share`], and keeps the best
+    /// of its counts (see `refit`).
     pub iterations: usize,
     /// Most area samples of the original per pose and round (a small LOD gets fewer: 20 per
     /// vertex, at least 500); the LOD is sampled with three points per triangle, at most
@@ -85,7 +86,7 @@ const LOD_SAMPLES: [[f64; 3]; 3] = [
 ];
 
 /// The most rounds a small LOD gets per round of [`RefitOptions::iterations`] (see `rounds`).
-const MAX_ROUNDS_PER_ITERATION: usize = 4;
+const MAX_ROUNDS_PER_ITERATION: usize = 16;
 
 /// Samples of the original per LOD vertex and pose, below [`RefitOptions::samples`].
 const SAMPLES_PER_VERTEX: usize = 20;
@@ -170,7 +171,14 @@ pub fn refit(
     let mut seeds: Vec<(Vec<u32>, Vec<u32>)> = vec![(Vec::new(), Vec::new()); poses.len()];
     let mut template: Option<Surface> = None;
     let start = lod.positions.clone();
-    for _ in 0..rounds {
+    // The positions after rounds `iterations`, twice as many, four times... and the last:
+    // the check picks the best of them. A small LOD's many rounds help most LODs (RiggedFigure
+    // and Fox at 0.1 and 0.05 3-7% lower held-out RMS at 32 than at 8), but rounds of
+    // nearest-point fitting need not lower the error every time (SimpleSkin's 4-triangle LOD
+    // was 5% worse after 32 than after 2), and the check sees which count went furthest.
+    let mut checkpoints: Vec<Vec<DVec3>> = Vec::new();
+    let mut next_checkpoint = options.iterations;
+    for round in 1..=rounds {
         let current = lod.positions.clone();
         // One pose's share of the normal equations, and its queries' triangles as seeds.
         let fit_pose = |j: usize, template: Option<&Surface>, seeds: &(Vec<u32>, Vec<u32>)| {
@@ -250,21 +258,44 @@ pub fn refit(
         if !moved {
             break;
         }
+        if round == next_checkpoint || round == rounds {
+            checkpoints.push(lod.positions.clone());
+            next_checkpoint *= 2;
+        }
     }
-    if lod.positions == start {
+    if checkpoints.last() != Some(&lod.positions) {
+        checkpoints.push(lod.positions.clone());
+    }
+    checkpoints.retain(|c| *c != start);
+    if checkpoints.is_empty() {
+        lod.positions = start;
         return;
     }
-    let [before, after] = checked_errors(
+    let mut candidates: Vec<&[DVec3]> = vec![&start];
+    candidates.extend(checkpoints.iter().map(|c| &c[..]));
+    let errors = checked_errors(
         &originals,
         &original_tris,
-        [&start, &lod.positions],
+        &candidates,
         &lod_tris,
         &blends,
         &check_metric,
     );
-    if !(after < before) {
-        lod.positions = start;
+    lod.positions = candidates[first_lowest(&errors)].to_vec();
+}
+
+/// The index of the first lowest of `errors` (0 for an empty list; nothing is lower than a
+/// NaN, which a broken start gives, and a NaN is never lower than anything): with
+/// the start first and the checkpoints by rounds, the start unless a refit is strictly
+/// better, and the fewest rounds among equals.
+fn first_lowest(errors: &[f64]) -> usize {
+    let mut best = 0;
+    for (k, &e) in errors.iter().enumerate() {
+        if e < errors[best] {
+            best = k;
+        }
     }
+    best
 }
 
 /// The rounds of a LOD whose rounds make `queries` queries per pose, where a full-size LOD's
@@ -272,11 +303,12 @@ pub fn refit(
 ///
 /// A small LOD's queries are few: it gets more rounds, as many as keep its queries per pose
 /// within a full-size LOD's `iterations` rounds times its [`RefitOptions::budget_share`], up
-/// to four times `iterations`. The proximal
+/// to sixteen times `iterations`. The proximal
 /// term makes each round a short step, and on the shared models at 0.1 and 0.05 the LODs of
 /// up to a few hundred vertices were still improving after two (Fox 0.05 -16%, KayKit -15% at
-/// eight rounds); a large LOD with fewer samples than unknowns overfits them with more
-/// (BrainStem 0.1 +5.5% at eight), and keeps `iterations`.
+/// eight rounds; RiggedFigure 0.1 and 0.05 another -7% at 32 rather than 8); a large LOD with
+/// fewer samples than unknowns overfits them with more (BrainStem 0.1 +5.5% at eight), and
+/// keeps `iterations`.
 fn rounds(options: &RefitOptions, queries: usize, full_queries: usize) -> usize {
     let full = (options.iterations * full_queries) as f64;
     let budget = (full * options.budget_share.clamp(0.0, 1.0)) as usize;
@@ -376,14 +408,14 @@ impl<'a> PosedOriginals<'a> {
 /// For each of the LOD's `candidates` (positions), the mean over poses of the two-sided RMS
 /// distance between the posed original and the posed LOD, with samples of another seed than
 /// the fit's (the original's BVH reused, each pose's original posed once for all candidates).
-fn checked_errors<const N: usize>(
+fn checked_errors(
     originals: &PosedOriginals<'_>,
     original_tris: &[[u32; 3]],
-    candidates: [&[DVec3]; N],
+    candidates: &[&[DVec3]],
     lod_tris: &[[u32; 3]],
     blends: &[Vec<DAffine3>],
     metric: &MetricOptions,
-) -> [f64; N] {
+) -> Vec<f64> {
     let no_samples = MetricOptions {
         samples: 0,
         ..metric.clone()
@@ -391,11 +423,10 @@ fn checked_errors<const N: usize>(
     // One pose's mean squares of every candidate, and their queries' triangles as seeds;
     // the LOD's trees refitted from `templates` (pose 0's) where given.
     type Seeded = (Vec<u32>, Vec<u32>);
-    let check_pose = |j: usize, templates: Option<&[Surface; N]>, seeds: Option<&[Seeded; N]>| {
+    let check_pose = |j: usize, templates: Option<&[Surface]>, seeds: Option<&[Seeded]>| {
         originals.with_pose(j, |original_posed, original_positions| {
             let a = draw_area_samples(original_positions, original_tris, metric);
-            let mut out: [(f64, Seeded, Option<Surface>); N] =
-                std::array::from_fn(|_| (0.0, (Vec::new(), Vec::new()), None));
+            let mut out: Vec<(f64, Seeded, Option<Surface>)> = Vec::with_capacity(candidates.len());
             for (k, positions) in candidates.iter().enumerate() {
                 let posed = skinned(positions, &blends[j]);
                 let template = templates.map(|t| &t[k]);
@@ -413,29 +444,35 @@ fn checked_errors<const N: usize>(
                 let seeds = seeds.map(|s| &s[k]);
                 let (to_lod, seeds_a) = mean_square(&a, &surface, seeds.map(|s| &s.0));
                 let (to_original, seeds_b) = mean_square(&b, original_posed, seeds.map(|s| &s.1));
-                out[k] = (
+                out.push((
                     (0.5 * (to_lod + to_original)).sqrt(),
                     (seeds_a, seeds_b),
                     Some(surface),
-                );
+                ));
             }
             out
         })
     };
     // Pose 0 first, the others seeded by its answers and refitting its trees (see `refit`).
     let first = check_pose(0, None, None);
-    let mut sums: [f64; N] = std::array::from_fn(|k| first[k].0);
-    let seeds: [Seeded; N] = std::array::from_fn(|k| first[k].1.clone());
-    let first: [Surface; N] = first.map(|(_, _, s)| s.expect("every candidate measured"));
+    let mut sums: Vec<f64> = first.iter().map(|f| f.0).collect();
+    let seeds: Vec<Seeded> = first.iter().map(|f| f.1.clone()).collect();
+    let first: Vec<Surface> = first
+        .into_iter()
+        .map(|(_, _, s)| s.expect("every candidate measured"))
+        .collect();
     let rest = originals.over_poses(1..blends.len(), |j| {
-        check_pose(j, Some(&first), Some(&seeds)).map(|(e, _, _)| e)
+        check_pose(j, Some(&first), Some(&seeds))
+            .into_iter()
+            .map(|(e, _, _)| e)
+            .collect::<Vec<f64>>()
     });
     for errors in rest {
         for (sum, e) in sums.iter_mut().zip(errors) {
             *sum += e;
         }
     }
-    sums.map(|s| s / blends.len() as f64)
+    sums.iter().map(|s| s / blends.len() as f64).collect()
 }
 
 /// `positions` moved by each vertex's blended skin matrix: the posed LOD.
@@ -839,14 +876,28 @@ mod tests {
     }
 
     #[test]
+    fn the_check_keeps_the_first_lowest_error() {
+        assert_eq!(first_lowest(&[]), 0);
+        assert_eq!(first_lowest(&[1.0]), 0);
+        // The start stays unless a refit is strictly better.
+        assert_eq!(first_lowest(&[1.0, 1.0, 1.0]), 0);
+        // Not the last round's when an earlier count was better.
+        assert_eq!(first_lowest(&[1.0, 0.5, 0.7]), 1);
+        assert_eq!(first_lowest(&[1.0, 0.9, 0.4, 0.4]), 2);
+        assert_eq!(first_lowest(&[f64::NAN, 2.0, 1.0]), 0);
+        assert_eq!(first_lowest(&[1.0, f64::NAN]), 0);
+    }
+
+    #[test]
     fn small_lods_get_more_rounds_within_the_budget() {
         let full = RefitOptions::default();
         // A full-size LOD (4,000 samples and 8,000 LOD points) keeps its two rounds.
         assert_eq!(rounds(&full, 12_000, 12_000), 2);
         assert_eq!(rounds(&full, 40_000, 12_000), 2);
-        // Half the queries, twice the rounds; a tiny LOD at most four times as many.
+        // Half the queries, twice the rounds; a tiny LOD at most sixteen times as many.
         assert_eq!(rounds(&full, 6_000, 12_000), 4);
-        assert_eq!(rounds(&full, 100, 12_000), 8);
+        assert_eq!(rounds(&full, 1_000, 12_000), 24);
+        assert_eq!(rounds(&full, 100, 12_000), 32);
         // A mesh of a tenth of a file spends a tenth of the budget.
         let tenth = RefitOptions {
             budget_share: 0.1,
@@ -973,6 +1024,11 @@ mod tests {
             let poses = [Pose::bind(1), turned()];
             let start = lod.clone();
             refit(&original, &mut lod, &poses, &RefitOptions::default());
+            // The same LOD with no budget for extra rounds: `iterations` rounds, whose result
+            // is among the checkpoints the many rounds chose from.
+            let mut few = start.clone();
+            let no_extra = RefitOptions { budget_share: 0.0, ..RefitOptions::default() };
+            refit(&original, &mut few, &poses, &no_extra);
             let tris = lod.vertex_triangles();
             let blends: Vec<Vec<DAffine3>> = poses
                 .iter()
@@ -982,15 +1038,19 @@ mod tests {
             let fit_metric = MetricOptions { samples: 500, ..MetricOptions::default() };
             let originals = PosedOriginals::new(&original, &original_tris, &poses, &fit_metric);
             let metric = MetricOptions { samples: 500, seed: CHECK_SEED };
-            let [before, after] = checked_errors(
+            let [before, after, after_few] = checked_errors(
                 &originals,
                 &original_tris,
-                [&start.positions, &lod.positions],
+                &[&start.positions, &lod.positions, &few.positions],
                 &tris,
                 &blends,
                 &metric,
-            );
+            )[..] else {
+                unreachable!("three candidates, three errors")
+            };
             prop_assert!(after <= before, "{} -> {}", before, after);
+            prop_assert!(after <= after_few, "{} rounds' {} above the first rounds' {}",
+                rounds(&RefitOptions::default(), 1, 1), after, after_few);
             for blend in &blends {
                 for tri in &tris {
                     let n = |p: &[DVec3]| {
