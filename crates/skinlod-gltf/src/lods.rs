@@ -542,11 +542,14 @@ impl<'a> AssetPlan<'a> {
             .map(|w| targets.iter().map(|&t| self.share(w, t)).collect())
             .collect();
         let mut weld_targets: Vec<Vec<Target>> = vec![targets.to_vec(); welds];
+        let want: Vec<usize> = (0..targets.len())
+            .map(|level| (0..welds).map(|w| asked[w][level]).sum())
+            .collect();
         let mut held = vec![vec![false; targets.len()]; welds];
         for _round in 0..3 {
             let mut changed = vec![false; welds];
             for level in 0..targets.len() {
-                let want: usize = (0..welds).map(|w| self.share(w, targets[level])).sum();
+                let want = want[level];
                 let got: usize = (0..welds).map(|w| count(chains, w, level)).sum();
                 if got <= want {
                     continue;
@@ -598,7 +601,7 @@ impl<'a> AssetPlan<'a> {
             if lowered.is_empty() || !(0..welds).any(|w| held[w][level]) {
                 continue;
             }
-            let want: usize = (0..welds).map(|w| self.share(w, target)).sum();
+            let want = want[level];
             let got: usize = (0..welds).map(|w| count(chains, w, level)).sum();
             let members: Vec<usize> = lowered
                 .iter()
@@ -680,15 +683,11 @@ fn apportion(total: usize, weights: &[usize]) -> Vec<usize> {
             i,
         )
     });
-    let mut left = total - out.iter().sum::<usize>();
-    for &i in order.iter().cycle().take(2 * weights.len()) {
-        if left == 0 {
-            break;
-        }
-        if out[i] < weights[i] {
-            out[i] += 1;
-            left -= 1;
-        }
+    // Fewer units are left than weights with a remainder, and each of those is below its
+    // weight (a remainder means `total < sum`), so one pass in that order places them all.
+    let left = total - out.iter().sum::<usize>();
+    for &i in order.iter().take(left) {
+        out[i] += 1;
     }
     out
 }

@@ -4,48 +4,9 @@
 
 mod common;
 
-use common::{write_glb, Bin, Scratch};
-use serde_json::json;
+use common::{bumpy_sphere, write_unskinned_meshes, Scratch};
 use skinlod::Target;
 use skinlod_gltf::{load, AssetPlan, LodOptions};
-
-/// Positions and triangles of a `rings x segments` sphere centred at `x` on the x axis.
-fn sphere(rings: usize, segments: usize, x: f32) -> (Vec<f32>, Vec<u32>) {
-    let mut positions = vec![x, 1.0, 0.0];
-    for i in 1..rings {
-        let theta = std::f32::consts::PI * i as f32 / rings as f32;
-        for j in 0..segments {
-            let phi = std::f32::consts::TAU * j as f32 / segments as f32;
-            // Bumpy, so that collapses have a price and a LOD's placement matters.
-            let r = 1.0 + 0.08 * (5.0 * theta).sin() * (4.0 * phi).cos();
-            positions.extend([
-                x + r * theta.sin() * phi.cos(),
-                r * theta.cos(),
-                r * theta.sin() * phi.sin(),
-            ]);
-        }
-    }
-    positions.extend([x, -1.0, 0.0]);
-    let ring = |i: usize, j: usize| (1 + (i - 1) * segments + j % segments) as u32;
-    let last = (1 + (rings - 1) * segments) as u32;
-    let mut triangles = Vec::new();
-    for j in 0..segments {
-        triangles.extend([0, ring(1, j + 1), ring(1, j)]);
-        triangles.extend([last, ring(rings - 1, j), ring(rings - 1, j + 1)]);
-    }
-    for i in 1..rings - 1 {
-        for j in 0..segments {
-            let (a, b, c, d) = (
-                ring(i, j),
-                ring(i, j + 1),
-                ring(i + 1, j),
-                ring(i + 1, j + 1),
-            );
-            triangles.extend([a, b, d, a, d, c]);
-        }
-    }
-    (positions, triangles)
-}
 
 /// `n` closed tetrahedra in a row: 4n triangles that no collapse can reduce.
 fn tetrahedra(n: usize) -> (Vec<f32>, Vec<u32>) {
@@ -61,35 +22,10 @@ fn tetrahedra(n: usize) -> (Vec<f32>, Vec<u32>) {
     (positions, triangles)
 }
 
-/// One unskinned mesh per `(positions, triangles)`, each under its own node.
+/// One unskinned mesh per `(positions, triangles)`, each under its own node, loaded.
 fn file(dir: &Scratch, meshes: &[(Vec<f32>, Vec<u32>)]) -> skinlod_gltf::Asset {
-    let mut bin = Bin::default();
-    let mut gltf_meshes = Vec::new();
-    for (positions, triangles) in meshes {
-        let (lo, hi) = positions
-            .chunks(3)
-            .fold(([f32::MAX; 3], [f32::MIN; 3]), |(lo, hi), p| {
-                (
-                    [lo[0].min(p[0]), lo[1].min(p[1]), lo[2].min(p[2])],
-                    [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])],
-                )
-            });
-        let p = bin.floats(positions, 3, "VEC3", json!({"min": lo, "max": hi}));
-        let bytes: Vec<u8> = triangles.iter().flat_map(|i| i.to_le_bytes()).collect();
-        let ix = bin.accessor(&bytes, triangles.len(), 5125, "SCALAR", json!({}));
-        gltf_meshes.push(json!({"primitives": [{"attributes": {"POSITION": p}, "indices": ix}]}));
-    }
-    let nodes: Vec<_> = (0..meshes.len()).map(|m| json!({"mesh": m})).collect();
-    let mut doc = json!({
-        "asset": {"version": "2.0"},
-        "scene": 0,
-        "scenes": [{"nodes": (0..meshes.len()).collect::<Vec<_>>()}],
-        "nodes": nodes,
-        "meshes": gltf_meshes,
-    });
-    bin.finish(&mut doc);
     let path = dir.path("file.glb");
-    write_glb(&path, &doc, &bin.data);
+    write_unskinned_meshes(&path, meshes);
     load(&path).unwrap()
 }
 
@@ -98,7 +34,11 @@ fn meshes_that_can_go_further_take_over_a_held_mesh_share() {
     let dir = Scratch::new("file-budget");
     let asset = file(
         &dir,
-        &[sphere(20, 40, 0.0), tetrahedra(40), sphere(10, 20, -3.0)],
+        &[
+            bumpy_sphere(20, 40, 0.0),
+            tetrahedra(40),
+            bumpy_sphere(10, 20, -3.0),
+        ],
     );
     let counts: Vec<usize> = asset
         .parts
@@ -146,7 +86,7 @@ fn meshes_that_can_go_further_take_over_a_held_mesh_share() {
 fn an_error_bound_keeps_every_mesh_to_its_own_stop() {
     // Under an error bound the bound is the promise, not the count: nobody goes further.
     let dir = Scratch::new("file-budget-bound");
-    let asset = file(&dir, &[sphere(20, 40, 0.0), tetrahedra(40)]);
+    let asset = file(&dir, &[bumpy_sphere(20, 40, 0.0), tetrahedra(40)]);
     let options = LodOptions {
         max_error: Some(1.0),
         ..LodOptions::default()

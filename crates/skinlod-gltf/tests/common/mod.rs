@@ -175,6 +175,83 @@ impl Bin {
     }
 }
 
+/// Positions and triangle indices of a bumpy sphere of `rings x segments` quads centred at
+/// `x` on the x axis: bumpy so that collapses have a price and a coarse LOD's placement
+/// matters.
+pub fn bumpy_sphere(rings: usize, segments: usize, x: f64) -> (Vec<f32>, Vec<u32>) {
+    let mut positions: Vec<f32> = Vec::new();
+    let mut push = |p: [f64; 3]| positions.extend([(x + p[0]) as f32, p[1] as f32, p[2] as f32]);
+    let point = |theta: f64, phi: f64| {
+        let r = 1.0 + 0.08 * (5.0 * theta).sin() * (4.0 * phi).cos();
+        [
+            theta.sin() * phi.cos() * r,
+            theta.cos() * r,
+            theta.sin() * phi.sin() * r,
+        ]
+    };
+    push([0.0, 1.0, 0.0]);
+    for i in 1..rings {
+        let theta = std::f64::consts::PI * i as f64 / rings as f64;
+        for j in 0..segments {
+            push(point(
+                theta,
+                std::f64::consts::TAU * j as f64 / segments as f64,
+            ));
+        }
+    }
+    push([0.0, -1.0, 0.0]);
+    let ring = |i: usize, j: usize| (1 + (i - 1) * segments + j % segments) as u32;
+    let last = (1 + (rings - 1) * segments) as u32;
+    let mut indices: Vec<u32> = Vec::new();
+    for j in 0..segments {
+        indices.extend([0, ring(1, j + 1), ring(1, j)]);
+        indices.extend([last, ring(rings - 1, j), ring(rings - 1, j + 1)]);
+    }
+    for i in 1..rings - 1 {
+        for j in 0..segments {
+            let (a, b, c, d) = (
+                ring(i, j),
+                ring(i, j + 1),
+                ring(i + 1, j),
+                ring(i + 1, j + 1),
+            );
+            indices.extend([a, b, d, a, d, c]);
+        }
+    }
+    (positions, indices)
+}
+
+/// A GLB at `path` of one unskinned mesh per `(positions, triangle indices)`, each under its
+/// own node.
+pub fn write_unskinned_meshes(path: &Path, meshes: &[(Vec<f32>, Vec<u32>)]) {
+    let mut bin = Bin::default();
+    let mut gltf_meshes = Vec::new();
+    for (positions, triangles) in meshes {
+        let (lo, hi) = positions
+            .chunks(3)
+            .fold(([f32::MAX; 3], [f32::MIN; 3]), |(lo, hi), p| {
+                (
+                    [lo[0].min(p[0]), lo[1].min(p[1]), lo[2].min(p[2])],
+                    [hi[0].max(p[0]), hi[1].max(p[1]), hi[2].max(p[2])],
+                )
+            });
+        let p = bin.floats(positions, 3, "VEC3", json!({"min": lo, "max": hi}));
+        let bytes: Vec<u8> = triangles.iter().flat_map(|i| i.to_le_bytes()).collect();
+        let ix = bin.accessor(&bytes, triangles.len(), 5125, "SCALAR", json!({}));
+        gltf_meshes.push(json!({"primitives": [{"attributes": {"POSITION": p}, "indices": ix}]}));
+    }
+    let nodes: Vec<_> = (0..meshes.len()).map(|m| json!({"mesh": m})).collect();
+    let mut doc = json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": (0..meshes.len()).collect::<Vec<_>>()}],
+        "nodes": nodes,
+        "meshes": gltf_meshes,
+    });
+    bin.finish(&mut doc);
+    write_glb(path, &doc, &bin.data);
+}
+
 /// Interpolation and keys of the test joint's animation.
 pub struct AnimSpec {
     pub interpolation: &'static str,
