@@ -45,6 +45,15 @@ def texture_of(rec):
     return c.get("texture")
 
 
+def regions_of(rec):
+    """compare's split of the error into where the original deforms and where it moves
+    rigidly (over the held-out frames), or None before compare had it."""
+    c = (rec or {}).get("compare")
+    if not c or c.get("status") != "ok":
+        return None
+    return c.get("regions")
+
+
 def fmt_texture(t):
     """`moved % / p95` of a texture record, `-` without one."""
     if not t:
@@ -360,6 +369,9 @@ def summary(record):
     texture = texture_summary(record)
     if texture:
         lines.append(texture)
+    regions = regions_summary(record)
+    if regions:
+        lines.append(regions)
     # time
     big = [m for m in record["models"] if (original_triangles(m) or 0) >= TIME_MIN_TRIANGLES]
     lines.append("Time as a multiple of meshoptimizer on the same mesh (geometric mean over the "
@@ -404,6 +416,69 @@ def texture_summary(record):
                 cell = fmt_texture(t) if t else "n/a"
                 cells.append(f"**{cell}**" if t and t["moved"] == best else cell)
             lines.append(f"| {m['name']} | {row['ratio']:g} | {ta:,} | " + " | ".join(cells) + " |")
+            rows += 1
+    if not rows:
+        return ""
+    return "\n".join(lines) + "\n"
+
+
+# Region tables list the ratios where game LODs live, and models with this much deforming
+# area (files without animation, or rigidly skinned ones, have none to split).
+REGION_RATIOS = (0.1, 0.05)
+REGION_MIN_AREA = 0.01
+
+
+def regions_summary(record):
+    """Per animated model at REGION_RATIOS: the held-out RMS where the original deforms and
+    where it moves rigidly, for articulated, static and the best peer of each region, all at
+    articulated's triangle count."""
+    methods = [k for k in ["articulated", "static"] + PEER_METHODS if k in record["methods"]]
+    lines = ["Where the error sits (`skinlod compare`'s `regions`, held-out frames): the RMS, in % of the diagonal, "
+             "where the original deforms (a triangle one of whose edges stretches or shrinks by "
+             "more than 2% in some compared frame: the skin around joints) and where it moves "
+             "rigidly, each over its own samples, for every method at articulated's triangle "
+             "count; `share`: the deforming part's share of articulated's squared error. The "
+             "best peer of each region is named.\n",
+             "| model | ratio | articulated tris | deforming area | articulated deforming / rigid "
+             "| share | static deforming / rigid | best peer deforming | best peer rigid "
+             "| articulated / best peer (deforming, rigid) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    rows = 0
+    for m in record["models"]:
+        for row in m["rows"]:
+            if row["ratio"] not in REGION_RATIOS:
+                continue
+            ra = row["methods"].get("articulated")
+            ta = triangles_of(ra)
+            ga = regions_of(ra)
+            if not ta or not ga or ga["over"] != "heldout" or ga["deforming"]["area"] < REGION_MIN_AREA:
+                continue
+            gs = {k: regions_of(at_count(row, k, ta)) for k in methods}
+
+            def both(g):
+                if not g:
+                    return "n/a"
+                return f"{pct(g['deforming']['mean_rms'])} / {pct(g['rigid']['mean_rms'])}"
+
+            def best(region):
+                peers = [(g[region]["mean_rms"], k) for k, g in gs.items()
+                         if k in PEER_METHODS and g and g[region]["mean_rms"] is not None]
+                return min(peers) if peers else None
+
+            bd, br = best("deforming"), best("rigid")
+
+            def fmt_best(b):
+                return f"{pct(b[0])} ({SHORT_LABEL[b[1]]})" if b else "n/a"
+
+            def against(region, b):
+                a = ga[region]["mean_rms"]
+                return f"{a / b[0]:.2f}x" if b and a is not None and b[0] > 0 else "n/a"
+
+            vs = f"{against('deforming', bd)}, {against('rigid', br)}"
+            lines.append(f"| {m['name']} | {row['ratio']:g} | {ta:,} | "
+                         f"{100 * ga['deforming']['area']:.0f}% | {both(ga)} | "
+                         f"{100 * ga['deforming']['error_share']:.0f}% | {both(gs.get('static'))} | "
+                         f"{fmt_best(bd)} | {fmt_best(br)} | {vs} |")
             rows += 1
     if not rows:
         return ""

@@ -380,7 +380,7 @@ def compare(work, model, ratio, method, lod):
             "all": {"mean_rms": d["mean_rms"], "worst_rms": d["worst_rms"], "worst_max": d["worst_max"]},
             "rest": {"rms": rest["rms"], "max": rest["max"]} if rest else None,
             "clips": [c["original"] for c in d["clips"]], "notes": d["notes"],
-            "seconds": d["seconds"], "texture": d.get("texture"),
+            "seconds": d["seconds"], "texture": d.get("texture"), "regions": d.get("regions"),
             "heldout_frames": [{"label": f["label"], "rms": f["rms"], "max": f["max"]}
                                for f in d["per_frame"] if f["set"] == "heldout"]}
 

@@ -33,7 +33,9 @@ use anyhow::{bail, Context, Result};
 use rayon::prelude::*;
 use serde::Serialize;
 use skinlod::metric::texcoord::{texcoord_error, TexcoordError, TexturedSurface, MOVED_THRESHOLD};
-use skinlod::metric::{two_sided, DistanceStats, MetricOptions, Summary, Surface};
+use skinlod::metric::{
+    edge_strain, two_sided_by_region, DistanceStats, MetricOptions, RegionStats, Summary, Surface,
+};
 use skinlod_gltf::{Asset, AttributeKind, ClipSelector, PoseOptions, PoseSource, ScenePoser};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -47,6 +49,13 @@ const MAX_ALL_FRAMES: usize = 20_000;
 const MORPH_HELP: &str = "Morph targets are not measured: both files are posed from their base shapes (morph weight 0; \
 default mesh weights and the clips' weights channels are ignored), so wrong or missing morph targets in SIMP do not \
 change the distances. A note says so when either file has morph targets.";
+
+/// A triangle of ORIG one of whose edges stretches or shrinks by more than this share of its
+/// rest length in some compared frame counts as deforming (around a joint); the others move
+/// rigidly. Two per cent separates the bending skin around joints from the parts one bone
+/// carries whole (whose edges keep their lengths to rounding) and from the slight stretch of
+/// smoothly weighted areas far from a joint (see docs/analysis.md for the shares it gives).
+const DEFORMING_STRAIN: f64 = 0.02;
 
 /// Frames sampled per clip when `--frames all` is given (for the fit frames), as `simplify`.
 fn default_frames() -> usize {
@@ -193,6 +202,75 @@ struct FrameRecord {
     max: f64,
     /// Bounding-box diagonal of the posed original, in ORIG's world units.
     diagonal: f64,
+    /// The frame's distance split into where ORIG deforms and where it moves rigidly
+    /// (`null` when the split is not measured: see [`RegionSummary`]).
+    regions: Option<FrameRegions>,
+}
+
+/// One frame's distance where ORIG deforms and where it moves rigidly
+/// ([`skinlod::metric::two_sided_by_region`]).
+#[derive(Serialize, Clone, Copy, Debug)]
+struct FrameRegions {
+    deforming: RegionStats,
+    rigid: RegionStats,
+}
+
+/// Where the error sits: the distance over the held-out frames (every frame when there are
+/// none) split into ORIG's triangles that deform in some compared frame (an edge stretches
+/// or shrinks by more than `strain`: the skin around joints) and those that move rigidly.
+/// A pose-aware simplifier gains at the first; at the second every method measures a
+/// rest-pose error.
+#[derive(Serialize, Clone, Debug)]
+struct RegionSummary {
+    /// The edge strain above which a triangle counts as deforming.
+    strain: f64,
+    /// `heldout`, or `all` for a file without held-out frames.
+    over: &'static str,
+    deforming: RegionFigures,
+    rigid: RegionFigures,
+}
+
+/// One region's figures over a set of frames.
+#[derive(Serialize, Clone, Copy, Debug)]
+struct RegionFigures {
+    /// Its share of ORIG's area (mean over the frames).
+    area: f64,
+    /// Mean over the frames of its own RMS distance.
+    mean_rms: f64,
+    /// Its share of the squared error: its parts of the frames' mean squares over their sum.
+    error_share: f64,
+}
+
+impl RegionSummary {
+    /// The summary of `frames`' split (held-out ones if any); `None` without a split.
+    fn of(frames: &[FrameRecord]) -> Option<RegionSummary> {
+        let heldout = frames.iter().any(|f| f.set == Set::Heldout);
+        let chosen: Vec<(FrameRegions, f64)> = frames
+            .iter()
+            .filter(|f| !heldout || f.set == Set::Heldout)
+            .map(|f| f.regions.map(|r| (r, f.rms)))
+            .collect::<Option<_>>()?;
+        if chosen.is_empty() {
+            return None;
+        }
+        let n = chosen.len() as f64;
+        let total: f64 = chosen.iter().map(|(_, rms)| rms * rms).sum();
+        let figures = |pick: fn(&FrameRegions) -> RegionStats| {
+            let stats: Vec<RegionStats> = chosen.iter().map(|(r, _)| pick(r)).collect();
+            let part: f64 = stats.iter().map(|s| s.mean_square).sum();
+            RegionFigures {
+                area: stats.iter().map(|s| s.area).sum::<f64>() / n,
+                mean_rms: stats.iter().map(|s| s.rms).sum::<f64>() / n,
+                error_share: if total > 0.0 { part / total } else { 0.0 },
+            }
+        };
+        Some(RegionSummary {
+            strain: DEFORMING_STRAIN,
+            over: if heldout { "heldout" } else { "all" },
+            deforming: figures(|r| r.deforming),
+            rigid: figures(|r| r.rigid),
+        })
+    }
 }
 
 #[derive(Serialize, Clone, Debug)]
@@ -217,6 +295,9 @@ struct CompareRecord {
     worst_max: f64,
     fit: Option<SetSummary>,
     heldout: Option<SetSummary>,
+    /// Where the error sits: deforming against rigid parts of ORIG (`null` when ORIG's
+    /// triangles differ between frames, which posing never gives).
+    regions: Option<RegionSummary>,
     /// `[original, simplified]`, triangles drawn by the scene.
     triangles: [usize; 2],
     /// `[original, simplified]`, largest count of nonzero skin weights on a vertex.
@@ -499,15 +580,46 @@ fn note_morph_targets(orig: &Asset, simp: &Asset, notes: &mut Vec<String>) {
     }
 }
 
+/// The region of each of ORIG's triangles for [`two_sided_by_region`]: 0 where one of its
+/// edges stretches or shrinks by more than [`DEFORMING_STRAIN`] from the rest pose in some
+/// of `frames`, else 1 (rigid). `None` when ORIG's triangles are not the same in every
+/// frame (posing keeps them; the split is then left out rather than guessed).
+fn deforming_regions(orig: &ScenePoser, frames: &[FrameSpec]) -> Result<Option<Vec<u32>>> {
+    let rest = orig.pose(None, 0.0)?;
+    let strains: Vec<Option<Vec<f64>>> = frames
+        .par_iter()
+        .map(|f| {
+            let o = orig.pose(f.clip, f.time)?;
+            Ok((o.triangles == rest.triangles)
+                .then(|| edge_strain(&rest.positions, &o.positions, &o.triangles)))
+        })
+        .collect::<Result<_>>()?;
+    let mut most = vec![0.0f64; rest.triangles.len()];
+    for s in strains {
+        let Some(s) = s else { return Ok(None) };
+        for (m, x) in most.iter_mut().zip(s) {
+            // NaN (broken transforms) counts as deforming: it is not rigid.
+            if x.is_nan() || x > *m {
+                *m = if x.is_nan() { f64::INFINITY } else { x };
+            }
+        }
+    }
+    Ok(Some(
+        most.iter()
+            .map(|&m| u32::from(m <= DEFORMING_STRAIN))
+            .collect(),
+    ))
+}
+
 /// One record per compared frame, labelled by clip name and time (`names`: ORIG's clips).
 fn frame_records(
     frames: &[FrameSpec],
-    results: Vec<Result<(DistanceStats, f64)>>,
+    results: Vec<Result<(DistanceStats, f64, Option<FrameRegions>)>>,
     names: &[String],
 ) -> Result<Vec<FrameRecord>> {
     let mut per_frame = Vec::with_capacity(frames.len());
     for (f, r) in frames.iter().zip(results) {
-        let (stats, diagonal) = r?;
+        let (stats, diagonal, regions) = r?;
         let (label, clip, time) = match f.clip {
             Some(c) => (
                 format!("'{}' t={:.3}s", names[c], f.time),
@@ -524,6 +636,7 @@ fn frame_records(
             rms: stats.rms,
             max: stats.max,
             diagonal,
+            regions,
         });
     }
     Ok(per_frame)
@@ -619,8 +732,9 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         ..MetricOptions::default()
     };
     let bar = progress::bar(args.quiet, "comparing frames");
+    let region_of = deforming_regions(&orig_poser, &frames)?;
     let done = AtomicUsize::new(0);
-    let results: Vec<Result<(DistanceStats, f64)>> = frames
+    let results: Vec<Result<(DistanceStats, f64, Option<FrameRegions>)>> = frames
         .par_iter()
         .map(|f| {
             let o = orig_poser.pose(f.clip, f.time)?;
@@ -628,10 +742,17 @@ pub fn run(args: &CompareArgs) -> Result<()> {
             let so = Surface::new(&o.positions, &o.triangles, &metric);
             let ss = Surface::new(&s.positions, &s.triangles, &metric);
             let d = so.diagonal();
-            let stats = two_sided(&so, &ss, d);
+            let regions = region_of
+                .as_deref()
+                .filter(|r| r.len() == o.triangles.len());
+            let (stats, split) = two_sided_by_region(&so, &ss, d, regions.unwrap_or(&[]), 2);
+            let split = regions.map(|_| FrameRegions {
+                deforming: split[0],
+                rigid: split[1],
+            });
             let k = done.fetch_add(1, Ordering::Relaxed) + 1;
             bar.set_position((k * progress::SCALE as usize / frames.len()) as u64);
-            Ok((stats, d))
+            Ok((stats, d, split))
         })
         .collect();
     bar.finish_and_clear();
@@ -658,6 +779,7 @@ pub fn run(args: &CompareArgs) -> Result<()> {
         worst_max: overall.worst_max,
         fit: SetSummary::of(stats_of(Some(Set::Fit))),
         heldout: SetSummary::of(stats_of(Some(Set::Heldout))),
+        regions: RegionSummary::of(&per_frame),
         triangles: [orig_poser.triangle_count(), simp_poser.triangle_count()],
         max_influences: [orig_poser.max_influences(), simp_poser.max_influences()],
         frame_selection: selection,
@@ -724,6 +846,25 @@ fn print_human(record: &CompareRecord, overall: &SetSummary) {
     println!("{}", fmt_set("fit", &record.fit));
     println!("{}", fmt_set("held-out", &record.heldout));
     println!("{}", fmt_set("all", &Some(overall.clone())));
+    if let Some(r) = &record.regions {
+        let over = if r.over == "heldout" {
+            "held-out"
+        } else {
+            "all frames"
+        };
+        for (name, f) in [
+            ("where ORIG deforms", r.deforming),
+            ("where it moves rigidly", r.rigid),
+        ] {
+            println!(
+                "{over}, {name} ({:.0}% of its area; an edge strained by more than {}%): mean rms {:.3e}, {:.0}% of the squared error",
+                100.0 * f.area,
+                100.0 * r.strain,
+                f.mean_rms,
+                100.0 * f.error_share
+            );
+        }
+    }
     if let Some(t) = &record.texture {
         println!(
             "texture (rest pose, UV units): median {:.2e}, 95th percentile {:.2e}, {:.1}% of the surface moved by more than {}{}",

@@ -399,6 +399,63 @@ fn offset_along_normals_gives_the_offset() {
 }
 
 #[test]
+fn the_error_is_split_into_deforming_and_rigid_parts() {
+    let dir = Scratch::new("regions");
+    let g = uv_sphere(DVec3::ZERO, 1.0, 32, 16);
+    let mut moved = g.clone();
+    for v in &mut moved.positions {
+        *v += v.normalize() * 0.01;
+    }
+    let a = dir.path("sphere.glb");
+    let b = dir.path("moved.glb");
+    write_glb(&a, &skinned(vec![vec![whole(&g)]], Clips::SpinBend));
+    write_glb(&b, &skinned(vec![vec![whole(&moved)]], Clips::SpinBend));
+    let figures = |v: &Value, region: &str| {
+        let r = &v["regions"][region];
+        (f(&r["area"]), f(&r["mean_rms"]), f(&r["error_share"]))
+    };
+    // `spin` moves the sphere rigidly: every triangle is rigid, and so is all of the error.
+    let spin = compare(&a, &b, &["--clips", "spin"]);
+    assert_eq!(spin["regions"]["strain"], json!(0.02));
+    assert_eq!(spin["regions"]["over"], "heldout");
+    assert_eq!(figures(&spin, "deforming"), (0.0, 0.0, 0.0));
+    let (area, rms, share) = figures(&spin, "rigid");
+    assert_eq!(area, 1.0);
+    assert!((share - 1.0).abs() < 1e-12, "{share}");
+    let whole_rms = f(&spin["heldout"]["mean_rms"]);
+    assert!(
+        (rms - whole_rms).abs() <= 1e-12 * whole_rms,
+        "{rms} vs {whole_rms}"
+    );
+    // `bend` turns joint 1 against joint 0, and the weights blend over the whole height:
+    // nearly all of the sphere stretches, but for small caps at its poles.
+    let bend = compare(&a, &b, &["--clips", "bend"]);
+    let (da, drms, dshare) = figures(&bend, "deforming");
+    let (ra, rrms, rshare) = figures(&bend, "rigid");
+    assert!(da > 0.9 && ra > 0.0, "deforming {da}, rigid {ra}");
+    assert!((da + ra - 1.0).abs() < 1e-12 && (dshare + rshare - 1.0).abs() < 1e-9);
+    // The offset is the same everywhere, so are the regions' errors (up to the poses
+    // stretching the moved copy slightly differently).
+    assert!((drms / rrms - 1.0).abs() < 0.2, "{drms} vs {rrms}");
+    // Per frame too, and identical files have no error anywhere.
+    let frame = &bend["per_frame"][1]["regions"];
+    assert!(f(&frame["deforming"]["area"]) + f(&frame["rigid"]["area"]) > 0.999);
+    let same = compare(&a, &a, &["--clips", "bend"]);
+    assert_eq!(figures(&same, "deforming").1, 0.0);
+    assert_eq!(figures(&same, "rigid").2, 0.0);
+    // Human output names both.
+    let r = skinlod(&["compare", p(&a), p(&b), "--clips", "bend", "-q"]);
+    assert!(r.ok, "{}", r.stderr);
+    for want in [
+        "where ORIG deforms",
+        "where it moves rigidly",
+        "of the squared error",
+    ] {
+        assert!(r.stdout.contains(want), "no '{want}' in:\n{}", r.stdout);
+    }
+}
+
+#[test]
 fn coarse_sphere_is_within_the_sagitta_bound() {
     let dir = Scratch::new("sagitta");
     let r = 1.0;

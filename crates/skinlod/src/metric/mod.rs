@@ -68,8 +68,10 @@ use parry3d_f64::shape::TriMesh;
 use rayon::prelude::*;
 
 mod grouped;
+mod regions;
 pub mod texcoord;
-pub use grouped::{GroupedReference, GroupedReport};
+pub use grouped::{GroupSampling, GroupedReference, GroupedReport};
+pub use regions::{edge_strain, two_sided_by_region, RegionStats};
 
 /// Distances below this fraction of a surface's coordinate magnitude are treated as rounding
 /// noise and reported as exactly zero. Coordinates carry about `1.1e-16` relative error, and
@@ -327,15 +329,17 @@ impl Surface {
     }
 
     /// [`Surface::distance`] and the nearest triangle (its index in the BVH), for a valid,
-    /// non-empty surface and a finite `p`; `hint`, a triangle near `p` (the predecessor's
-    /// nearest), bounds the search by its own distance: an exact upper bound, far tighter
-    /// than the triangle inequality gives, so the traversal prunes most of the tree. The
-    /// bound only prunes: the distance is the exact minimum whatever the hint.
-    fn distance_near(&self, mesh: &TriMesh, p: DVec3, hint: Option<u32>) -> (f64, Option<u32>) {
-        let q = to_parry(p);
-        let bounded = hint.and_then(|leaf| {
-            let [a, b, c] = mesh.indices()[leaf as usize].map(|i| mesh.vertices()[i as usize]);
-            let d2 = point_triangle_squared(q, a, b, c);
+    /// non-empty surface and a finite `q`; `hint`, a triangle near `q` (the predecessor's
+    /// nearest) with its squared distance, bounds the search by that distance: an exact upper
+    /// bound, far tighter than the triangle inequality gives, so the traversal prunes most of
+    /// the tree. The bound only prunes: the distance is the exact minimum whatever the hint.
+    fn distance_near(
+        &self,
+        mesh: &TriMesh,
+        q: PVec,
+        hint: Option<(u32, f64)>,
+    ) -> (f64, Option<u32>) {
+        let bounded = hint.and_then(|(_, d2)| {
             // Slack so that rounding never excludes the hint itself.
             let slack = d2 * (1.0 + 1e-9) + f64::MIN_POSITIVE;
             d2.is_finite()
@@ -356,10 +360,10 @@ impl Surface {
         let Some(mesh) = self.mesh.as_ref().filter(|_| self.valid && p.is_finite()) else {
             return Answer::exact(self.distance(p), None);
         };
-        let hint = nearer_hint(mesh, to_parry(p), hint, seed);
-        if let (Some(cap), Some(leaf)) = (cap, hint) {
-            let [a, b, c] = mesh.indices()[leaf as usize].map(|i| mesh.vertices()[i as usize]);
-            let bound = self.snap_distance(point_triangle_squared(to_parry(p), a, b, c).sqrt());
+        let q = to_parry(p);
+        let hint = nearer_hint(mesh, q, hint, seed);
+        if let (Some(cap), Some((leaf, d2))) = (cap, hint) {
+            let bound = self.snap_distance(d2.sqrt());
             if bound <= cap {
                 return Answer {
                     d: bound,
@@ -368,7 +372,7 @@ impl Surface {
                 };
             }
         }
-        let (d, leaf) = self.distance_near(mesh, p, hint);
+        let (d, leaf) = self.distance_near(mesh, q, hint);
         Answer::exact(d, leaf)
     }
 
@@ -560,25 +564,31 @@ impl Seeds {
 }
 
 /// Of the predecessor's triangle `hint` and the `seed` triangle (`u32::MAX`: none), the one
-/// nearer to `p`.
+/// nearer to `p`, with its squared distance (computed once: every later use of the hint, the
+/// cap and the search's bound, needs it).
 #[inline]
-fn nearer_hint(mesh: &TriMesh, p: PVec, hint: Option<u32>, seed: u32) -> Option<u32> {
+fn nearer_hint(mesh: &TriMesh, p: PVec, hint: Option<u32>, seed: u32) -> Option<(u32, f64)> {
     let triangles = mesh.indices().len() as u32;
+    let with = |t: u32| (t, triangle_squared(mesh, p, t));
     if seed >= triangles || hint == Some(seed) {
-        return hint;
+        return hint.map(with);
     }
     let Some(h) = hint else {
-        return Some(seed);
+        return Some(with(seed));
     };
-    let d2 = |t: u32| {
-        let [a, b, c] = mesh.indices()[t as usize].map(|i| mesh.vertices()[i as usize]);
-        point_triangle_squared(p, a, b, c)
-    };
-    if d2(seed) < d2(h) {
-        Some(seed)
+    let (s, h) = (with(seed), with(h));
+    if s.1 < h.1 {
+        Some(s)
     } else {
         Some(h)
     }
+}
+
+/// Squared distance from `p` to triangle `t` of `mesh`.
+#[inline]
+fn triangle_squared(mesh: &TriMesh, p: PVec, t: u32) -> f64 {
+    let [a, b, c] = mesh.indices()[t as usize].map(|i| mesh.vertices()[i as usize]);
+    point_triangle_squared(p, a, b, c)
 }
 
 /// The nearest triangle of `mesh` to `p` and its squared distance, if one is nearer than
