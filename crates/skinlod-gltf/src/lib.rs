@@ -95,8 +95,8 @@ pub use lods::{
 pub use quantize::{float_weights, quantize_weights};
 pub use report::{
     samples_of, ErrorPair, LevelReport, LodReport, LodsReport, MeshReport, PrimitiveReport,
-    SimplifyReport, Timings, WeldReport, MIN_MESH_SAMPLES, MIN_PRIMITIVE_SAMPLES,
-    PRIMITIVE_SAMPLES_PER_SET, REPORT_SAMPLES, SAMPLES_PER_TRIANGLE,
+    SimplifyReport, Timings, WeldReport, MIN_MESH_SAMPLES, MIN_PRIMITIVE_SAMPLES, REPORT_SAMPLES,
+    SAMPLES_PER_TRIANGLE,
 };
 pub use scene::{posed_scene, select_clips, MeshInstance, ScenePoser, SceneSoup, TexturedScene};
 

@@ -6,9 +6,7 @@
 use crate::lods::{AssetLods, AssetPlan, Weld};
 use crate::{Asset, Part};
 use serde::{Deserialize, Serialize};
-use skinlod::metric::{
-    ErrorReport, GroupSampling, GroupedReference, MetricOptions, Reference, Summary,
-};
+use skinlod::metric::{ErrorReport, GroupedReference, MetricOptions, Reference, Summary};
 use skinlod::SkinnedMesh;
 
 /// `{"rms": .., "max": ..}`, fractions of the posed original's bounding-box diagonal.
@@ -197,20 +195,10 @@ pub fn samples_of(samples: usize, triangles: usize, total: usize, capped: bool) 
 /// [`samples_of`]).
 pub const SAMPLES_PER_TRIANGLE: usize = 10;
 
-/// The fewest area samples a primitive of a mesh of several is measured with, summed over a
-/// set of poses (the fit poses, the held-out poses; [`GroupSampling`]): 250 in each of
-/// simplify's default 8 fit poses, 87 in each of 23 held-out ones. Its own figures are a
-/// diagnostic (the file-level ones come from whole meshes) and summaries over the set, whose
-/// noise falls with the samples of all its poses: on 2,000 an RMS is good to a few per cent.
-///
-/// It was 250 in every pose. On BrainStem (59 primitives, 31 poses, most primitives given a
-/// few dozen of the whole mesh's samples) the top-ups were half of the report's queries:
-/// `skinlod simplify --ratio 0.1 --json` reported 0.91 s for the report then, about 0.75 s
-/// now, the file's and meshes' figures unchanged.
-pub const PRIMITIVE_SAMPLES_PER_SET: usize = 2000;
-
-/// The fewest area samples a primitive gets in any one pose, however many poses its set has.
-pub const MIN_PRIMITIVE_SAMPLES: usize = 64;
+/// The fewest area samples per pose a primitive of a mesh of several is measured with. Its
+/// own figures are a diagnostic (the file-level ones come from whole meshes), so they may be
+/// noisier: at 250 samples an RMS is good to a few per cent.
+pub const MIN_PRIMITIVE_SAMPLES: usize = 250;
 
 /// A mesh's original, prepared once for measuring any number of its LODs: the whole mesh,
 /// and for a mesh of several primitives each primitive's own triangles, in the same pass
@@ -232,9 +220,8 @@ impl MeshReference {
             ..MetricOptions::default()
         };
         if part.primitives.len() > 1 {
-            // Every primitive gets at least PRIMITIVE_SAMPLES_PER_SET over a set of poses,
-            // also on a mesh of 60 small primitives whose share of the whole's samples is a
-            // few dozen per pose (never more per pose than the whole's budget, as in 8 poses).
+            // Every primitive gets at least MIN_PRIMITIVE_SAMPLES, also on a mesh of 60
+            // small primitives whose share of the whole's samples is a few dozen.
             let mut triangles = vec![0; part.primitives.len()];
             for &g in &part.mesh.triangle_group {
                 triangles[g as usize] += 1;
@@ -245,10 +232,7 @@ impl MeshReference {
                     p,
                     &options,
                     part.primitives.len(),
-                    GroupSampling {
-                        per_pose: MIN_PRIMITIVE_SAMPLES.min(samples),
-                        per_set: PRIMITIVE_SAMPLES_PER_SET.min(8 * samples),
-                    },
+                    MIN_PRIMITIVE_SAMPLES.min(samples),
                 ),
                 triangles,
             )

@@ -31,8 +31,7 @@ use glam::DVec3;
 pub struct GroupedReference {
     whole: Reference,
     layout: Layout,
-    /// The fewest area samples per group in each fit pose and in each held-out pose.
-    min_samples: [usize; 2],
+    min_samples: usize,
     /// The first pose's surface of each group: its triangles alone (for queries restricted
     /// to the group, its own diagonal and its top-up samples); `None` for a group without
     /// triangles.
@@ -50,71 +49,29 @@ pub struct GroupedReport {
     pub groups: Vec<Option<ErrorReport>>,
 }
 
-/// How many area samples a group gets at least, so that a small group (a primitive with a
-/// few dozen of the whole surface's samples) is not measured with a handful.
-///
-/// Its figures are summaries over a set of poses (the fit poses, the held-out poses), and the
-/// noise of a mean over poses falls with the samples of all of them: a set of `n` poses
-/// gives each group at least `per_set / n` per pose (rounded up), and never fewer than
-/// `per_pose`. A single pose's figure of a group is the noisier for it; the summaries are
-/// not.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct GroupSampling {
-    /// The fewest area samples per group in any pose.
-    pub per_pose: usize,
-    /// The fewest area samples per group summed over the poses of a set.
-    pub per_set: usize,
-}
-
-impl GroupSampling {
-    /// At least `n` samples in every pose, whatever the number of poses.
-    pub fn per_pose(n: usize) -> GroupSampling {
-        GroupSampling {
-            per_pose: n,
-            per_set: 0,
-        }
-    }
-
-    /// The fewest samples per pose of a group in a set of `poses` poses.
-    pub fn in_set_of(&self, poses: usize) -> usize {
-        self.per_pose.max(self.per_set.div_ceil(poses.max(1)))
-    }
-}
-
 impl GroupedReference {
     /// Prepares `original` at every pose of `poses`, measured with `options` as a whole,
     /// and its groups `0..groups` (of [`SkinnedMesh::triangle_group`]; triangles of other
-    /// groups count in the whole only) with at least the area samples `sampling` gives each.
+    /// groups count in the whole only) with at least `min_samples` area samples each.
     pub fn new(
         original: &SkinnedMesh,
         poses: &PoseSet,
         options: &MetricOptions,
         groups: usize,
-        sampling: GroupSampling,
+        min_samples: usize,
     ) -> GroupedReference {
         let whole = Reference::new(original, poses, options);
         let layout = Layout::new(original, groups);
-        let min_samples = [
-            sampling.in_set_of(poses.fit.len()),
-            sampling.in_set_of(poses.heldout.len()),
-        ];
-        let mut reference = GroupedReference {
+        let first_parts = match (&whole.first, whole.posed.first()) {
+            (Some(first), Some(posed)) => layout.parts(posed, first, options, min_samples, None),
+            _ => Vec::new(),
+        };
+        GroupedReference {
             whole,
             layout,
             min_samples,
-            first_parts: Vec::new(),
-        };
-        if let (Some(first), Some(posed)) = (&reference.whole.first, reference.whole.posed.first())
-        {
-            let min = reference.min_samples(0);
-            reference.first_parts = reference.layout.parts(posed, first, options, min, None);
+            first_parts,
         }
-        reference
-    }
-
-    /// The fewest area samples per group in pose `k` (fit poses first, then held-out).
-    fn min_samples(&self, k: usize) -> usize {
-        self.min_samples[usize::from(k >= self.whole.fit_count)]
     }
 
     /// `f` of the original's whole surface and group surfaces in pose `k`: the first pose's,
@@ -129,7 +86,7 @@ impl GroupedReference {
             let template = Some(&self.first_parts[..]);
             let parts = self
                 .layout
-                .parts(posed, whole, options, self.min_samples(k), template);
+                .parts(posed, whole, options, self.min_samples, template);
             f(whole, &parts)
         })
     }
@@ -164,8 +121,8 @@ impl GroupedReference {
                         None => Surface::new(&posed, triangles, options),
                     };
                     let parts_template = template.map(|(_, _, p)| &p[..]);
-                    let min = self.min_samples(k);
-                    let lod_parts = lod_layout.parts(&posed, &lod, options, min, parts_template);
+                    let lod_parts =
+                        lod_layout.parts(&posed, &lod, options, self.min_samples, parts_template);
                     let a = (original, original_parts, &self.layout);
                     let b = (&lod, lod_parts.as_slice(), lod_layout);
                     let seeds = template.and_then(|(s, _, _)| s.as_ref());
@@ -512,7 +469,7 @@ mod tests {
         (out, area)
     }
 
-    fn check_against_brute_force(seed: u64, keep_every: usize, sampling: GroupSampling) {
+    fn check_against_brute_force(seed: u64, keep_every: usize, min_samples: usize) {
         let mut model = models::column(0.05, 2);
         let groups = 3u32;
         let n = model.mesh.triangles.len();
@@ -530,7 +487,7 @@ mod tests {
             &model.poses,
             &options,
             groups as usize,
-            sampling,
+            min_samples,
         );
         let report = reference.evaluate(&lod);
         // The whole mesh is measured exactly as Reference does.
@@ -554,8 +511,7 @@ mod tests {
                 let (a_whole, a_parts) = reference.with_pose(k, |w, p| (w.clone(), p.to_vec()));
                 let (a_whole, a_part) = (&a_whole, a_parts[g as usize].as_ref().unwrap());
                 let b_whole = Surface::new(&b_pos, &lod_layout.triangles, &options);
-                let min = reference.min_samples(k);
-                let b_parts = lod_layout.parts(&b_pos, &b_whole, &options, min, None);
+                let b_parts = lod_layout.parts(&b_pos, &b_whole, &options, min_samples, None);
                 let b_part = b_parts[g as usize].as_ref().unwrap();
                 let a_s = group_samples(a_whole, &reference.layout, a_part, g);
                 let b_s = group_samples(&b_whole, &lod_layout, b_part, g);
@@ -585,44 +541,14 @@ mod tests {
     #[test]
     fn groups_match_brute_force_with_top_ups() {
         // 600 samples over 3 groups leave about 200 each: the minimum of 300 tops them up.
-        check_against_brute_force(7, 5, GroupSampling::per_pose(300));
-        // Per set: the fit and the held-out poses of the column are not as many, so their
-        // poses get different top-ups, each measured as it was drawn.
-        let poses = models::column(0.05, 2).poses;
-        let sampling = GroupSampling {
-            per_pose: 50,
-            per_set: 400 * poses.fit.len().max(poses.heldout.len()),
-        };
-        let [fit, heldout] = [poses.fit.len(), poses.heldout.len()].map(|n| sampling.in_set_of(n));
-        assert_ne!(fit, heldout);
-        assert!(fit.max(heldout) >= 400 && fit.min(heldout) > 200);
-        check_against_brute_force(7, 5, sampling);
-    }
-
-    #[test]
-    fn a_set_of_poses_shares_its_samples() {
-        let s = GroupSampling {
-            per_pose: 64,
-            per_set: 2000,
-        };
-        assert_eq!(s.in_set_of(8), 250);
-        assert_eq!(s.in_set_of(23), 87);
-        assert_eq!(s.in_set_of(100), 64);
-        // No poses: the set's total in one, as for a single pose.
-        assert_eq!(s.in_set_of(0), 2000);
-        assert_eq!(GroupSampling::per_pose(250).in_set_of(31), 250);
+        check_against_brute_force(7, 5, 300);
     }
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(6))]
         #[test]
-        fn groups_match_brute_force(
-            seed in 1u64..1000,
-            keep in 2usize..6,
-            per_pose in 0usize..400,
-            per_set in 0usize..3000,
-        ) {
-            check_against_brute_force(seed, keep, GroupSampling { per_pose, per_set });
+        fn groups_match_brute_force(seed in 1u64..1000, keep in 2usize..6, min in 0usize..400) {
+            check_against_brute_force(seed, keep, min);
         }
     }
 
@@ -640,7 +566,7 @@ mod tests {
                 seed: 3,
             },
             2,
-            GroupSampling::per_pose(100),
+            100,
         );
         let report = reference.evaluate(&lod);
         assert!(report.groups[0].is_some());

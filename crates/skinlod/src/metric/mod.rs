@@ -70,7 +70,7 @@ use rayon::prelude::*;
 mod grouped;
 mod regions;
 pub mod texcoord;
-pub use grouped::{GroupSampling, GroupedReference, GroupedReport};
+pub use grouped::{GroupedReference, GroupedReport};
 pub use regions::{edge_strain, two_sided_by_region, RegionStats};
 
 /// Distances below this fraction of a surface's coordinate magnitude are treated as rounding
