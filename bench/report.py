@@ -387,6 +387,19 @@ def summary(record):
     return "\n".join(lines) + "\n"
 
 
+def articulated_cells(record, ratios=None):
+    """(model, row, articulated's record, its triangle count) of every row (of `ratios`
+    only, if given) where articulated made a LOD; the rows the per-cell tables list."""
+    for m in record["models"]:
+        for row in m["rows"]:
+            if ratios is not None and row["ratio"] not in ratios:
+                continue
+            ra = row["methods"].get("articulated")
+            ta = triangles_of(ra)
+            if ta:
+                yield m, row, ra, ta
+
+
 def texture_summary(record):
     """Per textured model and ratio: the share of the original's surface whose texture
     coordinate moved by more than the threshold (rest pose), for articulated and each peer
@@ -402,21 +415,18 @@ def texture_summary(record):
              "| model | ratio | articulated tris | " + " | ".join(LABEL[k] for k in methods) + " |",
              "|---|---:|---:|" + "---:|" * len(methods)]
     rows = 0
-    for m in record["models"]:
-        for row in m["rows"]:
-            ra = row["methods"].get("articulated")
-            ta = triangles_of(ra)
-            if not texture_of(ra) or not ta:
-                continue
-            ts = {k: texture_of(at_count(row, k, ta)) for k in methods}
-            best = min((t["moved"] for t in ts.values() if t), default=None)
-            cells = []
-            for k in methods:
-                t = ts[k]
-                cell = fmt_texture(t) if t else "n/a"
-                cells.append(f"**{cell}**" if t and t["moved"] == best else cell)
-            lines.append(f"| {m['name']} | {row['ratio']:g} | {ta:,} | " + " | ".join(cells) + " |")
-            rows += 1
+    for m, row, ra, ta in articulated_cells(record):
+        if not texture_of(ra):
+            continue
+        ts = {k: texture_of(at_count(row, k, ta)) for k in methods}
+        best = min((t["moved"] for t in ts.values() if t), default=None)
+        cells = []
+        for k in methods:
+            t = ts[k]
+            cell = fmt_texture(t) if t else "n/a"
+            cells.append(f"**{cell}**" if t and t["moved"] == best else cell)
+        lines.append(f"| {m['name']} | {row['ratio']:g} | {ta:,} | " + " | ".join(cells) + " |")
+        rows += 1
     if not rows:
         return ""
     return "\n".join(lines) + "\n"
@@ -444,42 +454,36 @@ def regions_summary(record):
              "| articulated / best peer (deforming, rigid) |",
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     rows = 0
-    for m in record["models"]:
-        for row in m["rows"]:
-            if row["ratio"] not in REGION_RATIOS:
-                continue
-            ra = row["methods"].get("articulated")
-            ta = triangles_of(ra)
-            ga = regions_of(ra)
-            if not ta or not ga or ga["over"] != "heldout" or ga["deforming"]["area"] < REGION_MIN_AREA:
-                continue
-            gs = {k: regions_of(at_count(row, k, ta)) for k in methods}
+    for m, row, ra, ta in articulated_cells(record, REGION_RATIOS):
+        ga = regions_of(ra)
+        if not ga or ga["over"] != "heldout" or ga["deforming"]["area"] < REGION_MIN_AREA:
+            continue
+        gs = {k: regions_of(at_count(row, k, ta)) for k in methods}
 
-            def both(g):
-                if not g:
-                    return "n/a"
-                return f"{pct(g['deforming']['mean_rms'])} / {pct(g['rigid']['mean_rms'])}"
+        def both(g):
+            if not g:
+                return "n/a"
+            return f"{pct(g['deforming']['mean_rms'])} / {pct(g['rigid']['mean_rms'])}"
 
-            def best(region):
-                peers = [(g[region]["mean_rms"], k) for k, g in gs.items()
-                         if k in PEER_METHODS and g and g[region]["mean_rms"] is not None]
-                return min(peers) if peers else None
+        def best(region):
+            peers = [(g[region]["mean_rms"], k) for k, g in gs.items()
+                     if k in PEER_METHODS and g and g[region]["mean_rms"] is not None]
+            return min(peers) if peers else None
 
-            bd, br = best("deforming"), best("rigid")
+        def fmt_best(b):
+            return f"{pct(b[0])} ({SHORT_LABEL[b[1]]})" if b else "n/a"
 
-            def fmt_best(b):
-                return f"{pct(b[0])} ({SHORT_LABEL[b[1]]})" if b else "n/a"
+        def against(region, b):
+            a = ga[region]["mean_rms"]
+            return f"{a / b[0]:.2f}x" if b and a is not None and b[0] > 0 else "n/a"
 
-            def against(region, b):
-                a = ga[region]["mean_rms"]
-                return f"{a / b[0]:.2f}x" if b and a is not None and b[0] > 0 else "n/a"
-
-            vs = f"{against('deforming', bd)}, {against('rigid', br)}"
-            lines.append(f"| {m['name']} | {row['ratio']:g} | {ta:,} | "
-                         f"{100 * ga['deforming']['area']:.0f}% | {both(ga)} | "
-                         f"{100 * ga['deforming']['error_share']:.0f}% | {both(gs.get('static'))} | "
-                         f"{fmt_best(bd)} | {fmt_best(br)} | {vs} |")
-            rows += 1
+        bd, br = best("deforming"), best("rigid")
+        lines.append(f"| {m['name']} | {row['ratio']:g} | {ta:,} | "
+                     f"{100 * ga['deforming']['area']:.0f}% | {both(ga)} | "
+                     f"{100 * ga['deforming']['error_share']:.0f}% | {both(gs.get('static'))} | "
+                     f"{fmt_best(bd)} | {fmt_best(br)} | "
+                     f"{against('deforming', bd)}, {against('rigid', br)} |")
+        rows += 1
     if not rows:
         return ""
     return "\n".join(lines) + "\n"

@@ -584,6 +584,10 @@ fn note_morph_targets(orig: &Asset, simp: &Asset, notes: &mut Vec<String>) {
 /// edges stretches or shrinks by more than [`DEFORMING_STRAIN`] from the rest pose in some
 /// of `frames`, else 1 (rigid). `None` when ORIG's triangles are not the same in every
 /// frame (posing keeps them; the split is then left out rather than guessed).
+///
+/// Every frame is posed here and again when it is measured: keeping each frame's posed
+/// positions instead would hold them all at once, and posing costs little beside the
+/// frame's distance queries.
 fn deforming_regions(orig: &ScenePoser, frames: &[FrameSpec]) -> Result<Option<Vec<u32>>> {
     let rest = orig.pose(None, 0.0)?;
     let strains: Vec<Option<Vec<f64>>> = frames
@@ -599,9 +603,7 @@ fn deforming_regions(orig: &ScenePoser, frames: &[FrameSpec]) -> Result<Option<V
         let Some(s) = s else { return Ok(None) };
         for (m, x) in most.iter_mut().zip(s) {
             // NaN (broken transforms) counts as deforming: it is not rigid.
-            if x.is_nan() || x > *m {
-                *m = if x.is_nan() { f64::INFINITY } else { x };
-            }
+            *m = if x.is_nan() { f64::INFINITY } else { m.max(x) };
         }
     }
     Ok(Some(

@@ -599,18 +599,13 @@ fn triangle_squared(mesh: &TriMesh, p: PVec, t: u32) -> f64 {
 /// box distances and the plain closest-point test (with the refit above, `skinlod simplify`
 /// on BrainStem 5.65 -> 4.76 s, reports equal to 1e-14 relative).
 fn nearest_squared(mesh: &TriMesh, p: PVec, max_squared: f64) -> Option<(u32, f64)> {
-    let vertices = mesh.vertices();
-    let indices = mesh.indices();
     mesh.bvh().find_best(
         max_squared,
         |node, _| {
             let d = (node.mins() - p).max(p - node.maxs()).max(PVec::ZERO);
             d.length_squared()
         },
-        |leaf, _| {
-            let [a, b, c] = indices[leaf as usize].map(|i| vertices[i as usize]);
-            Some(point_triangle_squared(p, a, b, c))
-        },
+        |leaf, _| Some(triangle_squared(mesh, p, leaf)),
     )
 }
 

@@ -158,27 +158,7 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    /// A grid of `n` x `n` quads on the unit square (z = 0), lifted by `lift(x, y)`.
-    fn grid(n: u32, lift: impl Fn(f64, f64) -> f64) -> (Vec<DVec3>, Vec<[u32; 3]>) {
-        let at = |i: u32, j: u32| j * (n + 1) + i;
-        let positions = (0..=n)
-            .flat_map(|j| {
-                (0..=n).map(move |i| {
-                    let (x, y) = (i as f64 / n as f64, j as f64 / n as f64);
-                    (x, y)
-                })
-            })
-            .map(|(x, y)| DVec3::new(x, y, lift(x, y)))
-            .collect();
-        let mut triangles = Vec::new();
-        for j in 0..n {
-            for i in 0..n {
-                triangles.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
-                triangles.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
-            }
-        }
-        (positions, triangles)
-    }
+    use crate::test_support::square_grid as grid;
 
     fn options(samples: usize) -> MetricOptions {
         MetricOptions { samples, seed: 7 }

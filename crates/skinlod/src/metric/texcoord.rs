@@ -245,19 +245,7 @@ mod tests {
     /// A grid of `n` x `n` quads on the unit square in the z = 0 plane, UV = (x, y), two
     /// materials: the left half (x < 0.5) is material 0 and the right one material 1.
     fn grid(n: u32) -> Owned {
-        let at = |i: u32, j: u32| j * (n + 1) + i;
-        let positions: Vec<DVec3> = (0..=n)
-            .flat_map(|j| {
-                (0..=n).map(move |i| DVec3::new(i as f64 / n as f64, j as f64 / n as f64, 0.0))
-            })
-            .collect();
-        let mut triangles = Vec::new();
-        for j in 0..n {
-            for i in 0..n {
-                triangles.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
-                triangles.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
-            }
-        }
+        let (positions, triangles) = crate::test_support::square_grid(n, |_, _| 0.0);
         let uv = |v: u32| positions[v as usize].truncate();
         let corner_uvs = triangles.iter().map(|t| t.map(uv)).collect();
         let materials = triangles
