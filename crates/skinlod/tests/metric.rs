@@ -26,7 +26,7 @@ fn segment_distance(p: DVec3, a: DVec3, b: DVec3) -> f64 {
 
 /// Brute-force distance from `p` to the triangle `abc`: the plane distance when the foot of the
 /// perpendicular lies inside the triangle, else the nearest of the three edges. Written
-/// independently of parry's Voronoi-region code.
+/// independently of the metric's Voronoi-region code.
 fn triangle_distance(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
     let edges = segment_distance(p, a, b)
         .min(segment_distance(p, b, c))

@@ -437,8 +437,8 @@ mod tests {
                 .zip(groups)
                 .filter(|(_, &h)| h == g)
                 .map(|(t, _)| {
-                    let [x, y, z] = t.map(|i| super::super::to_parry(pos[i as usize]));
-                    super::super::point_triangle_squared(super::super::to_parry(p), x, y, z).sqrt()
+                    let [x, y, z] = t.map(|i| pos[i as usize]);
+                    super::super::point_triangle_squared(p, x, y, z).sqrt()
                 })
                 .fold(f64::INFINITY, f64::min)
         };

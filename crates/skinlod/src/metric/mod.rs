@@ -12,8 +12,8 @@
 //!
 //! The pieces, from small to large:
 //!
-//! * [`Surface`]: one posed triangle surface, with a BVH for closest-point queries (parry's
-//!   [`TriMesh`]) and a fixed, deterministic set of sample points (area-weighted stratified
+//! * [`Surface`]: one posed triangle surface, with a four-wide BVH for closest-point queries
+//!   (`tree`) and a fixed, deterministic set of sample points (area-weighted stratified
 //!   samples plus every vertex).
 //! * [`two_sided`]: the distance between two [`Surface`]s, as [`DistanceStats`].
 //! * [`Reference`]: the original mesh posed at every pose of a [`PoseSet`], prepared once, so that
@@ -63,12 +63,12 @@ use crate::mesh::SkinnedMesh;
 use crate::pose::{Pose, PoseSet};
 use crate::rng::SplitMix64;
 use glam::DVec3;
-use parry3d_f64::math::Vector as PVec;
-use parry3d_f64::shape::TriMesh;
 use rayon::prelude::*;
 
 mod grouped;
 mod regions;
+pub mod tree;
+use tree::TriangleTree;
 pub mod texcoord;
 pub use grouped::{GroupedReference, GroupedReport};
 pub use regions::{edge_strain, two_sided_by_region, RegionStats};
@@ -140,15 +140,15 @@ impl Default for MetricOptions {
     }
 }
 
-/// A posed triangle surface prepared for distance queries: BVH (parry TriMesh) + deterministic
-/// area-weighted sample points (plus its vertices), built once.
+/// A posed triangle surface prepared for distance queries: a BVH over its triangles and
+/// deterministic area-weighted sample points (plus its vertices), built once.
 ///
 /// Building the BVH is the expensive part of a distance query set, so a surface is built once
 /// per posed mesh and then queried by every sample of every surface it is compared with.
 #[derive(Clone)]
 pub struct Surface {
     /// The BVH over the usable triangles; `None` for an empty or invalid surface.
-    mesh: Option<TriMesh>,
+    mesh: Option<TriangleTree>,
     /// Sample points: the area-weighted samples, then every used vertex in index order.
     samples: Vec<DVec3>,
     /// How many of `samples` are area samples (the rest are vertices).
@@ -178,7 +178,7 @@ impl Surface {
     }
 
     /// The same surface as [`Surface::new`] gives for these positions of the triangles `self`
-    /// was built from (same vertex count, same `triangles`), with the BVH refitted to them
+    /// was built from (the same `triangles`), with the BVH refitted to them
     /// instead of built anew.
     ///
     /// Refitting is linear in the triangles where a build is not, and as exact: it keeps the
@@ -199,7 +199,7 @@ impl Surface {
         positions: &[DVec3],
         triangles: &[[u32; 3]],
         options: &MetricOptions,
-        template: Option<&TriMesh>,
+        template: Option<&TriangleTree>,
     ) -> Surface {
         let n = positions.len();
         let mut used = vec![false; n];
@@ -258,31 +258,12 @@ impl Surface {
         );
 
         let mut refitted = false;
-        let mesh = if triangles.is_empty() {
-            None
-        } else {
-            // Unused vertices may be anything; they are not part of the surface, so replace
-            // non-finite ones to keep them out of parry's way.
-            let vertices: Vec<PVec> = positions
-                .iter()
-                .map(|p| {
-                    if p.is_finite() {
-                        to_parry(*p)
-                    } else {
-                        PVec::ZERO
-                    }
-                })
-                .collect();
-            match template {
-                Some(t) if t.vertices().len() == vertices.len() && t.indices() == triangles => {
-                    let mut mesh = t.clone();
-                    mesh.set_vertices(&vertices);
-                    refitted = true;
-                    Some(mesh)
-                }
-                // `TriMesh::new` only fails on an empty index list, excluded above.
-                _ => TriMesh::new(vertices, triangles.to_vec()).ok(),
+        let mesh = match template {
+            Some(t) if t.triangles() == triangles => {
+                refitted = true;
+                Some(t.reposed(positions))
             }
+            _ => TriangleTree::new(positions, triangles),
         };
 
         Surface {
@@ -297,7 +278,7 @@ impl Surface {
         }
     }
 
-    /// Whether [`Surface::reposed`] could refit the template's BVH (same vertex count and
+    /// Whether [`Surface::reposed`] could refit the template's BVH (the same
     /// triangles) rather than fall back to a build. Both answer the same; this says which
     /// path ran, so that tests and profiles can tell.
     pub fn refitted(&self) -> bool {
@@ -322,7 +303,7 @@ impl Surface {
         let Some(mesh) = &self.mesh else {
             return f64::INFINITY;
         };
-        match nearest_squared(mesh, to_parry(p), f64::MAX) {
+        match nearest_squared(mesh, p, f64::MAX) {
             Some((_, d2)) => self.snap_distance(d2.sqrt()),
             None => f64::INFINITY,
         }
@@ -335,8 +316,8 @@ impl Surface {
     /// the tree. The bound only prunes: the distance is the exact minimum whatever the hint.
     fn distance_near(
         &self,
-        mesh: &TriMesh,
-        q: PVec,
+        mesh: &TriangleTree,
+        q: DVec3,
         hint: Option<(u32, f64)>,
     ) -> (f64, Option<u32>) {
         let bounded = hint.and_then(|(_, d2)| {
@@ -360,7 +341,7 @@ impl Surface {
         let Some(mesh) = self.mesh.as_ref().filter(|_| self.valid && p.is_finite()) else {
             return Answer::exact(self.distance(p), None);
         };
-        let q = to_parry(p);
+        let q = p;
         let hint = nearer_hint(mesh, q, hint, seed);
         if let (Some(cap), Some((leaf, d2))) = (cap, hint) {
             let bound = self.snap_distance(d2.sqrt());
@@ -391,18 +372,19 @@ impl Surface {
         let Some(mesh) = self.mesh.as_ref().filter(|_| self.valid) else {
             return vec![None; points.len()];
         };
-        let (vertices, indices) = (mesh.vertices(), mesh.indices());
         self.query(points, None, seeds)
             .iter()
             .zip(points)
             .map(|(a, &p)| {
-                let tri = indices.get(a.triangle as usize)?;
-                let [x, y, z] = tri.map(|i| vertices[i as usize]);
-                let (q, bary) = closest_point(to_parry(p), x, y, z);
+                if a.triangle as usize >= mesh.len() {
+                    return None;
+                }
+                let [x, y, z] = mesh.corners(a.triangle);
+                let (point, bary) = closest_point(p, x, y, z);
                 Some(Nearest {
                     triangle: a.triangle,
                     bary,
-                    point: DVec3::new(q.x, q.y, q.z),
+                    point,
                 })
             })
             .collect()
@@ -567,8 +549,8 @@ impl Seeds {
 /// nearer to `p`, with its squared distance (computed once: every later use of the hint, the
 /// cap and the search's bound, needs it).
 #[inline]
-fn nearer_hint(mesh: &TriMesh, p: PVec, hint: Option<u32>, seed: u32) -> Option<(u32, f64)> {
-    let triangles = mesh.indices().len() as u32;
+fn nearer_hint(mesh: &TriangleTree, p: DVec3, hint: Option<u32>, seed: u32) -> Option<(u32, f64)> {
+    let triangles = mesh.len() as u32;
     let with = |t: u32| (t, triangle_squared(mesh, p, t));
     if seed >= triangles || hint == Some(seed) {
         return hint.map(with);
@@ -586,32 +568,23 @@ fn nearer_hint(mesh: &TriMesh, p: PVec, hint: Option<u32>, seed: u32) -> Option<
 
 /// Squared distance from `p` to triangle `t` of `mesh`.
 #[inline]
-fn triangle_squared(mesh: &TriMesh, p: PVec, t: u32) -> f64 {
-    let [a, b, c] = mesh.indices()[t as usize].map(|i| mesh.vertices()[i as usize]);
+fn triangle_squared(mesh: &TriangleTree, p: DVec3, t: u32) -> f64 {
+    let [a, b, c] = mesh.corners(t);
     point_triangle_squared(p, a, b, c)
 }
 
 /// The nearest triangle of `mesh` to `p` and its squared distance, if one is nearer than
-/// `sqrt(max_squared)`.
-///
-/// parry's own point projection also classifies where the nearest point lies (vertex, edge,
-/// face), which a distance does not need; this walks the same BVH best-first with squared
-/// box distances and the plain closest-point test (with the refit above, `skinlod simplify`
-/// on BrainStem 5.65 -> 4.76 s, reports equal to 1e-14 relative).
-fn nearest_squared(mesh: &TriMesh, p: PVec, max_squared: f64) -> Option<(u32, f64)> {
-    mesh.bvh().find_best(
-        max_squared,
-        |node, _| {
-            let d = (node.mins() - p).max(p - node.maxs()).max(PVec::ZERO);
-            d.length_squared()
-        },
-        |leaf, _| Some(triangle_squared(mesh, p, leaf)),
-    )
+/// `sqrt(max_squared)`: the tree's search with the plain closest-point test.
+#[inline]
+fn nearest_squared(mesh: &TriangleTree, p: DVec3, max_squared: f64) -> Option<(u32, f64)> {
+    mesh.nearest(p, max_squared, |p, [a, b, c]| {
+        point_triangle_squared(p, *a, *b, *c)
+    })
 }
 
 /// Squared distance from `p` to triangle `abc` (see [`closest_point`]).
 #[inline]
-fn point_triangle_squared(p: PVec, a: PVec, b: PVec, c: PVec) -> f64 {
+fn point_triangle_squared(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
     (p - closest_point(p, a, b, c).0).length_squared()
 }
 
@@ -620,7 +593,7 @@ fn point_triangle_squared(p: PVec, a: PVec, b: PVec, c: PVec) -> f64 {
 /// 5.1.5). A triangle without area is the union of its edges, and is measured as such.
 /// The distance queries and the texture measure ([`texcoord`]) share it, so that both find
 /// the same point.
-fn closest_point(p: PVec, a: PVec, b: PVec, c: PVec) -> (PVec, [f64; 3]) {
+fn closest_point(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> (DVec3, [f64; 3]) {
     let on_edges = || {
         let corners = [a, b, c];
         let mut best = (a, [1.0, 0.0, 0.0], f64::INFINITY);
@@ -680,7 +653,7 @@ fn closest_point(p: PVec, a: PVec, b: PVec, c: PVec) -> (PVec, [f64; 3]) {
 }
 
 /// The point of segment `ab` nearest to `p` (`a` when `a == b`) and its parameter along it.
-fn on_segment(p: PVec, a: PVec, b: PVec) -> (PVec, f64) {
+fn on_segment(p: DVec3, a: DVec3, b: DVec3) -> (DVec3, f64) {
     let ab = b - a;
     let l2 = ab.length_squared();
     let t = if l2 > 0.0 {
@@ -695,15 +668,8 @@ fn on_segment(p: PVec, a: PVec, b: PVec) -> (PVec, f64) {
 /// distance: [`closest_point`] for this crate's vectors (the simplifier places attributes
 /// with it).
 pub(crate) fn nearest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> ([f64; 3], f64) {
-    let q = to_parry(p);
-    let (x, w) = closest_point(q, to_parry(a), to_parry(b), to_parry(c));
-    (w, (q - x).length_squared())
-}
-
-/// Converts a glam 0.30 vector (this crate's) to parry's glam vector (a different glam version).
-#[inline]
-fn to_parry(p: DVec3) -> PVec {
-    PVec::new(p.x, p.y, p.z)
+    let (x, w) = closest_point(p, a, b, c);
+    (w, (p - x).length_squared())
 }
 
 /// The area samples [`Surface::new`] would draw on these triangles with `options`, without

@@ -282,8 +282,8 @@ mod tests {
             let squared = |p: DVec3, pos: &[DVec3], tris: &[[u32; 3]]| -> Vec<f64> {
                 tris.iter()
                     .map(|tri| {
-                        let [x, y, z] = tri.map(|i| super::super::to_parry(pos[i as usize]));
-                        super::super::point_triangle_squared(super::super::to_parry(p), x, y, z)
+                        let [x, y, z] = tri.map(|i| pos[i as usize]);
+                        super::super::point_triangle_squared(p, x, y, z)
                     })
                     .collect()
             };

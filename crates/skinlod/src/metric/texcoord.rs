@@ -21,10 +21,9 @@
 //! percentile are given beside it. Samples whose material the LOD no longer has count as
 //! moved (the texture is gone there) and are counted apart too.
 
-use super::{area_samples, closest_point, to_parry, MetricOptions};
+use super::tree::TriangleTree;
+use super::{area_samples, closest_point, point_triangle_squared, MetricOptions};
 use glam::{DVec2, DVec3};
-use parry3d_f64::math::Vector as PVec;
-use parry3d_f64::shape::TriMesh;
 use rayon::prelude::*;
 
 /// A textured triangle surface: positions, triangles, each triangle's corner texture
@@ -144,29 +143,23 @@ fn summarise(mut errors: Vec<f64>, threshold: f64) -> TexcoordError {
 
 /// One material's (or group's) triangles of a surface, for closest-point queries.
 pub(crate) struct MaterialTree {
-    mesh: TriMesh,
-    /// The surface triangle of each leaf.
+    tree: TriangleTree,
+    /// The surface triangle of each of the tree's.
     triangles: Vec<usize>,
 }
 
 impl MaterialTree {
     /// A tree over `members`, indices into `triangles` (vertex indices into `positions`);
-    /// `None` when there is none to build (no member, or parry refuses the soup).
+    /// `None` when there is no member.
     pub(crate) fn new(
         positions: &[DVec3],
         triangles: &[[u32; 3]],
         members: Vec<usize>,
     ) -> Option<MaterialTree> {
-        let mut vertices: Vec<PVec> = Vec::with_capacity(members.len() * 3);
-        let mut indices = Vec::with_capacity(members.len());
-        for &t in &members {
-            let base = vertices.len() as u32;
-            vertices.extend(triangles[t].map(|v| to_parry(positions[v as usize])));
-            indices.push([base, base + 1, base + 2]);
-        }
-        let mesh = TriMesh::new(vertices, indices).ok()?;
+        let own: Vec<[u32; 3]> = members.iter().map(|&t| triangles[t]).collect();
+        let tree = TriangleTree::new(positions, &own)?;
         Some(MaterialTree {
-            mesh,
+            tree,
             triangles: members,
         })
     }
@@ -174,24 +167,11 @@ impl MaterialTree {
     /// The member triangle nearest to `p` and the barycentric coordinates of its point
     /// nearest to `p`.
     pub(crate) fn nearest(&self, p: DVec3) -> Option<(usize, [f64; 3])> {
-        let q = to_parry(p);
-        let vertices = self.mesh.vertices();
-        let best = self.mesh.bvh().find_best(
-            f64::MAX,
-            |node, _| {
-                let d = (node.mins() - q).max(q - node.maxs()).max(PVec::ZERO);
-                d.length_squared()
-            },
-            |leaf, _| {
-                let [a, b, c] = [0, 1, 2].map(|k| vertices[leaf as usize * 3 + k]);
-                let (x, w) = closest_point(q, a, b, c);
-                Some(Closest {
-                    d2: (q - x).length_squared(),
-                    w,
-                })
-            },
-        );
-        best.map(|(leaf, c)| (self.triangles[leaf as usize], c.w))
+        let (t, _) = self.tree.nearest(p, f64::MAX, |p, [a, b, c]| {
+            point_triangle_squared(p, *a, *b, *c)
+        })?;
+        let [a, b, c] = self.tree.corners(t);
+        Some((self.triangles[t as usize], closest_point(p, a, b, c).1))
     }
 
     /// The LOD's texture coordinate at the point of this material nearest to `p`.
@@ -200,18 +180,6 @@ impl MaterialTree {
             Some((t, w)) => interpolate(&lod.corner_uvs[t], w),
             None => DVec2::splat(f64::INFINITY),
         }
-    }
-}
-
-/// A leaf's closest point, as parry's best-first search ranks it.
-struct Closest {
-    d2: f64,
-    w: [f64; 3],
-}
-
-impl parry3d_f64::partitioning::BvhLeafCost for Closest {
-    fn cost(&self) -> f64 {
-        self.d2
     }
 }
 
@@ -355,7 +323,7 @@ mod tests {
         fn closest_barycentric_matches_the_distance(
             c in proptest::array::uniform12(-2.0f64..2.0),
         ) {
-            let v = |i: usize| PVec::new(c[i], c[i + 1], c[i + 2]);
+            let v = |i: usize| DVec3::new(c[i], c[i + 1], c[i + 2]);
             let (p, a, b, cc) = (v(0), v(3), v(6), v(9));
             let (x, w) = closest_point(p, a, b, cc);
             prop_assert!(w.iter().all(|&x| (-1e-9..=1.0 + 1e-9).contains(&x)));
