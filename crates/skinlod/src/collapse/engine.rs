@@ -21,8 +21,9 @@ use rayon::prelude::*;
 ///
 /// Ordered cheapest first, ties broken by the vertex indices, then the versions, so that the
 /// order is total and the output fully deterministic. The fields are packed so that this
-/// order is that of a few integers (the queue compares entries at every level of every push
-/// and pop): `cost` as the bits [`f64::total_cmp`] orders by, then `(a, b)`, then
+/// order is that of three integers (the queue compares entries at every level of every push
+/// and pop, and moves them: 24 bytes rather than 32 with a flag of its own): `cost` as the
+/// bits [`f64::total_cmp`] orders by, then whether the entry is exact, then `(a, b)`, then
 /// `(va, vb)`.
 ///
 /// An entry is *exact* (its cost is the collapse's, `a` removed into `b`) or a *bound* (a
@@ -33,27 +34,35 @@ use rayon::prelude::*;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 struct Entry {
     cost_key: u64,
-    exact: bool,
+    /// The exact flag in the top bit (vertex indices stay below 2^31), then `a`, then `b`.
     edge: u64,
     versions: u64,
 }
 
+/// The exact flag's bit in [`Entry::edge`].
+const EXACT: u64 = 1 << 63;
+
 impl Entry {
     fn new(cost: f64, a: u32, b: u32, va: u32, vb: u32) -> Entry {
+        debug_assert!(a < 1 << 31, "vertex indices stay below 2^31");
         Entry {
             cost_key: total_order_key(cost),
-            exact: true,
-            edge: (u64::from(a) << 32) | u64::from(b),
+            edge: EXACT | (u64::from(a) << 32) | u64::from(b),
             versions: (u64::from(va) << 32) | u64::from(vb),
         }
     }
 
     /// A bound entry (see the type's doc), otherwise as [`Entry::new`].
     fn bound(cost: f64, a: u32, b: u32, va: u32, vb: u32) -> Entry {
+        let e = Entry::new(cost, a, b, va, vb);
         Entry {
-            exact: false,
-            ..Entry::new(cost, a, b, va, vb)
+            edge: e.edge & !EXACT,
+            ..e
         }
+    }
+
+    fn exact(&self) -> bool {
+        self.edge & EXACT != 0
     }
 
     fn cost(&self) -> f64 {
@@ -61,7 +70,7 @@ impl Entry {
     }
 
     fn a(&self) -> u32 {
-        (self.edge >> 32) as u32
+        ((self.edge & !EXACT) >> 32) as u32
     }
 
     fn b(&self) -> u32 {
@@ -503,7 +512,7 @@ impl Engine {
         let Some(c) = self.evaluate(ea, eb) else {
             return Step::Skipped;
         };
-        if !e.exact {
+        if !e.exact() {
             // A bound: the collapse is the cheapest of all when its cost is not above the next
             // key, itself a lower bound of every other entry's cost; otherwise it waits, exact.
             let exact = self.entry(&c);
