@@ -70,9 +70,10 @@ def triangles_of(rec):
 
 def equal_count(a, b):
     """Whether triangle counts a and b are one budget: within two triangles (a collapse
-    removes one or two) or 1.5% of b, whichever is larger (run.py and the Rust accuracy
+    removes one or two) or 1.5% of b, whichever is larger, but never more than 5% of b (so
+    below 40 triangles the allowance shrinks, and a 2-triangle LOD is not one of 1) (run.py and the Rust accuracy
     tests use the same rule)."""
-    return abs(a - b) <= max(2, math.ceil(0.015 * b))
+    return abs(a - b) <= min(max(2, math.ceil(0.015 * b)), math.floor(0.05 * b))
 
 
 def at_count(row, method, count):
@@ -303,8 +304,8 @@ def summary(record):
     lines.append(f"Computed over the {len(anim)} models with animation ({', '.join(anim)}). "
                  + left_out
                  + "Ratios are of held-out mean RMS at **equal triangle counts**: every other "
-                 "method's LOD is taken at articulated's count (within 2 triangles or 1.5%), made "
-                 "again at that count where its run at the ratio missed it (phase 3 of "
+                 "method's LOD is taken at articulated's count (within 2 triangles or 1.5%, never "
+                 "more than 5%), made again at that count where its run at the ratio missed it (phase 3 of "
                  "`bench/run.py`); a method that could not be brought there (it stops at a floor "
                  "above it) is not ranked in that cell. Below 1 means articulated is more "
                  "accurate.\n")

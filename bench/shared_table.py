@@ -20,8 +20,9 @@ def model_files(models):
 METHODS = ["static", "mohr", "articulated"]
 
 def equal_count(a, b):
-    """One budget: within two triangles or 1.5% (crates/skinlod-cli/tests/accuracy.rs)."""
-    return abs(a - b) <= max(2, math.ceil(0.015 * b))
+    """One budget: within two triangles or 1.5%, never more than 5%
+    (crates/skinlod-cli/tests/accuracy.rs)."""
+    return abs(a - b) <= min(max(2, math.ceil(0.015 * b)), math.floor(0.05 * b))
 
 def run(path, target, method, out):
     r = subprocess.run([BIN, "simplify", path, "-o", out, *target, "--method", method,

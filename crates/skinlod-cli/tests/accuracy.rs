@@ -31,9 +31,11 @@ use std::sync::OnceLock;
 const GATE: f64 = 1.25;
 
 /// Counts that are the same budget: within two triangles (a collapse removes one or two)
-/// or 1.5% of the count, whichever is larger.
+/// or 1.5% of the count, whichever is larger, but never more than 5% of it (a 2-triangle
+/// LOD is not one of 1).
 fn close(a: usize, b: usize) -> bool {
-    a.abs_diff(b) <= 2.max((b as f64 * 0.015).ceil() as usize)
+    let allowance = 2.max((b as f64 * 0.015).ceil() as usize);
+    a.abs_diff(b) <= allowance.min((b as f64 * 0.05).floor() as usize)
 }
 
 /// One LOD as `simplify --json` reports it.
