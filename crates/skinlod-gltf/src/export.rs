@@ -16,9 +16,10 @@ use json::buffer::Target;
 use json::mesh::{Mode, MorphTarget, Semantic};
 use json::validation::{Checked, USize64};
 use json::Index;
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 use serde_json::Value;
 use skinlod::SkinnedMesh;
-use std::collections::{BTreeMap, HashMap, HashSet};
+use std::collections::BTreeMap;
 use std::path::Path;
 
 /// Most influences per vertex a .glb can carry here (JOINTS_0/1 and WEIGHTS_0/1).
@@ -107,7 +108,7 @@ fn group_corners(m: &SkinnedMesh, g: usize, info: &PrimitiveInfo) -> Corners {
     if let Some(angle) = info.rebuilt_normals {
         let corners: Vec<[u32; 3]> = group.iter().map(|&t| m.triangle_vertices(t)).collect();
         let normals = Crease::new(&m.positions, &corners).normals(angle);
-        let mut local: HashMap<(u32, [u32; 3]), u32> = HashMap::new();
+        let mut local: HashMap<(u32, [u32; 3]), u32> = HashMap::default();
         for (i, &t) in group.iter().enumerate() {
             for (k, &w) in m.triangles[t].iter().enumerate() {
                 let n = normals[3 * i + k].as_vec3();
@@ -622,7 +623,7 @@ fn rebuild_parts(
     replacements: &[(usize, &SkinnedMesh)],
     report: &mut SaveReport,
 ) -> KResult<Rebuilt> {
-    let mut seen = HashSet::new();
+    let mut seen = HashSet::default();
     let mut out = Rebuilt::default();
     for &(pi, mesh) in replacements {
         let part = asset.parts.get(pi).ok_or_else(|| {

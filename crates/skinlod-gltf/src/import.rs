@@ -8,9 +8,9 @@ use gltf::json;
 use json::accessor::ComponentType;
 use json::mesh::{Mode, Semantic};
 use json::validation::Checked;
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 use skinlod::join::{vertex_key, VertexKey};
 use skinlod::{Attributes, Influences, SkinnedMesh};
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// Weight sums further than this from one are reported when renormalised.
@@ -612,9 +612,9 @@ struct Welder<'a> {
     back_to_back: usize,
     /// Every triangle kept so far, by its group and its vertices rotated to start at the
     /// smallest (winding kept).
-    seen: std::collections::HashSet<(u32, [u32; 3])>,
+    seen: HashSet<(u32, [u32; 3])>,
     /// The same, whatever the group.
-    faces: std::collections::HashSet<[u32; 3]>,
+    faces: HashSet<[u32; 3]>,
     /// Scratch attribute row.
     row: Vec<f32>,
 }
@@ -631,8 +631,8 @@ impl<'a> Welder<'a> {
             attr_values: Vec::new(),
             triangles: Vec::new(),
             triangle_group: Vec::new(),
-            vertex_of: HashMap::new(),
-            wedge_of: HashMap::new(),
+            vertex_of: HashMap::default(),
+            wedge_of: HashMap::default(),
             degenerate: 0,
             duplicate: 0,
             back_to_back: 0,
@@ -788,12 +788,12 @@ fn normal_rule(
     }
     // Corners that share a position share a vertex here, whatever else differs, since the
     // rule smooths across UV seams and skin changes alike.
-    let mut welded: HashMap<[u64; 3], u32> = HashMap::new();
+    let mut welded: HashMap<[u64; 3], u32> = HashMap::default();
     let mut positions: Vec<DVec3> = Vec::new();
     let mut vertex_of = vec![u32::MAX; pd.positions.count];
     // Rebuilding only helps where a split differs in the normal alone: other splits stay
     // seams anyway.
-    let mut first_normal: HashMap<(u32, Vec<u64>), &[f64]> = HashMap::new();
+    let mut first_normal: HashMap<(u32, Vec<u64>), &[f64]> = HashMap::default();
     let mut normal_only_split = false;
     for &v in &pd.corners {
         let v = v as usize;

@@ -14,7 +14,7 @@
 use crate::mesh::{Attributes, Influences, SkinnedMesh};
 use crate::Error;
 use glam::DVec3;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 use std::ops::Range;
 
 /// Several meshes of one skeleton welded into one, with the triangle groups of each.
@@ -66,7 +66,7 @@ impl JoinedMesh {
         };
         let mut groups = Vec::with_capacity(meshes.len());
         // Joined vertex of each key, with the last input mesh that used it.
-        let mut welded: HashMap<VertexKey, (u32, usize)> = HashMap::new();
+        let mut welded: HashMap<VertexKey, (u32, usize)> = HashMap::default();
         for (i, m) in meshes.iter().enumerate() {
             if m.bone_count != bones || m.attributes.dim != dim {
                 return Err(Error::InvalidMesh(format!(
@@ -158,7 +158,7 @@ struct Shared {
 }
 
 fn shared(meshes: &[&SkinnedMesh]) -> Shared {
-    let mut ids: HashMap<VertexKey, u32> = HashMap::new();
+    let mut ids: HashMap<VertexKey, u32> = HashMap::default();
     let mut owners: Vec<Vec<usize>> = Vec::new();
     let vertex_ids: Vec<Vec<u32>> = meshes
         .iter()
@@ -195,7 +195,7 @@ fn shared(meshes: &[&SkinnedMesh]) -> Shared {
         .iter()
         .zip(&vertex_ids)
         .map(|(m, ids)| {
-            let mut count = HashMap::new();
+            let mut count = HashMap::default();
             for t in 0..m.triangle_count() {
                 let v = m.triangle_vertices(t).map(|x| ids[x as usize]);
                 for k in 0..3 {

@@ -5,11 +5,11 @@
 //! Public for [`manifold_report`] only: the engine tests (and any caller) check with it that
 //! a LOD of a manifold mesh is still manifold.
 
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 /// Counts the triangles around every undirected edge `(min, max)` of vertex-index triangles.
 pub(crate) fn edge_counts(triangles: &[[u32; 3]]) -> HashMap<(u32, u32), u32> {
-    let mut m = HashMap::with_capacity(triangles.len() * 3 / 2 + 1);
+    let mut m = HashMap::with_capacity_and_hasher(triangles.len() * 3 / 2 + 1, Default::default());
     for t in triangles {
         for k in 0..3 {
             let (a, b) = (t[k], t[(k + 1) % 3]);
@@ -48,8 +48,8 @@ impl ManifoldReport {
 /// opposite directions, and the triangles around every vertex connected through its edges.
 pub fn manifold_report(triangles: &[[u32; 3]]) -> ManifoldReport {
     let mut r = ManifoldReport::default();
-    let mut directed: HashMap<(u32, u32), u32> = HashMap::new();
-    let mut around: HashMap<u32, Vec<usize>> = HashMap::new();
+    let mut directed: HashMap<(u32, u32), u32> = HashMap::default();
+    let mut around: HashMap<u32, Vec<usize>> = HashMap::default();
     for (ti, t) in triangles.iter().enumerate() {
         if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
             r.degenerate_triangles += 1;
@@ -83,7 +83,7 @@ pub fn manifold_report(triangles: &[[u32; 3]]) -> ManifoldReport {
             }
             i
         }
-        let mut by_other: HashMap<u32, usize> = HashMap::new();
+        let mut by_other: HashMap<u32, usize> = HashMap::default();
         for (k, &ti) in tris.iter().enumerate() {
             for &o in &triangles[ti] {
                 if o == v {
