@@ -13,7 +13,7 @@
 //! tree order, so that a leaf reads one contiguous run.
 //!
 //! The tree is built top-down with binned surface-area splits on the triangles' centroids,
-//! and [`TriangleTree::refit`] moves its boxes to new positions of the same triangles (a
+//! and `TriangleTree::refit` moves its boxes to new positions of the same triangles (a
 //! posed copy of the same mesh) without changing its structure: skinning moves limbs as
 //! wholes, so the rest pose's tree stays a good one. Boxes only prune; every answer is the
 //! exact minimum over all triangles, so figures do not depend on the tree's shape (up to
