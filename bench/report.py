@@ -70,9 +70,10 @@ def triangles_of(rec):
 
 def equal_count(a, b):
     """Whether triangle counts a and b are one budget: within two triangles (a collapse
-    removes one or two) or 1.5% of b, whichever is larger, but never more than 5% of b (so
-    below 40 triangles the allowance shrinks, and a 2-triangle LOD is not one of 1) (run.py and the Rust accuracy
-    tests use the same rule)."""
+    removes one or two) or 1.5% of b, whichever is larger, but never more than 5% of b, so
+    that below 40 triangles the allowance shrinks and a 2-triangle LOD is not one of 1. The
+    one definition of the bench scripts (run.py and shared_table.py import it); the Rust
+    accuracy tests (crates/skinlod-cli/tests/accuracy.rs) use the same rule."""
     return abs(a - b) <= min(max(2, math.ceil(0.015 * b)), math.floor(0.05 * b))
 
 
@@ -304,11 +305,11 @@ def summary(record):
     lines.append(f"Computed over the {len(anim)} models with animation ({', '.join(anim)}). "
                  + left_out
                  + "Ratios are of held-out mean RMS at **equal triangle counts**: every other "
-                 "method's LOD is taken at articulated's count (within 2 triangles or 1.5%, never "
-                 "more than 5%), made again at that count where its run at the ratio missed it (phase 3 of "
-                 "`bench/run.py`); a method that could not be brought there (it stops at a floor "
-                 "above it) is not ranked in that cell. Below 1 means articulated is more "
-                 "accurate.\n")
+                 "method's LOD is taken at articulated's count (within 2 triangles or 1.5%, "
+                 "never more than 5%), made again at that count where its run at the ratio "
+                 "missed it (phase 3 of `bench/run.py`); a method that could not be brought "
+                 "there (it stops at a floor above it) is not ranked in that cell. Below 1 means "
+                 "articulated is more accurate.\n")
     lines.append("| articulated vs | cells at equal count | geo. mean RMS ratio | articulated better "
                  "| best cell | worst cell | not matched |")
     lines.append("|---|---:|---:|---:|---|---|---:|")

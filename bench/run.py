@@ -35,7 +35,6 @@ import concurrent.futures
 import datetime
 import glob
 import json
-import math
 import os
 import platform
 import re
@@ -386,12 +385,7 @@ def compare(work, model, ratio, method, lod):
 
 
 # ------------------------------------------------------------------------------ equal counts
-def equal_count(a, b):
-    """Whether triangle counts a and b are one budget: within two triangles (a collapse
-    removes one or two) or 1.5% of b, whichever is larger, but never more than 5% of b (so
-    below 40 triangles the allowance shrinks, and a 2-triangle LOD is not one of 1) (the same rule as the Rust
-    accuracy tests)."""
-    return abs(a - b) <= min(max(2, math.ceil(0.015 * b)), math.floor(0.05 * b))
+from report import equal_count  # noqa: E402  (one rule for all the bench scripts)
 
 
 def make_at(work, model, ratio, method, knob, unavailable, bpy_py):

@@ -4,7 +4,7 @@ prints a Markdown table of held-out error (skinlod's own metric), every method a
 count articulated reaches at the ratio (the baselines re-run with `--triangles` where their run
 at the ratio missed it), so that the table ranks at equal budgets. Used for the README's
 shared-model table:  python3 bench/shared_table.py [RATIO ...]"""
-import glob, json, math, os, subprocess, sys, tempfile
+import glob, json, os, subprocess, sys, tempfile
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MODELS = os.environ.get("SKINLOD_MODELS", os.path.join(REPO, "..", "shared", "models"))
@@ -19,10 +19,8 @@ def model_files(models):
 
 METHODS = ["static", "mohr", "articulated"]
 
-def equal_count(a, b):
-    """One budget: within two triangles or 1.5%, never more than 5%
-    (crates/skinlod-cli/tests/accuracy.rs)."""
-    return abs(a - b) <= min(max(2, math.ceil(0.015 * b)), math.floor(0.05 * b))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from report import equal_count  # noqa: E402  (one budget: the rule of every bench script)
 
 def run(path, target, method, out):
     r = subprocess.run([BIN, "simplify", path, "-o", out, *target, "--method", method,

@@ -341,8 +341,7 @@ impl Surface {
         let Some(mesh) = self.mesh.as_ref().filter(|_| self.valid && p.is_finite()) else {
             return Answer::exact(self.distance(p), None);
         };
-        let q = p;
-        let hint = nearer_hint(mesh, q, hint, seed);
+        let hint = nearer_hint(mesh, p, hint, seed);
         if let (Some(cap), Some((leaf, d2))) = (cap, hint) {
             let bound = self.snap_distance(d2.sqrt());
             if bound <= cap {
@@ -353,7 +352,7 @@ impl Surface {
                 };
             }
         }
-        let (d, leaf) = self.distance_near(mesh, q, hint);
+        let (d, leaf) = self.distance_near(mesh, p, hint);
         Answer::exact(d, leaf)
     }
 

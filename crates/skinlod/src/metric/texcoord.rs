@@ -22,7 +22,7 @@
 //! moved (the texture is gone there) and are counted apart too.
 
 use super::tree::TriangleTree;
-use super::{area_samples, closest_point, point_triangle_squared, MetricOptions};
+use super::{area_samples, closest_point, nearest_squared, MetricOptions};
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
@@ -144,7 +144,7 @@ fn summarise(mut errors: Vec<f64>, threshold: f64) -> TexcoordError {
 /// One material's (or group's) triangles of a surface, for closest-point queries.
 pub(crate) struct MaterialTree {
     tree: TriangleTree,
-    /// The surface triangle of each of the tree's.
+    /// The surface's index of each triangle the tree was built from, in that order.
     triangles: Vec<usize>,
 }
 
@@ -167,9 +167,7 @@ impl MaterialTree {
     /// The member triangle nearest to `p` and the barycentric coordinates of its point
     /// nearest to `p`.
     pub(crate) fn nearest(&self, p: DVec3) -> Option<(usize, [f64; 3])> {
-        let (t, _) = self.tree.nearest(p, f64::MAX, |p, [a, b, c]| {
-            point_triangle_squared(p, *a, *b, *c)
-        })?;
+        let (t, _) = nearest_squared(&self.tree, p, f64::MAX)?;
         let [a, b, c] = self.tree.corners(t);
         Some((self.triangles[t as usize], closest_point(p, a, b, c).1))
     }
