@@ -148,10 +148,12 @@ pub struct CommonArgs {
     /// Area-weighted samples per pose for the error report of the whole file (the vertices
     /// are sampled too), as `compare --samples`: each mesh is measured with its share, in
     /// proportion to its triangles and at least 1,000, so the file-level figures are as
-    /// precise as one mesh's with this many. Default 5,000 (held-out RMS within 0.9% of an
-    /// 80,000-sample report on the shared models), and then at most 10 per triangle of a
-    /// mesh; a number given here is used as it is. The report measures every fit and
-    /// held-out pose; fewer samples make it faster and noisier.
+    /// precise as one mesh's with this many. Each pose draws its own points, so a figure
+    /// over the poses averages over all of them. Default 2,000 (held-out RMS within 1.4% of
+    /// an 80,000-sample report on the shared models; the same 5,000 points in every pose
+    /// were within 1.9%), and then at most 10 per triangle of a mesh; a number given here is
+    /// used as it is. The report measures every fit and held-out pose; fewer samples make it
+    /// faster and noisier.
     #[arg(long)]
     pub samples: Option<usize>,
     /// Print the result as JSON on stdout instead of a table.

@@ -49,9 +49,10 @@ pub struct LodOptions {
     /// Simplify every mesh alone, also meshes that share a border (which may then crack).
     pub separate_meshes: bool,
     /// Area-weighted samples per pose for the error report of the whole file, each mesh
-    /// measured with its share ([`crate::samples_of`]). `None`: [`crate::REPORT_SAMPLES`]
-    /// (5,000) and at most [`crate::SAMPLES_PER_TRIANGLE`] per triangle of a mesh, so that
-    /// small files are measured quickly; `Some(n)`: `n`, as asked, however small the meshes.
+    /// measured with its share ([`crate::samples_of`]); each pose draws its own points.
+    /// `None`: [`crate::REPORT_SAMPLES`] (2,000) and at most [`crate::SAMPLES_PER_TRIANGLE`]
+    /// per triangle of a mesh, so that small files are measured quickly; `Some(n)`: `n`, as
+    /// asked, however small the meshes.
     pub samples: Option<usize>,
     /// What collapses may do at UV seams, hard normal edges and material borders
     /// ([`Seams`]).

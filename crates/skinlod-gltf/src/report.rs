@@ -148,15 +148,18 @@ impl LevelReport {
 }
 
 /// The area samples per pose of a file's error report when none are asked for (each mesh
-/// gets its share, [`samples_of`]): 5,000, a quarter of `compare`'s default.
+/// gets its share, [`samples_of`]): 2,000, a tenth of `compare`'s default.
 ///
-/// Measured on five shared files at ratio 0.1 (Michelle, Ely, CesiumMan, BrainStem,
-/// KayKitMannequin) against the same report with 80,000 samples: the held-out RMS is within
-/// 0.9% of it at 5,000 and within 0.8% at 20,000, so the noise is below what separates
-/// methods either way, while the report costs about half (it was most of a `simplify` run).
-/// A maximum decided by area samples rather than vertices is noisier at any count (CesiumMan
-/// moves by up to 8% between budgets); most maxima are a vertex's and do not move.
-pub const REPORT_SAMPLES: usize = 5_000;
+/// Each pose draws its own points ([`MetricOptions::pose_seeds`]), so a figure over the 31
+/// poses of a typical file averages over some 60,000 distinct points per surface, where the
+/// same 5,000 points in every pose (the default before) left a part that moves rigidly
+/// measured at 5,000. Measured on the eight shared files at ratios 0.25, 0.1 and 0.05 against
+/// the same report with 80,000 samples per pose (and 4,000 per primitive): the file's
+/// held-out RMS is within 1.4% of it at 2,000 with a seed per pose, and was within 1.9% at
+/// 5,000 with one seed; the report costs half as much on single-primitive files (Michelle
+/// 0.22 -> 0.13 s, Ely 0.13 -> 0.07 s at 0.1). A maximum decided by area samples rather than
+/// vertices is noisier at any count; most maxima are a vertex's and do not move.
+pub const REPORT_SAMPLES: usize = 2_000;
 
 /// The fewest area samples per pose a mesh or weld of a file is measured with (unless the
 /// file's own budget is smaller).
@@ -197,8 +200,12 @@ pub const SAMPLES_PER_TRIANGLE: usize = 10;
 
 /// The fewest area samples per pose a primitive of a mesh of several is measured with. Its
 /// own figures are a diagnostic (the file-level ones come from whole meshes), so they may be
-/// noisier: at 250 samples an RMS is good to a few per cent.
-pub const MIN_PRIMITIVE_SAMPLES: usize = 250;
+/// noisier. With a seed per pose, 100 per pose are 3,100 distinct points over 31 poses: on
+/// BrainStem's 59 primitives the held-out RMS of a primitive is then within 4.5-12% of an
+/// 80,000-sample report's (root mean square over primitives, at ratios 0.25-0.05; the worst
+/// primitive 22-41% off), where 250 points, the same in every pose, were within 8-18% (worst
+/// 34-80%).
+pub const MIN_PRIMITIVE_SAMPLES: usize = 100;
 
 /// A mesh's original, prepared once for measuring any number of its LODs: the whole mesh,
 /// and for a mesh of several primitives each primitive's own triangles, in the same pass
@@ -217,6 +224,7 @@ impl MeshReference {
         let p = &weld.poses.poses;
         let options = MetricOptions {
             samples,
+            pose_seeds: true,
             ..MetricOptions::default()
         };
         if part.primitives.len() > 1 {
@@ -369,6 +377,7 @@ impl WeldReference {
                         total,
                         capped,
                     ),
+                    pose_seeds: true,
                     ..MetricOptions::default()
                 };
                 WeldReference {

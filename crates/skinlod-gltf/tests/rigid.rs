@@ -33,6 +33,7 @@ fn error(original: &SkinnedMesh, lod: &SkinnedMesh) -> f64 {
     let options = MetricOptions {
         samples: 20_000,
         seed: 0x5EED_F0AD,
+        pose_seeds: false,
     };
     let a = Surface::new(&original.positions, &original.vertex_triangles(), &options);
     let b = Surface::new(&lod.positions, &lod.vertex_triangles(), &options);

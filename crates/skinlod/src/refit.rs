@@ -97,17 +97,6 @@ const MIN_SAMPLES: usize = 500;
 /// Seed of the samples that check the refit, apart from those it fits to.
 const CHECK_SEED: u64 = 0xC4EC_5EED;
 
-/// The seed of fit pose `j`'s samples of the original, from the first pose's `seed`: each
-/// pose samples other points of the same surface. A part that moves rigidly has the same
-/// shape in every pose, so with one seed the poses fitted it to the same points again (on
-/// the rigidly skinned BrainStem, eight poses of the same 4,000 points); with a seed per pose
-/// they fit it to eight times as many (`skinlod simplify BrainStem.glb`, held-out RMS 0.1:
-/// -10%, 0.05: -7.5%), at the same cost. The stratification keeps sample `i` in the same
-/// slice of the surface's area in every pose, so one pose's answers still seed another's.
-fn pose_seed(seed: u64, j: usize) -> u64 {
-    seed.wrapping_add(0x9E37_79B9_7F4A_7C15u64.wrapping_mul(j as u64))
-}
-
 /// Refits `lod`'s rest positions to `original`'s surface in `poses` (see the module docs).
 /// Both meshes are in the same bind space with the same bones; `lod`'s triangles, weights
 /// and attributes are left as they are. The refit is kept only where it lowers the two-sided
@@ -143,6 +132,7 @@ pub fn refit(
     let check_metric = MetricOptions {
         samples: options.samples,
         seed: CHECK_SEED,
+        pose_seeds: false,
     };
     let originals = PosedOriginals::new(original, &original_tris, poses, &metric);
     if !originals.template.is_valid() {
@@ -382,13 +372,18 @@ impl<'a> PosedOriginals<'a> {
     }
 
     /// The original's surface and positions in pose `j`, posed anew, with pose `j`'s own
-    /// area samples ([`pose_seed`]).
+    /// area samples. A part that moves rigidly has the same shape in every pose, so with one
+    /// seed the poses fitted it to the same points again (on the rigidly skinned BrainStem,
+    /// eight poses of the same 4,000 points); with a seed per pose they fit it to eight times
+    /// as many (`skinlod simplify BrainStem.glb`, held-out RMS 0.1: -10%, 0.05: -7.5%), at the
+    /// same cost.
     fn pose(&self, j: usize) -> (Surface, Vec<DVec3>) {
         let posed = self.poses[j].skin_mesh(self.original);
         let metric = MetricOptions {
-            seed: pose_seed(self.metric.seed, j),
+            pose_seeds: true,
             ..self.metric.clone()
-        };
+        }
+        .for_pose(j);
         let surface = surface_like(Some(&self.template), &posed, self.triangles, &metric);
         (surface, posed)
     }
@@ -823,6 +818,7 @@ mod tests {
         let options = MetricOptions {
             samples: 20_000,
             seed: 77,
+            pose_seeds: false,
         };
         evaluate(original, lod, &poses, &options).fit.rms
     }
@@ -901,6 +897,7 @@ mod tests {
         let metric = MetricOptions {
             samples: 500,
             seed: 1,
+            pose_seeds: false,
         };
         let originals = PosedOriginals::new(&model.mesh, &tris, &poses, &metric);
         let samples: Vec<Vec<DVec3>> = (0..poses.len())
@@ -1080,7 +1077,7 @@ mod tests {
             let original_tris = original.vertex_triangles();
             let fit_metric = MetricOptions { samples: 500, ..MetricOptions::default() };
             let originals = PosedOriginals::new(&original, &original_tris, &poses, &fit_metric);
-            let metric = MetricOptions { samples: 500, seed: CHECK_SEED };
+            let metric = MetricOptions { samples: 500, seed: CHECK_SEED, pose_seeds: false };
             let [before, after, after_few] = checked_errors(
                 &originals,
                 &original_tris,

@@ -252,6 +252,7 @@ impl Setup<'_> {
         let metric = MetricOptions {
             samples: self.count,
             seed,
+            pose_seeds: false,
         };
         let (points, on) = area_samples(&o.positions, self.original_tris, &metric);
         let found: Vec<Option<(Sample, Vec<[f64; 2]>)>> = points

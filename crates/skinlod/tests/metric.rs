@@ -171,6 +171,7 @@ fn small_options() -> MetricOptions {
     MetricOptions {
         samples: 500,
         seed: 7,
+        pose_seeds: false,
     }
 }
 
@@ -268,7 +269,7 @@ proptest! {
         offset in random_point(0.5),
     ) {
         let pb: Vec<DVec3> = pb.into_iter().map(|p| p + offset).collect();
-        let options = MetricOptions { samples: 200, seed: 3 };
+        let options = MetricOptions { samples: 200, seed: 3, pose_seeds: false };
         let a = Surface::new(&pa, &ta, &options);
         let b = Surface::new(&pb, &tb, &options);
         let d: Vec<f64> = a.samples().iter().map(|&p| brute_distance(p, &pb, &tb))
@@ -295,6 +296,7 @@ fn samples_lie_on_the_surface_and_include_vertices() {
     let options = MetricOptions {
         samples: 1000,
         seed: 1,
+        pose_seeds: false,
     };
     let s = Surface::new(&positions, &triangles, &options);
     assert_eq!(s.samples().len(), 1000 + positions.len());
@@ -312,6 +314,7 @@ fn sampling_is_deterministic_and_seeded() {
     let o1 = MetricOptions {
         samples: 300,
         seed: 11,
+        pose_seeds: false,
     };
     let o2 = MetricOptions {
         seed: 12,
@@ -340,6 +343,7 @@ fn sampling_is_area_weighted() {
     let options = MetricOptions {
         samples: 4000,
         seed: 5,
+        pose_seeds: false,
     };
     let s = Surface::new(&positions, &triangles, &options);
     let left = s.samples()[..4000].iter().filter(|p| p.x < 5.0).count();
@@ -370,7 +374,7 @@ proptest! {
         let normal = motion.transform_vector3(DVec3::Z);
         let a: Vec<DVec3> = positions.iter().map(|&p| motion.transform_point3(p)).collect();
         let b: Vec<DVec3> = a.iter().map(|&p| p + normal * d).collect();
-        let options = MetricOptions { samples: 2000, seed: 9 };
+        let options = MetricOptions { samples: 2000, seed: 9, pose_seeds: false };
         let sa = Surface::new(&a, &triangles, &options);
         let sb = Surface::new(&b, &triangles, &options);
         // The bounding box is not rotation invariant; divide by a fixed length.
@@ -408,6 +412,7 @@ fn sphere_against_coarser_sphere_is_within_sagitta_bound() {
     let options = MetricOptions {
         samples: 20_000,
         seed: 2,
+        pose_seeds: false,
     };
     let sf = Surface::new(&fine.0, &fine.1, &options);
     let sc = Surface::new(&coarse.0, &coarse.1, &options);
@@ -440,8 +445,8 @@ proptest! {
         seed in any::<u64>(),
     ) {
         let positions: Vec<DVec3> = positions.into_iter().map(|p| p + shift).collect();
-        let a = Surface::new(&positions, &triangles, &MetricOptions { samples: 300, seed });
-        let b = Surface::new(&positions, &triangles, &MetricOptions { samples: 300, seed: seed ^ 1 });
+        let a = Surface::new(&positions, &triangles, &MetricOptions { samples: 300, seed, pose_seeds: false });
+        let b = Surface::new(&positions, &triangles, &MetricOptions { samples: 300, seed: seed ^ 1, pose_seeds: false });
         let got = two_sided(&a, &b, a.diagonal());
         prop_assert_eq!(got.rms, 0.0);
         prop_assert_eq!(got.max, 0.0);

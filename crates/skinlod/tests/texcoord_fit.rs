@@ -57,6 +57,7 @@ fn measured(original: &SkinnedMesh, lod: &SkinnedMesh) -> TexcoordError {
         &MetricOptions {
             samples: 20_000,
             seed: 5,
+            pose_seeds: false,
         },
         MOVED_THRESHOLD,
     )

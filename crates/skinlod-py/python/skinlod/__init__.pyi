@@ -7,8 +7,8 @@ here are the package's.
 Defaults written `...` are the library's, kept in one place there (skinlod-gltf's
 `PoseOptions::default()` and `LodOptions::default()`), shared with the `skinlod` CLI:
 `frames` 30 per clip, `fit_poses` 8 (the bind pose included), `max_influences` 4,
-`ratios` [0.5, 0.25, 0.1]; `samples=None` is the report's default budget (5000 per pose, at
-most 10 per triangle of a mesh), a number is used as given. `max_influences=0` means as many as a glTF file
+`ratios` [0.5, 0.25, 0.1]; `samples=None` is the report's default budget (2000 per pose, each pose
+its own points, at most 10 per triangle of a mesh), a number is used as given. `max_influences=0` means as many as a glTF file
 carries (8), everywhere, so that every LOD can be saved; more than 8 cannot be written.
 """
 

@@ -81,7 +81,7 @@ impl GroupedReference {
             if k == 0 {
                 return f(whole, &self.first_parts);
             }
-            let options = &self.whole.options;
+            let options = &self.whole.options.for_pose(k);
             let posed = &self.whole.posed[k];
             let template = Some(&self.first_parts[..]);
             let parts = self
@@ -104,10 +104,10 @@ impl GroupedReference {
     pub fn evaluate_many(&self, simplified: &[&SkinnedMesh]) -> Vec<GroupedReport> {
         let groups = self.layout.members.len();
         let layouts: Vec<Layout> = simplified.iter().map(|m| Layout::new(m, groups)).collect();
-        let options = &self.whole.options;
         // Per LOD: pose 0's seeds, and its trees to refit in the others.
         type First = Vec<(Option<PoseSeeds>, Surface, Vec<Option<Surface>>)>;
         let measure = |k: usize, first: Option<&First>| {
+            let options = &self.whole.options.for_pose(k);
             self.with_pose(k, |original, original_parts| {
                 let mut stats = Vec::with_capacity(simplified.len());
                 let mut next: First = Vec::with_capacity(simplified.len());
@@ -405,6 +405,7 @@ impl Layout {
                     // A stream of its own per group, so that top-ups are not the whole
                     // surface's first samples again.
                     seed: options.seed ^ (g as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15),
+                    ..options.clone()
                 };
                 Some(match template.and_then(|t| t[g].as_ref()) {
                     Some(t) => t.reposed(&positions, tris, &own),
@@ -469,7 +470,12 @@ mod tests {
         (out, area)
     }
 
-    fn check_against_brute_force(seed: u64, keep_every: usize, min_samples: usize) {
+    fn check_against_brute_force(
+        seed: u64,
+        keep_every: usize,
+        min_samples: usize,
+        pose_seeds: bool,
+    ) {
         let mut model = models::column(0.05, 2);
         let groups = 3u32;
         let n = model.mesh.triangles.len();
@@ -481,7 +487,11 @@ mod tests {
         for (i, p) in lod.positions.iter_mut().enumerate() {
             *p += DVec3::splat(((i as u64 ^ seed) % 7) as f64 * 1e-3);
         }
-        let options = MetricOptions { samples: 600, seed };
+        let options = MetricOptions {
+            samples: 600,
+            seed,
+            pose_seeds,
+        };
         let reference = GroupedReference::new(
             &model.mesh,
             &model.poses,
@@ -510,8 +520,10 @@ mod tests {
                 let b_pos = posed_positions(pose, &lod);
                 let (a_whole, a_parts) = reference.with_pose(k, |w, p| (w.clone(), p.to_vec()));
                 let (a_whole, a_part) = (&a_whole, a_parts[g as usize].as_ref().unwrap());
-                let b_whole = Surface::new(&b_pos, &lod_layout.triangles, &options);
-                let b_parts = lod_layout.parts(&b_pos, &b_whole, &options, min_samples, None);
+                // The LOD's samples of pose k, drawn as the measure draws them.
+                let pose_options = options.for_pose(k);
+                let b_whole = Surface::new(&b_pos, &lod_layout.triangles, &pose_options);
+                let b_parts = lod_layout.parts(&b_pos, &b_whole, &pose_options, min_samples, None);
                 let b_part = b_parts[g as usize].as_ref().unwrap();
                 let a_s = group_samples(a_whole, &reference.layout, a_part, g);
                 let b_s = group_samples(&b_whole, &lod_layout, b_part, g);
@@ -541,14 +553,24 @@ mod tests {
     #[test]
     fn groups_match_brute_force_with_top_ups() {
         // 600 samples over 3 groups leave about 200 each: the minimum of 300 tops them up.
-        check_against_brute_force(7, 5, 300);
+        check_against_brute_force(7, 5, 300, false);
+    }
+
+    #[test]
+    fn groups_match_brute_force_with_a_seed_per_pose() {
+        check_against_brute_force(7, 5, 300, true);
     }
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(6))]
         #[test]
-        fn groups_match_brute_force(seed in 1u64..1000, keep in 2usize..6, min in 0usize..400) {
-            check_against_brute_force(seed, keep, min);
+        fn groups_match_brute_force(
+            seed in 1u64..1000,
+            keep in 2usize..6,
+            min in 0usize..400,
+            pose_seeds in any::<bool>(),
+        ) {
+            check_against_brute_force(seed, keep, min, pose_seeds);
         }
     }
 
@@ -564,6 +586,7 @@ mod tests {
             &MetricOptions {
                 samples: 300,
                 seed: 3,
+                pose_seeds: false,
             },
             2,
             100,

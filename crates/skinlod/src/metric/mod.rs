@@ -128,6 +128,37 @@ pub struct MetricOptions {
     pub samples: usize,
     /// Seed of the sampling stream, so that every run samples the same points.
     pub seed: u64,
+    /// Draw each pose's area samples with a seed of its own (derived from `seed` and the pose) instead of the
+    /// same stream in every pose. A figure over poses then averages over as many distinct
+    /// points as all its poses have, not over one pose's: a part that moves rigidly is
+    /// otherwise measured at the same points in every pose, so its sampling error never
+    /// averages out. Off by default (`skinlod compare`, the judge of docs/results.md,
+    /// measures the same points in every pose); the error report of `skinlod simplify`
+    /// turns it on and spends fewer samples per pose for the same precision.
+    pub pose_seeds: bool,
+}
+
+/// The seed of pose `k`'s samples from the first pose's `seed` (pose 0 keeps `seed`): a
+/// stream of its own per pose, the same on every run. The stratification keeps sample `i`
+/// in the same slice of the surface's area in every pose, so one pose's nearest triangles
+/// still seed another's queries.
+pub(crate) fn pose_seed(seed: u64, k: usize) -> u64 {
+    seed.wrapping_add(0x9E37_79B9_7F4A_7C15u64.wrapping_mul(k as u64))
+}
+
+impl MetricOptions {
+    /// The options pose `k` samples with: these, with its own seed if
+    /// [`MetricOptions::pose_seeds`].
+    pub(crate) fn for_pose(&self, k: usize) -> MetricOptions {
+        if self.pose_seeds {
+            MetricOptions {
+                seed: pose_seed(self.seed, k),
+                ..self.clone()
+            }
+        } else {
+            self.clone()
+        }
+    }
 }
 
 impl Default for MetricOptions {
@@ -136,6 +167,7 @@ impl Default for MetricOptions {
         MetricOptions {
             samples: 20_000,
             seed: 0x5EED_5C1A_u64,
+            pose_seeds: false,
         }
     }
 }
@@ -963,7 +995,8 @@ impl Reference {
         if k == 0 {
             f(first)
         } else {
-            f(&first.reposed(&self.posed[k], &self.triangles, &self.options))
+            let options = self.options.for_pose(k);
+            f(&first.reposed(&self.posed[k], &self.triangles, &options))
         }
     }
 
@@ -991,12 +1024,13 @@ impl Reference {
             self.with_surface(k, |original| {
                 let mut stats = Vec::with_capacity(simplified.len());
                 let mut next: PoseSeeds = Vec::with_capacity(simplified.len());
+                let options = self.options.for_pose(k);
                 for (m, mesh) in simplified.iter().enumerate() {
                     let posed = posed_positions(&self.poses[k], mesh);
                     let template = first.map(|f| &f[m]);
                     let s = match template {
-                        Some((_, t)) => t.reposed(&posed, &triangles[m], &self.options),
-                        None => Surface::new(&posed, &triangles[m], &self.options),
+                        Some((_, t)) => t.reposed(&posed, &triangles[m], &options),
+                        None => Surface::new(&posed, &triangles[m], &options),
                     };
                     let seeds = template.and_then(|(s, _)| s.as_ref());
                     let (st, seeds) = two_sided_seeded(original, &s, original.diagonal(), seeds);
@@ -1076,11 +1110,95 @@ mod tests {
         let options = MetricOptions {
             samples: 100,
             seed: 1,
+            pose_seeds: false,
         };
         let reference = Reference::new(&model.mesh, &model.poses, &options);
         assert!(reference.posed.len() > 2);
         assert!(reference.with_surface(0, |s| !s.refitted()));
         assert!((1..reference.posed.len()).all(|k| reference.with_surface(k, Surface::refitted)));
+    }
+
+    /// The model at `poses` bind poses (every pose the same shape), and a copy of it whose
+    /// vertices are pushed off the surface by a fixed bumpy pattern: the "LOD" of the tests
+    /// of [`MetricOptions::pose_seeds`], whose distance from the original is the same in
+    /// every pose, so that only the sampling tells the poses apart.
+    fn same_shape_in_every_pose(poses: usize) -> (SkinnedMesh, SkinnedMesh, PoseSet) {
+        let model = crate::models::column(0.1, 2);
+        let mut bumpy = model.mesh.clone();
+        for (i, p) in bumpy.positions.iter_mut().enumerate() {
+            let h =
+                ((i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 40) as f64 / (1u64 << 24) as f64;
+            *p += DVec3::new(h - 0.5, 0.5 - h, h) * 0.02;
+        }
+        let bind = crate::Pose::bind(model.mesh.bone_count);
+        let set = PoseSet {
+            fit: vec![bind; poses],
+            heldout: Vec::new(),
+        };
+        (model.mesh, bumpy, set)
+    }
+
+    /// With `pose_seeds` pose 0 samples what it always did and every other pose points of
+    /// its own; without, every pose samples the same points (here all poses are the bind
+    /// pose, so equal points are equal samples).
+    #[test]
+    fn pose_seeds_give_every_pose_points_of_its_own() {
+        let (original, _, poses) = same_shape_in_every_pose(3);
+        let samples = |pose_seeds: bool| -> Vec<Vec<DVec3>> {
+            let options = MetricOptions {
+                samples: 200,
+                seed: 5,
+                pose_seeds,
+            };
+            let reference = Reference::new(&original, &poses, &options);
+            (0..3)
+                .map(|k| reference.with_surface(k, |s| s.area_samples().to_vec()))
+                .collect()
+        };
+        let (same, own) = (samples(false), samples(true));
+        assert!(same.iter().all(|s| *s == same[0]));
+        assert_eq!(own[0], same[0]);
+        assert!(own[1] != own[0] && own[2] != own[0] && own[2] != own[1]);
+        assert!(own.iter().all(|s| s.len() == same[0].len()));
+    }
+
+    /// What a seed per pose is for: over poses that do not change the distance, one seed
+    /// measures the same points again, so the mean over poses is one pose's estimate, while a
+    /// seed per pose averages independent ones. Over eight seeds, the mean over 16 poses of
+    /// 200 samples is at least twice as close to a dense measure (20,000 samples) with a seed
+    /// per pose (about four times, by the square root of 16, in expectation).
+    #[test]
+    fn pose_seeds_average_the_sampling_noise_out_over_poses() {
+        let (original, lod, poses) = same_shape_in_every_pose(16);
+        let dense_options = MetricOptions {
+            samples: 20_000,
+            seed: 1,
+            pose_seeds: false,
+        };
+        let one = PoseSet {
+            fit: poses.fit[..1].to_vec(),
+            heldout: Vec::new(),
+        };
+        let dense = evaluate(&original, &lod, &one, &dense_options).fit.rms;
+        assert!(dense > 0.0);
+        let mut squared = [0.0f64; 2];
+        for seed in 0..8u64 {
+            for (i, pose_seeds) in [false, true].into_iter().enumerate() {
+                let options = MetricOptions {
+                    samples: 200,
+                    seed: 100 + seed,
+                    pose_seeds,
+                };
+                let report = evaluate(&original, &lod, &poses, &options);
+                if !pose_seeds {
+                    let first = report.fit.per_pose[0];
+                    assert!(report.fit.per_pose.iter().all(|p| *p == first));
+                }
+                squared[i] += (report.fit.rms - dense).powi(2);
+            }
+        }
+        let [same, own] = squared.map(f64::sqrt);
+        assert!(own > 0.0 && own < 0.5 * same, "{own} vs {same}");
     }
 
     /// Seeds carry one pose's nearest triangles to another pose's samples (each vertex its
@@ -1094,6 +1212,7 @@ mod tests {
         let options = MetricOptions {
             samples: 300,
             seed: 3,
+            pose_seeds: false,
         };
         let mut lod = model.mesh.arrays().compact(|t| t % 3 != 0);
         for p in &mut lod.positions {

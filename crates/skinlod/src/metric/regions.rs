@@ -161,7 +161,11 @@ mod tests {
     use crate::test_support::square_grid as grid;
 
     fn options(samples: usize) -> MetricOptions {
-        MetricOptions { samples, seed: 7 }
+        MetricOptions {
+            samples,
+            seed: 7,
+            pose_seeds: false,
+        }
     }
 
     /// Region 1 for triangles whose centroid has x > 0.5, else 0.

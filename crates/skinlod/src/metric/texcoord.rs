@@ -236,6 +236,7 @@ mod tests {
     const OPTIONS: MetricOptions = MetricOptions {
         samples: 4000,
         seed: 11,
+        pose_seeds: false,
     };
 
     #[test]
