@@ -22,6 +22,18 @@ impl Pose {
         }
     }
 
+    /// Whether every skin matrix is the identity (to rounding): the bind pose, however it
+    /// was made (a file's rest frame, or [`Pose::bind`]).
+    pub fn is_bind(&self) -> bool {
+        self.skin.iter().all(|s| {
+            (s.matrix3 - glam::DMat3::IDENTITY)
+                .to_cols_array()
+                .iter()
+                .all(|x| x.abs() < 1e-9)
+                && s.translation.length() < 1e-9
+        })
+    }
+
     /// The blended matrix `T(alpha) = sum_k alpha_k S_k` of a vertex with these influences.
     pub fn blend(&self, influences: &Influences) -> DAffine3 {
         let mut m = glam::DMat3::ZERO;

@@ -52,6 +52,15 @@ pub struct RefitOptions {
     /// mesh on its own; a mesh of a file of several gets its share of the file's triangles,
     /// so that a file of many small meshes takes no longer than one of its size.
     pub budget_share: f64,
+    /// The most poses the refit fits and checks (0: all): of more, the bind pose and those
+    /// farthest from the poses already chosen ([`spread_poses`]). Every pose costs the refit
+    /// the same (posing the original, its queries), while poses close to others add little:
+    /// on the creature with 33 poses, 239,310 triangles to 10,000, the refit in 17 spread
+    /// poses ends 0.9% above all 33's held-out RMS (0.01061 against 0.01052%; 49,728
+    /// triangles to 5,000: 0.2%) at half the refit's time, and 16 poses given (17 with the
+    /// bind pose) are refitted in all of them. The default, 17, leaves files at the default
+    /// 8 fit poses, and up to 16, exactly as they were.
+    pub max_poses: usize,
 }
 
 impl RefitOptions {
@@ -61,8 +70,12 @@ impl RefitOptions {
         samples: 4_000,
         damping: 0.1,
         budget_share: 1.0,
+        max_poses: MAX_POSES,
     };
 }
+
+/// The default [`RefitOptions::max_poses`].
+pub const MAX_POSES: usize = 17;
 
 impl Default for RefitOptions {
     /// Two rounds of 4,000 samples per pose (more for a small LOD), damping 0.1, the whole
@@ -73,6 +86,7 @@ impl Default for RefitOptions {
             samples: 4_000,
             damping: 0.1,
             budget_share: 1.0,
+            max_poses: MAX_POSES,
         }
     }
 }
@@ -113,6 +127,13 @@ pub fn refit(
     if options.iterations == 0 || n == 0 || lod.triangles.is_empty() || poses.is_empty() {
         return;
     }
+    let spread;
+    let poses = if options.max_poses > 0 && poses.len() > options.max_poses {
+        spread = spread_poses(original, poses, options.max_poses);
+        &spread[..]
+    } else {
+        poses
+    };
     let lod_tris = lod.vertex_triangles();
     let original_tris = original.vertex_triangles();
     // A small LOD has few unknowns: samples in proportion to its vertices, up to the budget.
@@ -283,6 +304,54 @@ pub fn refit(
         &check_metric,
     );
     lod.positions = candidates[first_lowest(&errors)].to_vec();
+}
+
+/// `k` of `poses` (all of them if there are no more), in their order: the bind pose if
+/// there is one (most motion is around it; else the first pose), then, one at a time, the
+/// pose farthest from those chosen (the largest distance to its nearest chosen pose, the
+/// first such on a tie). A pose's distance to another is the mean squared distance between
+/// the places it and the other put the same vertices of `mesh`, a few hundred of them spread
+/// over the mesh: what the poses change of the surface the refit fits, in its own units.
+pub fn spread_poses(mesh: &SkinnedMesh, poses: &[Pose], k: usize) -> Vec<Pose> {
+    if poses.len() <= k {
+        return poses.to_vec();
+    }
+    let step = (mesh.positions.len() / 512).max(1);
+    let probes: Vec<usize> = (0..mesh.positions.len()).step_by(step).collect();
+    let posed: Vec<Vec<DVec3>> = poses
+        .iter()
+        .map(|pose| {
+            probes
+                .iter()
+                .map(|&v| pose.skin_point(mesh.positions[v], &mesh.influences[v]))
+                .collect()
+        })
+        .collect();
+    let distance = |a: usize, b: usize| -> f64 {
+        let sum: f64 = posed[a]
+            .iter()
+            .zip(&posed[b])
+            .map(|(x, y)| x.distance_squared(*y))
+            .sum();
+        sum / probes.len().max(1) as f64
+    };
+    let first = poses.iter().position(Pose::is_bind).unwrap_or(0);
+    let mut chosen = vec![first];
+    let mut nearest: Vec<f64> = (0..poses.len()).map(|p| distance(p, first)).collect();
+    while chosen.len() < k {
+        let Some(next) = (0..poses.len())
+            .filter(|p| !chosen.contains(p))
+            .max_by(|&a, &b| nearest[a].total_cmp(&nearest[b]).then(b.cmp(&a)))
+        else {
+            break;
+        };
+        chosen.push(next);
+        for (p, d) in nearest.iter_mut().enumerate() {
+            *d = d.min(distance(p, next));
+        }
+    }
+    chosen.sort_unstable();
+    chosen.into_iter().map(|i| poses[i].clone()).collect()
 }
 
 /// The index of the first lowest of `errors` (0 for an empty list; nothing is lower than a
@@ -885,6 +954,74 @@ mod tests {
                 })
         };
         assert_eq!(run(1), run(2));
+    }
+
+    /// One bone turned by `angle` about x (radians), the grid's bone.
+    fn turned_by(angle: f64) -> Pose {
+        Pose {
+            skin: vec![DAffine3::from_rotation_x(angle)],
+        }
+    }
+
+    /// The spread starts at the bind pose, then takes the farthest pose, then the one
+    /// farthest from both: of the bind pose and turns by 0.1 to 1.0, the bind pose, 1.0
+    /// and the turn half-way (0.5), in their given order; all of them when asked for as many.
+    #[test]
+    fn spread_poses_are_the_bind_pose_then_the_farthest_apart() {
+        let mesh = grid(4);
+        let mut poses: Vec<Pose> = (1..=10).map(|k| turned_by(0.1 * k as f64)).collect();
+        poses.insert(3, Pose::bind(1));
+        let spread = spread_poses(&mesh, &poses, 3);
+        assert_eq!(spread, vec![Pose::bind(1), turned_by(0.5), turned_by(1.0)]);
+        assert_eq!(spread_poses(&mesh, &poses, 11), poses);
+        assert_eq!(spread_poses(&mesh, &poses, 20), poses);
+    }
+
+    /// With more poses than `max_poses`, the refit is the refit of the spread poses alone;
+    /// with `max_poses` 0, of all of them (here another answer).
+    #[test]
+    fn many_poses_are_refitted_in_the_spread_ones() {
+        let model = crate::models::creature(0.3, 0);
+        let options = SimplifyOptions {
+            refit: RefitOptions::OFF,
+            ..SimplifyOptions::default()
+        };
+        let lod =
+            crate::simplify(&model.mesh, &model.poses.fit, Target::Ratio(0.02), &options).unwrap();
+        // The creature's poses and their halves (each bone's turn taken half-way).
+        let mut poses = model.poses.fit.clone();
+        for p in &model.poses.fit {
+            let skin = p
+                .skin
+                .iter()
+                .map(|s| {
+                    let (scale, rotation, translation) = s.to_scale_rotation_translation();
+                    DAffine3::from_scale_rotation_translation(
+                        scale,
+                        glam::DQuat::IDENTITY.slerp(rotation, 0.5),
+                        translation * 0.5,
+                    )
+                })
+                .collect();
+            poses.push(Pose { skin });
+        }
+        let capped = RefitOptions {
+            max_poses: 4,
+            ..RefitOptions::default()
+        };
+        let with = |poses: &[Pose], options: &RefitOptions| {
+            let mut l = lod.clone();
+            refit(&model.mesh, &mut l, poses, options);
+            l.positions
+        };
+        let spread = spread_poses(&model.mesh, &poses, 4);
+        assert_eq!(spread.len(), 4);
+        let all = RefitOptions {
+            max_poses: 0,
+            ..RefitOptions::default()
+        };
+        assert_eq!(with(&poses, &capped), with(&spread, &all));
+        assert_ne!(with(&poses, &capped), with(&poses, &all));
     }
 
     /// Each fit pose fits the original at points of its own: with the same pose twice, the

@@ -283,21 +283,10 @@ fn fit_poses(mesh: &SkinnedMesh, poses: &[Pose], options: &SimplifyOptions) -> V
 /// triangle may span two bones, which only the poses themselves show.
 fn refit_poses(mesh: &SkinnedMesh, poses: &[Pose], options: &SimplifyOptions) -> Vec<Pose> {
     let mut fit = poses.to_vec();
-    if fit.is_empty() || (options.include_bind_pose && !fit.iter().any(is_bind)) {
+    if fit.is_empty() || (options.include_bind_pose && !fit.iter().any(Pose::is_bind)) {
         fit.push(Pose::bind(mesh.bone_count));
     }
     fit
-}
-
-/// Whether every skin matrix of `pose` is the identity (to rounding).
-fn is_bind(pose: &Pose) -> bool {
-    pose.skin.iter().all(|s| {
-        (s.matrix3 - glam::DMat3::IDENTITY)
-            .to_cols_array()
-            .iter()
-            .all(|x| x.abs() < 1e-9)
-            && s.translation.length() < 1e-9
-    })
 }
 
 /// True when every triangle lies on a single bone with weight one and every pose moves the
