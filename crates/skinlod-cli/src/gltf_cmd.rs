@@ -24,7 +24,9 @@ pub struct PoseArgs {
     #[arg(long, default_value_t = PoseOptions::default().frames_per_clip)]
     pub frames: usize,
     /// Number of fit (example) poses, the bind pose included; of the other frames, at most
-    /// 32, picked evenly, are held out for the error report.
+    /// 32, picked evenly, are held out for the error report. The collapses see every fit
+    /// pose; the final refit of the positions at most 17 of them, the bind pose and those
+    /// farthest apart (more cost it time and buy it little).
     #[arg(long = "fit-poses", default_value_t = PoseOptions::default().fit_count)]
     pub fit_poses: usize,
     /// Clips to sample, by name or index, comma-separated (default: all).
