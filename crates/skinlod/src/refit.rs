@@ -910,8 +910,8 @@ mod tests {
         assert!(after < 0.05 * before, "{before} -> {after}");
     }
 
-    #[test]
-    fn a_coarse_lod_of_a_skinned_model_gets_closer_over_the_fit_poses() {
+    /// The creature (0.3) and its 2% LOD as the collapses leave it (no refit).
+    fn unrefitted_creature_lod() -> (crate::models::Model, SkinnedMesh) {
         let model = crate::models::creature(0.3, 0);
         let options = SimplifyOptions {
             refit: RefitOptions::OFF,
@@ -919,6 +919,12 @@ mod tests {
         };
         let lod =
             crate::simplify(&model.mesh, &model.poses.fit, Target::Ratio(0.02), &options).unwrap();
+        (model, lod)
+    }
+
+    #[test]
+    fn a_coarse_lod_of_a_skinned_model_gets_closer_over_the_fit_poses() {
+        let (model, lod) = unrefitted_creature_lod();
         let mut poses = model.poses.fit.clone();
         poses.push(Pose::bind(model.mesh.bone_count));
         let mut refitted = lod.clone();
@@ -981,13 +987,7 @@ mod tests {
     /// with `max_poses` 0, of all of them (here another answer).
     #[test]
     fn many_poses_are_refitted_in_the_spread_ones() {
-        let model = crate::models::creature(0.3, 0);
-        let options = SimplifyOptions {
-            refit: RefitOptions::OFF,
-            ..SimplifyOptions::default()
-        };
-        let lod =
-            crate::simplify(&model.mesh, &model.poses.fit, Target::Ratio(0.02), &options).unwrap();
+        let (model, lod) = unrefitted_creature_lod();
         // The creature's poses and their halves (each bone's turn taken half-way).
         let mut poses = model.poses.fit.clone();
         for p in &model.poses.fit {
