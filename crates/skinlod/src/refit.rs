@@ -57,7 +57,7 @@ pub struct RefitOptions {
     /// the same (posing the original, its queries), while poses close to others add little:
     /// on the creature with 33 poses, 239,310 triangles to 10,000, the refit in 17 spread
     /// poses ends 0.9% above all 33's held-out RMS (0.01061 against 0.01052%; 49,728
-    /// triangles to 5,000: 0.2%) at half the refit's time, and 16 poses given (17 with the
+    /// triangles to 5,000: 0.3%) at half the refit's time, and 16 poses given (17 with the
     /// bind pose) are refitted in all of them. The default, 17, leaves files at the default
     /// 8 fit poses, and up to 16, exactly as they were.
     pub max_poses: usize,

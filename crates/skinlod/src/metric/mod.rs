@@ -128,8 +128,8 @@ pub struct MetricOptions {
     pub samples: usize,
     /// Seed of the sampling stream, so that every run samples the same points.
     pub seed: u64,
-    /// Draw each pose's area samples with a seed of its own (derived from `seed` and the pose) instead of the
-    /// same stream in every pose. A figure over poses then averages over as many distinct
+    /// Draw each pose's area samples with a seed of its own (derived from `seed` and the
+    /// pose) instead of the same stream in every pose. A figure over poses then averages over as many distinct
     /// points as all its poses have, not over one pose's: a part that moves rigidly is
     /// otherwise measured at the same points in every pose, so its sampling error never
     /// averages out. Off by default (`skinlod compare`, the judge of docs/results.md,
