@@ -791,13 +791,10 @@ fn normal_rule(
     let mut welded: HashMap<[u64; 3], u32> = HashMap::default();
     let mut positions: Vec<DVec3> = Vec::new();
     let mut vertex_of = vec![u32::MAX; pd.positions.count];
-    // Rebuilding only helps where a split differs in the normal alone: other splits stay
-    // seams anyway.
-    let mut first_normal: HashMap<(u32, Vec<u64>), &[f64]> = HashMap::default();
-    let mut normal_only_split = false;
+    // The glTF vertices at each welded position.
+    let mut sharing: Vec<u32> = Vec::new();
     for &v in &pd.corners {
         let v = v as usize;
-        // Each glTF vertex is looked at once, at its first corner: the key depends on it alone.
         if vertex_of[v] != u32::MAX {
             continue;
         }
@@ -806,8 +803,24 @@ fn normal_rule(
             .entry([p[0].to_bits(), p[1].to_bits(), p[2].to_bits()])
             .or_insert_with(|| {
                 positions.push(DVec3::new(p[0], p[1], p[2]));
+                sharing.push(0);
                 (positions.len() - 1) as u32
             });
+        sharing[vertex_of[v] as usize] += 1;
+    }
+    // Rebuilding only helps where a split differs in the normal alone: other splits stay
+    // seams anyway. Only positions shared by several glTF vertices can have a split, so the
+    // others (most of a mesh) need no key of their other attributes.
+    let mut first_normal: HashMap<(u32, Vec<u64>), &[f64]> = HashMap::default();
+    let mut normal_only_split = false;
+    let mut looked_at = vec![false; pd.positions.count];
+    for &v in &pd.corners {
+        let v = v as usize;
+        // Each glTF vertex is looked at once, at its first corner: the key depends on it alone.
+        if looked_at[v] || sharing[vertex_of[v] as usize] < 2 {
+            continue;
+        }
+        looked_at[v] = true;
         let rest: Vec<u64> = pd
             .columns
             .iter()
@@ -823,7 +836,10 @@ fn normal_rule(
             .collect();
         let n = normals.get(v);
         let seen = first_normal.entry((vertex_of[v], rest)).or_insert(n);
-        normal_only_split |= *seen != n;
+        if *seen != n {
+            normal_only_split = true;
+            break;
+        }
     }
     if !normal_only_split && options.normals == NormalPolicy::Auto {
         return None;

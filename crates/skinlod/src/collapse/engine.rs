@@ -16,6 +16,8 @@ use crate::solve::{
 use crate::{Influences, Pose, SkinnedMesh};
 use glam::DVec3;
 use rayon::prelude::*;
+use rustc_hash::FxHashMap;
+use smallvec::SmallVec;
 
 /// A heap entry: an edge and the cost it had when its endpoints had these versions.
 ///
@@ -84,6 +86,11 @@ impl Entry {
     fn vb(&self) -> u32 {
         self.versions as u32
     }
+
+    /// The directed edge `(a, b)` as one key.
+    fn edge_key(&self) -> u64 {
+        self.edge & !EXACT
+    }
 }
 
 /// An unsigned integer that orders as [`f64::total_cmp`] orders `x` (negative values with
@@ -115,6 +122,36 @@ pub(super) struct Collapse {
     /// Its position, weights and cost; with priced seams the cost includes
     /// [`Engine::seam_price`].
     pub(super) candidate: Candidate,
+}
+
+/// One solved direction of an edge: the merged vertex of removing `remove` into `keep` with
+/// `placement`, before any seam price.
+#[derive(Clone, Debug)]
+struct Solved {
+    remove: u32,
+    keep: u32,
+    placement: Placement,
+    candidate: Candidate,
+}
+
+/// The solves of one bound entry that went back into the queue exact (see [`Engine::lazy`]),
+/// at the vertex versions they were made at.
+#[derive(Debug)]
+struct Memo {
+    versions: u64,
+    solved: SmallVec<[Solved; 1]>,
+}
+
+/// Scratch buffers of an evaluation, one per thread when filling the heap: the solver's, and
+/// the solves an evaluation may reuse (`reuse`) or is to keep (`record`, when `recording`).
+#[derive(Default)]
+pub(super) struct EvalScratch {
+    solve: SolveScratch,
+    reuse: SmallVec<[Solved; 1]>,
+    record: SmallVec<[Solved; 1]>,
+    recording: bool,
+    /// Merged vertices solved with these buffers (not taken from `reuse`).
+    solves: usize,
 }
 
 /// What became of one popped queue entry.
@@ -163,7 +200,18 @@ pub(super) struct Engine {
     /// The largest cost of any collapse applied so far.
     pub(super) costliest_applied: f64,
     heap: Queue<Entry>,
-    scratch: SolveScratch,
+    /// The merged vertices already solved for the exact entries waiting in `heap`, by their
+    /// directed edge ([`Entry::edge_key`]): a bound entry is solved when it comes to the
+    /// front, and most go back exact (another entry is cheaper), to be solved again when
+    /// they come to the front with the same endpoints, a third of all solves on Michelle.
+    /// The solve depends only on the endpoints' positions, weights and quadrics, which
+    /// change only with their versions, and on the placement, which is part of the key
+    /// here: reusing it gives the same merged vertex. (Any seam price is added anew, since
+    /// it depends on the neighbours' triangles.)
+    memos: FxHashMap<u64, Memo>,
+    /// Whether `memos` is kept (always, but for the test that compares with solving again).
+    memoize: bool,
+    scratch: EvalScratch,
     /// Squared error bound in the units of `cost / weight`, if any.
     max_error2: Option<f64>,
     /// Whether the last level stopped short of its goal.
@@ -243,7 +291,9 @@ impl Engine {
             bound_reached: false,
             costliest_applied: 0.0,
             heap: Queue::default(),
-            scratch: SolveScratch::default(),
+            memos: FxHashMap::default(),
+            memoize: true,
+            scratch: EvalScratch::default(),
             max_error2: options.max_error.map(|e| (e * diag) * (e * diag)),
             exhausted: false,
             lazy_queue: options.method == crate::Method::Articulated && stride > 1,
@@ -267,7 +317,7 @@ impl Engine {
 
     /// The collapse of edge {x, y} as the vertex kinds allow it, with its best merged vertex,
     /// solved with the caller's scratch buffers (one per thread when filling the heap).
-    fn evaluate_with(&self, x: u32, y: u32, scratch: &mut SolveScratch) -> Option<Collapse> {
+    fn evaluate_with(&self, x: u32, y: u32, scratch: &mut EvalScratch) -> Option<Collapse> {
         if self.seams == Seams::Price {
             return self.evaluate_priced(x, y, scratch);
         }
@@ -278,7 +328,7 @@ impl Engine {
     /// [`Engine::evaluate_with`] with priced seams: every direction the kinds allow whose
     /// wedges can follow, its cost plus the texture it slides, the cheapest kept (the first
     /// on a tie).
-    fn evaluate_priced(&self, x: u32, y: u32, scratch: &mut SolveScratch) -> Option<Collapse> {
+    fn evaluate_priced(&self, x: u32, y: u32, scratch: &mut EvalScratch) -> Option<Collapse> {
         let interior = |v: u32| self.kinds[v as usize] == VertexKind::Interior;
         if interior(x) && interior(y) {
             // One wedge each, so the map is total and nothing moves: no price, and the
@@ -352,14 +402,29 @@ impl Engine {
         self.stride as f64 * price / 6.0
     }
 
-    /// The merged vertex of the collapse that removes `a` into `b` with `placement`.
+    /// The merged vertex of the collapse that removes `a` into `b` with `placement`: the one
+    /// in `scratch.reuse` if it is there, else solved (and kept in `scratch.record` when
+    /// recording).
     fn solve_direction(
         &self,
         a: u32,
         b: u32,
         placement: Placement,
-        scratch: &mut SolveScratch,
+        scratch: &mut EvalScratch,
     ) -> Collapse {
+        if let Some(k) = scratch
+            .reuse
+            .iter()
+            .position(|s| (s.remove, s.keep, s.placement) == (a, b, placement))
+        {
+            let solved = scratch.reuse.swap_remove(k);
+            return Collapse {
+                remove: a,
+                keep: b,
+                placement,
+                candidate: solved.candidate,
+            };
+        }
         let j = self.stride;
         let (ai, bi) = (a as usize, b as usize);
         let problem = EdgeProblem {
@@ -372,7 +437,16 @@ impl Engine {
             poses: &self.poses,
             placement,
         };
-        let candidate = solve_candidate(&problem, &self.settings, scratch);
+        let candidate = solve_candidate(&problem, &self.settings, &mut scratch.solve);
+        scratch.solves += 1;
+        if scratch.recording {
+            scratch.record.push(Solved {
+                remove: a,
+                keep: b,
+                placement,
+                candidate: candidate.clone(),
+            });
+        }
         Collapse {
             remove: a,
             keep: b,
@@ -387,11 +461,12 @@ impl Engine {
         let this = &*self;
         let entries: Vec<Option<Entry>> = edges
             .par_iter()
-            .map_init(SolveScratch::default, |scratch, &(x, y)| {
+            .map_init(EvalScratch::default, |scratch, &(x, y)| {
                 this.edge_entry(x, y, scratch)
             })
             .collect();
         self.heap = Queue::from_vec(entries.into_iter().flatten().collect());
+        self.memos.clear();
     }
 
     /// Whether the queue holds lower bounds of the costs instead of the costs, each solved
@@ -431,7 +506,7 @@ impl Engine {
 
     /// The queue entry of edge `{x, y}`: a bound when [`Engine::lazy`], else its solved
     /// collapse.
-    fn edge_entry(&self, x: u32, y: u32, scratch: &mut SolveScratch) -> Option<Entry> {
+    fn edge_entry(&self, x: u32, y: u32, scratch: &mut EvalScratch) -> Option<Entry> {
         if self.lazy() {
             return self.bound_entry(x, y);
         }
@@ -502,14 +577,38 @@ impl Engine {
     fn step(&mut self, e: Entry) -> Step {
         let (ea, eb) = (e.a(), e.b());
         let (ai, bi) = (ea as usize, eb as usize);
+        let key = e.edge_key();
+        let memo_matches = self
+            .memos
+            .get(&key)
+            .is_some_and(|m| m.versions == e.versions);
         if !self.alive[ai]
             || !self.alive[bi]
             || self.version[ai] != e.va()
             || self.version[bi] != e.vb()
         {
+            if memo_matches {
+                // Versions only grow: solves at these versions are of no further use.
+                self.memos.remove(&key);
+            }
             return Step::Skipped;
         }
-        let Some(c) = self.evaluate(ea, eb) else {
+        // An exact entry's solves, made when it was a bound at these versions.
+        let memo = match memo_matches && e.exact() {
+            true => self
+                .memos
+                .remove(&key)
+                .map(|m| m.solved)
+                .unwrap_or_default(),
+            false => SmallVec::new(),
+        };
+        self.scratch.reuse = memo;
+        self.scratch.recording = self.memoize && !e.exact();
+        let evaluated = self.evaluate(ea, eb);
+        self.scratch.recording = false;
+        self.scratch.reuse.clear();
+        let recorded = std::mem::take(&mut self.scratch.record);
+        let Some(c) = evaluated else {
             return Step::Skipped;
         };
         if !e.exact() {
@@ -517,6 +616,13 @@ impl Engine {
             // key, itself a lower bound of every other entry's cost; otherwise it waits, exact.
             let exact = self.entry(&c);
             if self.heap.peek().is_some_and(|next| exact > *next) {
+                self.memos.insert(
+                    exact.edge_key(),
+                    Memo {
+                        versions: exact.versions,
+                        solved: recorded,
+                    },
+                );
                 self.heap.push(exact);
                 return Step::Skipped;
             }
@@ -806,6 +912,28 @@ mod tests {
         assert!(
             lazy == eager,
             "the lazy and eager queues made different meshes"
+        );
+    }
+
+    /// The solves kept for exact entries give the same mesh as solving them again, with a
+    /// third fewer solves on this model.
+    #[test]
+    fn kept_solves_give_the_same_mesh_with_fewer_solves() {
+        let model = crate::models::column(0.25, 2);
+        let options = SimplifyOptions::default();
+        let fit = super::super::fit_poses(&model.mesh, &model.poses.fit, &options);
+        let run = |memoize: bool| {
+            let mut engine = Engine::new(&model.mesh, fit.clone(), &[0], 1, &options);
+            assert!(engine.lazy());
+            engine.memoize = memoize;
+            engine.run(Goal::Total(400), &mut |_| {});
+            (engine.extract(), engine.scratch.solves)
+        };
+        let ((kept, kept_solves), (again, again_solves)) = (run(true), run(false));
+        assert!(kept == again, "reusing solves changed the mesh");
+        assert!(
+            (kept_solves as f64) < 0.8 * again_solves as f64,
+            "{kept_solves} solves with kept ones, {again_solves} without"
         );
     }
 
