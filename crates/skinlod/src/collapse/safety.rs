@@ -89,7 +89,7 @@ impl Engine {
                         let posed = |x: u32| self.posed[x as usize * j + pj];
                         let old = tv.map(posed);
                         let new = nv.map(|x| at(x, new_posed[pj], posed(x)));
-                        keeps_orientation(old, new, 0.0)
+                        does_not_flip(old, new)
                     })
             })
         })
@@ -107,4 +107,60 @@ fn keeps_orientation(old: [DVec3; 3], new: [DVec3; 3], min_cos: f64) -> bool {
         return true;
     }
     n0.dot(n1) > min_cos * l0 * l1 && l1 > 1e-12 * l0
+}
+
+/// [`keeps_orientation`] with `min_cos` 0, the test of every fit pose (most of a collapse's
+/// checks), without its square roots: the normal turns by less than 90 degrees and the
+/// squared area does not vanish relative to the old one (`1e-24`, the square of
+/// `keeps_orientation`'s `1e-12`). Non-finite normals are refused, as there.
+fn does_not_flip(old: [DVec3; 3], new: [DVec3; 3]) -> bool {
+    let n0 = (old[1] - old[0]).cross(old[2] - old[0]);
+    let n1 = (new[1] - new[0]).cross(new[2] - new[0]);
+    let (s0, s1) = (n0.length_squared(), n1.length_squared());
+    if s0 == 0.0 {
+        return true;
+    }
+    n0.dot(n1) > 0.0 && s0.is_finite() && s1.is_finite() && s1 > 1e-24 * s0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn corner() -> impl Strategy<Value = DVec3> {
+        prop::array::uniform3(-10.0f64..10.0).prop_map(DVec3::from)
+    }
+
+    proptest! {
+        /// The pose test without square roots decides as the general one with `min_cos` 0,
+        /// also for slivers near its area threshold and for flat old triangles.
+        #[test]
+        fn does_not_flip_matches_keeps_orientation(
+            old in prop::array::uniform3(corner()),
+            new in prop::array::uniform3(corner()),
+            squash in prop::sample::select(vec![1.0, 1e-5, 1e-11, 1e-12, 1e-13, 0.0]),
+        ) {
+            // `squash` flattens the new triangle towards its first edge, across the threshold.
+            let mut new = new;
+            let e = new[1] - new[0];
+            let foot = new[0] + e * ((new[2] - new[0]).dot(e) / e.length_squared().max(1e-300));
+            new[2] = foot + (new[2] - foot) * squash;
+            prop_assert_eq!(does_not_flip(old, new), keeps_orientation(old, new, 0.0));
+            prop_assert_eq!(does_not_flip(old, old), keeps_orientation(old, old, 0.0));
+        }
+    }
+
+    #[test]
+    fn flips_and_degenerate_triangles() {
+        let t = [DVec3::ZERO, DVec3::X, DVec3::Y];
+        let flipped = [DVec3::ZERO, DVec3::Y, DVec3::X];
+        let flat = [DVec3::ZERO, DVec3::X, DVec3::X * 2.0];
+        assert!(does_not_flip(t, t));
+        assert!(!does_not_flip(t, flipped));
+        assert!(!does_not_flip(t, flat));
+        assert!(does_not_flip(flat, flipped), "a flat old triangle has nothing to keep");
+        let huge = [DVec3::ZERO, DVec3::X * 1e200, DVec3::Y * 1e200];
+        assert_eq!(does_not_flip(t, huge), keeps_orientation(t, huge, 0.0));
+    }
 }
