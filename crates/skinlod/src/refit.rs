@@ -193,8 +193,8 @@ pub fn refit(
     let mut seeds: Vec<(Vec<u32>, Vec<u32>)> = vec![(Vec::new(), Vec::new()); poses.len()];
     let mut template: Option<Surface> = None;
     let start = lod.positions.clone();
-    // The positions after rounds `iterations`, twice as many, four times... and the last:
-    // the check picks the best of them. A small LOD's many rounds help most LODs (RiggedFigure
+    // The positions after rounds `iterations`, twice as many, four times... (but the round
+    // before the last) and the last: the check picks the best of them. A small LOD's many rounds help most LODs (RiggedFigure
     // and Fox at 0.1 and 0.05 3-7% lower held-out RMS at 32 than at 8), but rounds of
     // nearest-point fitting need not lower the error every time (SimpleSkin's 4-triangle LOD
     // was 5% worse after 32 than after 2), and the check sees which count went furthest.
@@ -281,7 +281,14 @@ pub fn refit(
             break;
         }
         if round == next_checkpoint || round == rounds {
-            checkpoints.push(lod.positions.clone());
+            // Not the round before the last: one proximal step apart, the two differ by less
+            // than the check can tell (Michelle 0.1: 0.8% in the check's own figures), and on
+            // the shared models (9 files x 4 ratios, 120 refits) such a checkpoint was never
+            // picked over the last. A large LOD's refit has three rounds, so this is a third
+            // of its check.
+            if round == rounds || round + 1 < rounds {
+                checkpoints.push(lod.positions.clone());
+            }
             next_checkpoint *= 2;
         }
     }
