@@ -123,39 +123,102 @@ pub fn refit(
     poses: &[Pose],
     options: &RefitOptions,
 ) {
-    let n = lod.positions.len();
-    if options.iterations == 0 || n == 0 || lod.triangles.is_empty() || poses.is_empty() {
+    if !worth_refitting(lod, poses, options) {
         return;
     }
-    let spread;
-    let poses = if options.max_poses > 0 && poses.len() > options.max_poses {
-        spread = spread_poses(original, poses, options.max_poses);
-        &spread[..]
+    let samples = lod_samples(options, lod.positions.len());
+    let prepared = Prepared::with_samples(original, poses, options, samples);
+    refit_with(&prepared.originals, lod, options);
+}
+
+/// The original's side of a refit: the fit poses it uses ([`spread_poses`] of more than
+/// [`RefitOptions::max_poses`]), and the original posed in them with its BVHs and area
+/// samples. It depends on the original, the poses and the options alone, so it can be made
+/// while the collapses run (on a core they leave idle) and serve every level of a chain:
+/// [`refit_prepared`].
+pub struct Prepared<'a> {
+    originals: PosedOriginals<'a>,
+}
+
+impl<'a> Prepared<'a> {
+    /// The original's side of refitting LODs of `original` in `poses` with `options`: for
+    /// every LOD of at least [`RefitOptions::samples`] / 20 vertices, which gets the whole
+    /// sample budget (smaller ones are sampled less, and [`refit_prepared`] prepares them
+    /// their own). `poses` must not be empty.
+    pub fn new(original: &'a SkinnedMesh, poses: &[Pose], options: &RefitOptions) -> Self {
+        Prepared::with_samples(original, poses, options, options.samples)
+    }
+
+    fn with_samples(
+        original: &'a SkinnedMesh,
+        poses: &[Pose],
+        options: &RefitOptions,
+        samples: usize,
+    ) -> Self {
+        let poses = if options.max_poses > 0 && poses.len() > options.max_poses {
+            spread_poses(original, poses, options.max_poses)
+        } else {
+            poses.to_vec()
+        };
+        let metric = MetricOptions {
+            samples,
+            ..MetricOptions::default()
+        };
+        Prepared {
+            originals: PosedOriginals::new(original, original.vertex_triangles(), poses, metric),
+        }
+    }
+}
+
+/// [`refit`] with the original's side `prepared` for `original` and the same `poses` and
+/// `options` (it is prepared again if `lod` is too small for its samples): the same result.
+pub fn refit_prepared(prepared: &Prepared<'_>, lod: &mut SkinnedMesh, options: &RefitOptions) {
+    let originals = &prepared.originals;
+    if !worth_refitting(lod, &originals.poses, options) {
+        return;
+    }
+    let samples = lod_samples(options, lod.positions.len());
+    if samples == originals.metric.samples {
+        refit_with(originals, lod, options);
     } else {
-        poses
-    };
-    let lod_tris = lod.vertex_triangles();
-    let original_tris = original.vertex_triangles();
-    // A small LOD has few unknowns: samples in proportion to its vertices, up to the budget.
-    let samples = options
+        let own = Prepared::with_samples(originals.original, &originals.poses, options, samples);
+        refit_with(&own.originals, lod, options);
+    }
+}
+
+/// Whether there is a refit to do at all.
+fn worth_refitting(lod: &SkinnedMesh, poses: &[Pose], options: &RefitOptions) -> bool {
+    options.iterations > 0
+        && !lod.positions.is_empty()
+        && !lod.triangles.is_empty()
+        && !poses.is_empty()
+}
+
+/// A small LOD has few unknowns: samples in proportion to its `vertices`, up to the budget.
+fn lod_samples(options: &RefitOptions, vertices: usize) -> usize {
+    options
         .samples
-        .min((SAMPLES_PER_VERTEX * n).max(MIN_SAMPLES));
+        .min((SAMPLES_PER_VERTEX * vertices).max(MIN_SAMPLES))
+}
+
+/// The refit of `lod` against `originals`, prepared with `lod`'s samples (see [`refit`]).
+fn refit_with(originals: &PosedOriginals<'_>, lod: &mut SkinnedMesh, options: &RefitOptions) {
+    let n = lod.positions.len();
+    let poses = &originals.poses[..];
+    let lod_tris = lod.vertex_triangles();
+    let original_tris = &originals.triangles;
     // A full-size LOD's queries per pose and round: all the samples, twice as many points.
     let full_queries = 3 * options.samples;
     let options = &RefitOptions {
-        samples,
+        samples: originals.metric.samples,
         ..*options
     };
-    let metric = MetricOptions {
-        samples: options.samples,
-        ..MetricOptions::default()
-    };
+    let metric = originals.metric.clone();
     let check_metric = MetricOptions {
         samples: options.samples,
         seed: CHECK_SEED,
         pose_seeds: false,
     };
-    let originals = PosedOriginals::new(original, &original_tris, poses, &metric);
     if !originals.template.is_valid() {
         return;
     }
@@ -303,8 +366,8 @@ pub fn refit(
     let mut candidates: Vec<&[DVec3]> = vec![&start];
     candidates.extend(checkpoints.iter().map(|c| &c[..]));
     let errors = checked_errors(
-        &originals,
-        &original_tris,
+        originals,
+        original_tris,
         &candidates,
         &lod_tris,
         &blends,
@@ -408,9 +471,11 @@ const CACHED_TRIANGLE_POSES: usize = 2_000_000;
 /// poses.
 struct PosedOriginals<'a> {
     original: &'a SkinnedMesh,
-    triangles: &'a [[u32; 3]],
-    poses: &'a [Pose],
-    metric: &'a MetricOptions,
+    /// The original's triangles, as vertex indices.
+    triangles: Vec<[u32; 3]>,
+    poses: Vec<Pose>,
+    /// The area samples' count and seed (pose 0's; each other pose has a seed of its own).
+    metric: MetricOptions,
     /// The first pose's surface, with its samples.
     template: Surface,
     /// The first pose's positions.
@@ -422,12 +487,12 @@ struct PosedOriginals<'a> {
 impl<'a> PosedOriginals<'a> {
     fn new(
         original: &'a SkinnedMesh,
-        triangles: &'a [[u32; 3]],
-        poses: &'a [Pose],
-        metric: &'a MetricOptions,
+        triangles: Vec<[u32; 3]>,
+        poses: Vec<Pose>,
+        metric: MetricOptions,
     ) -> Self {
         let first = poses[0].skin_mesh(original);
-        let template = Surface::new(&first, triangles, metric);
+        let template = Surface::new(&first, &triangles, &metric);
         let mut originals = PosedOriginals {
             original,
             triangles,
@@ -437,8 +502,10 @@ impl<'a> PosedOriginals<'a> {
             first,
             cached: None,
         };
-        if triangles.len().saturating_mul(poses.len() - 1) <= CACHED_TRIANGLE_POSES {
-            let posed = (1..poses.len())
+        if (originals.triangles.len()).saturating_mul(originals.poses.len() - 1)
+            <= CACHED_TRIANGLE_POSES
+        {
+            let posed = (1..originals.poses.len())
                 .into_par_iter()
                 .map(|j| originals.pose(j))
                 .collect();
@@ -460,7 +527,7 @@ impl<'a> PosedOriginals<'a> {
             ..self.metric.clone()
         }
         .for_pose(j);
-        let surface = surface_like(Some(&self.template), &posed, self.triangles, &metric);
+        let surface = surface_like(Some(&self.template), &posed, &self.triangles, &metric);
         (surface, posed)
     }
 
@@ -929,6 +996,43 @@ mod tests {
         (model, lod)
     }
 
+    /// One preparation serves LODs of any size: a LOD with the whole sample budget uses it,
+    /// a small one (fewer samples) prepares its own, and both end as `refit` leaves them;
+    /// with more poses than `max_poses` the prepared ones are the spread ones.
+    #[test]
+    fn a_prepared_original_refits_as_refit_does() {
+        let (model, lod) = unrefitted_creature_lod();
+        let mut poses = model.poses.fit.clone();
+        poses.push(Pose::bind(model.mesh.bone_count));
+        let options = RefitOptions::default();
+        let small = crate::simplify(
+            &model.mesh,
+            &model.poses.fit,
+            Target::Triangles(40),
+            &SimplifyOptions {
+                refit: RefitOptions::OFF,
+                ..SimplifyOptions::default()
+            },
+        )
+        .unwrap();
+        assert!(SAMPLES_PER_VERTEX * lod.positions.len() >= options.samples);
+        assert!(SAMPLES_PER_VERTEX * small.positions.len() < options.samples);
+        let few = RefitOptions {
+            max_poses: 3,
+            ..options
+        };
+        for options in [options, few] {
+            let prepared = Prepared::new(&model.mesh, &poses, &options);
+            for unrefitted in [&lod, &small] {
+                let (mut direct, mut through) = (unrefitted.clone(), unrefitted.clone());
+                refit(&model.mesh, &mut direct, &poses, &options);
+                refit_prepared(&prepared, &mut through, &options);
+                assert_ne!(direct.positions, unrefitted.positions, "the refit moved it");
+                assert_eq!(direct, through);
+            }
+        }
+    }
+
     #[test]
     fn a_coarse_lod_of_a_skinned_model_gets_closer_over_the_fit_poses() {
         let (model, lod) = unrefitted_creature_lod();
@@ -1043,7 +1147,7 @@ mod tests {
             seed: 1,
             pose_seeds: false,
         };
-        let originals = PosedOriginals::new(&model.mesh, &tris, &poses, &metric);
+        let originals = PosedOriginals::new(&model.mesh, tris, poses.clone(), metric);
         let samples: Vec<Vec<DVec3>> = (0..poses.len())
             .map(|j| originals.with_pose(j, |s, _| s.area_samples().to_vec()))
             .collect();
@@ -1220,7 +1324,7 @@ mod tests {
                 .collect();
             let original_tris = original.vertex_triangles();
             let fit_metric = MetricOptions { samples: 500, ..MetricOptions::default() };
-            let originals = PosedOriginals::new(&original, &original_tris, &poses, &fit_metric);
+            let originals = PosedOriginals::new(&original, original_tris.clone(), poses.to_vec(), fit_metric);
             let metric = MetricOptions { samples: 500, seed: CHECK_SEED, pose_seeds: false };
             let [before, after, after_few] = checked_errors(
                 &originals,

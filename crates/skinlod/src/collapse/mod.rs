@@ -105,7 +105,53 @@ pub fn simplify_parts_chain(
     progress: &mut dyn FnMut(f64),
 ) -> Result<Vec<SkinnedMesh>, Error> {
     check_targets(targets)?;
-    let mut simplifier = Simplifier::with_parts(mesh, poses, parts, options)?;
+    let simplifier = Simplifier::with_parts(mesh, poses, parts, options)?;
+    let refitting = options.method == Method::Articulated && options.refit.iterations > 0;
+    let levels = |progress: &mut dyn FnMut(f64)| {
+        collapse_levels(simplifier, mesh, poses, parts, targets, options, progress)
+    };
+    if !refitting {
+        let out = levels(progress)?;
+        progress(1.0);
+        return Ok(out.into_iter().map(|m| m.expect("every level")).collect());
+    }
+    // After every level is made: the next level continues from the collapses' own positions,
+    // so the refit of one level never steers the next one's collapses. The original's side
+    // of the refit does not depend on the levels: it is prepared while the collapses run,
+    // which leave a core idle (one mesh's collapses are one sequence), and serves every level
+    // it suits. The result is the same as preparing it after them.
+    let refit_poses = refit_poses(mesh, poses, options);
+    let mut prepared = None;
+    let levels = rayon::in_place_scope(|scope| {
+        scope.spawn(|_| {
+            prepared = Some(crate::refit::Prepared::new(
+                mesh,
+                &refit_poses,
+                &options.refit,
+            ));
+        });
+        levels(progress)
+    });
+    let mut out = levels?;
+    let prepared = prepared.expect("prepared in the scope");
+    for level in out.iter_mut().flatten() {
+        crate::refit::refit_prepared(&prepared, level, &options.refit);
+    }
+    progress(1.0);
+    Ok(out.into_iter().map(|m| m.expect("every level")).collect())
+}
+
+/// The collapses of [`simplify_parts_chain`]: every level of `targets` (indexed as they
+/// are), without the refit.
+fn collapse_levels(
+    mut simplifier: Simplifier,
+    mesh: &SkinnedMesh,
+    poses: &[Pose],
+    parts: &[Range<u32>],
+    targets: &[Target],
+    options: &SimplifyOptions,
+    progress: &mut dyn FnMut(f64),
+) -> Result<Vec<Option<SkinnedMesh>>, Error> {
     let first = simplifier.triangle_count();
     let mut order: Vec<usize> = (0..targets.len()).collect();
     let mut counts: Vec<usize> = targets
@@ -151,16 +197,7 @@ pub fn simplify_parts_chain(
             progress((base + f / passes).clamp(0.0, 1.0));
         }));
     }
-    if options.method == Method::Articulated && options.refit.iterations > 0 {
-        // After every level is made: the next level continues from the collapses' own
-        // positions, so the refit of one level never steers the next one's collapses.
-        let refit_poses = refit_poses(mesh, poses, options);
-        for level in out.iter_mut().flatten() {
-            crate::refit::refit(mesh, level, &refit_poses, &options.refit);
-        }
-    }
-    progress(1.0);
-    Ok(out.into_iter().map(|m| m.expect("every level")).collect())
+    Ok(out)
 }
 
 /// A simplification in progress, for LOD chains and for callers that want to time or inspect

@@ -159,7 +159,10 @@ mod tests {
         assert!(does_not_flip(t, t));
         assert!(!does_not_flip(t, flipped));
         assert!(!does_not_flip(t, flat));
-        assert!(does_not_flip(flat, flipped), "a flat old triangle has nothing to keep");
+        assert!(
+            does_not_flip(flat, flipped),
+            "a flat old triangle has nothing to keep"
+        );
         let huge = [DVec3::ZERO, DVec3::X * 1e200, DVec3::Y * 1e200];
         assert_eq!(does_not_flip(t, huge), keeps_orientation(t, huge, 0.0));
     }
