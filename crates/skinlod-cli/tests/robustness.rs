@@ -864,9 +864,9 @@ fn unwritable_outputs_are_refused_before_any_work() {
     );
 }
 
-/// Out of memory (here a `ulimit -v` of 400 MB on a 115,000-triangle model) is an error
-/// that says so, exit code 87 and no file, not an abort with a core dump and half a
-/// backtrace.
+/// Out of memory (here a `ulimit -v` of 300 MB on a 115,000-triangle model, which needs
+/// 350-400 MB of address space) is an error that says so, exit code 87 and no file, not an
+/// abort with a core dump and half a backtrace.
 #[test]
 fn running_out_of_memory_is_a_clear_error() {
     let dir = common::Scratch::new("oom");
@@ -880,7 +880,7 @@ fn running_out_of_memory_is_a_clear_error() {
     let out = dir.path("lod.glb");
     let status = Command::new("sh")
         .arg("-c")
-        .arg("ulimit -v 400000; exec \"$0\" \"$@\"")
+        .arg("ulimit -v 300000; exec \"$0\" \"$@\"")
         .arg(env!("CARGO_BIN_EXE_skinlod"))
         .args(["simplify", p(&input), "-o", p(&out), "--ratio", "0.5", "-q"])
         .output()

@@ -233,13 +233,24 @@ pub fn make_lods(
     timings.simplify = lap();
 
     observer.stage(Stage::Measuring);
-    let mut levels = plan.measure(&lods);
-    timings.report = lap();
-
+    // The report and the files both only read the finished levels: the files are written
+    // while the report measures them, each stage timed on its own (so the two overlap).
+    let ((mut levels, report_seconds), (written, write_seconds)) = rayon::join(
+        || {
+            let t = Instant::now();
+            (plan.measure(&lods), t.elapsed().as_secs_f64())
+        },
+        || {
+            let t = Instant::now();
+            (write(asset, &lods, job, &paths), t.elapsed().as_secs_f64())
+        },
+    );
     observer.stage(Stage::Writing);
-    let written = write(asset, &lods, job, &paths)?;
+    let written = written?;
     note(&mut warnings, &mut *observer, &written);
-    timings.write = lap();
+    timings.report = report_seconds;
+    timings.write = write_seconds;
+    lap();
 
     let input = asset.path.display().to_string();
     let mut record = match job {

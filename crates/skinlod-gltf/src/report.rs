@@ -534,7 +534,7 @@ pub struct Timings {
     pub simplify: f64,
     /// Measuring every level against the fit and held-out poses (the error report).
     pub report: f64,
-    /// Writing the files.
+    /// Writing the files (while the report measures: the two overlap).
     pub write: f64,
 }
 
