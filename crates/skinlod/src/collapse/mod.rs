@@ -119,27 +119,36 @@ pub fn simplify_parts_chain(
     // so the refit of one level never steers the next one's collapses. The original's side
     // of the refit does not depend on the levels: it is prepared while the collapses run,
     // which leave a core idle (one mesh's collapses are one sequence), and serves every level
-    // it suits. The result is the same as preparing it after them.
+    // it suits (a mesh small enough: PREPARE_ALONGSIDE). The result is the same as preparing
+    // it after them.
     let refit_poses = refit_poses(mesh, poses, options);
-    let mut prepared = None;
-    let levels = rayon::in_place_scope(|scope| {
-        scope.spawn(|_| {
-            prepared = Some(crate::refit::Prepared::new(
-                mesh,
-                &refit_poses,
-                &options.refit,
-            ));
+    let prepare = || crate::refit::Prepared::new(mesh, &refit_poses, &options.refit);
+    let (mut out, prepared) = if mesh.triangle_count() * refit_poses.len() <= PREPARE_ALONGSIDE {
+        let mut prepared = None;
+        let levels = rayon::in_place_scope(|scope| {
+            scope.spawn(|_| prepared = Some(prepare()));
+            levels(progress)
         });
-        levels(progress)
-    });
-    let mut out = levels?;
-    let prepared = prepared.expect("prepared in the scope");
+        (levels?, prepared.expect("prepared in the scope"))
+    } else {
+        // A large mesh: its collapses' memory is freed first.
+        let out = levels(progress)?;
+        (out, prepare())
+    };
     for level in out.iter_mut().flatten() {
         crate::refit::refit_prepared(&prepared, level, &options.refit);
     }
     progress(1.0);
     Ok(out.into_iter().map(|m| m.expect("every level")).collect())
 }
+
+/// Most triangles times refit poses whose original [`simplify_parts_chain`] prepares for the
+/// refit while the collapses run. The prepared original (posed in every pose, with its BVHs
+/// and samples: about 180 bytes per triangle and pose) then shares the peak with the
+/// collapses' own memory instead of following it, so a larger mesh prepares it after them:
+/// at most about 128 MB more at the peak, for the meshes whose refit is a large share of
+/// their time (Michelle, 28,106 triangles in 8 poses and the bind pose; BrainStem's 61,666).
+const PREPARE_ALONGSIDE: usize = 700_000;
 
 /// The collapses of [`simplify_parts_chain`]: every level of `targets` (indexed as they
 /// are), without the refit.
