@@ -335,7 +335,7 @@ impl Surface {
         let Some(mesh) = &self.mesh else {
             return f64::INFINITY;
         };
-        match nearest_squared(mesh, p, f64::MAX) {
+        match nearest_squared(mesh, p, f64::MAX, None) {
             Some((_, d2)) => self.snap_distance(d2.sqrt()),
             None => f64::INFINITY,
         }
@@ -352,14 +352,14 @@ impl Surface {
         q: DVec3,
         hint: Option<(u32, f64)>,
     ) -> (f64, Option<u32>) {
-        let bounded = hint.and_then(|(_, d2)| {
+        let bounded = hint.and_then(|(t, d2)| {
             // Slack so that rounding never excludes the hint itself.
             let slack = d2 * (1.0 + 1e-9) + f64::MIN_POSITIVE;
             d2.is_finite()
-                .then(|| nearest_squared(mesh, q, slack))
+                .then(|| nearest_squared(mesh, q, slack, Some((t, d2))))
                 .flatten()
         });
-        match bounded.or_else(|| nearest_squared(mesh, q, f64::MAX)) {
+        match bounded.or_else(|| nearest_squared(mesh, q, f64::MAX, None)) {
             Some((leaf, d2)) => (self.snap_distance(d2.sqrt()), Some(leaf)),
             None => (f64::INFINITY, None),
         }
@@ -607,8 +607,13 @@ fn triangle_squared(mesh: &TriangleTree, p: DVec3, t: u32) -> f64 {
 /// The nearest triangle of `mesh` to `p` and its squared distance, if one is nearer than
 /// `sqrt(max_squared)`: the tree's search with the plain closest-point test.
 #[inline]
-fn nearest_squared(mesh: &TriangleTree, p: DVec3, max_squared: f64) -> Option<(u32, f64)> {
-    mesh.nearest(p, max_squared, |p, [a, b, c]| {
+fn nearest_squared(
+    mesh: &TriangleTree,
+    p: DVec3,
+    max_squared: f64,
+    known: Option<(u32, f64)>,
+) -> Option<(u32, f64)> {
+    mesh.nearest(p, max_squared, known, |p, [a, b, c]| {
         point_triangle_squared(p, *a, *b, *c)
     })
 }

@@ -167,7 +167,7 @@ impl MaterialTree {
     /// The member triangle nearest to `p` and the barycentric coordinates of its point
     /// nearest to `p`.
     pub(crate) fn nearest(&self, p: DVec3) -> Option<(usize, [f64; 3])> {
-        let (t, _) = nearest_squared(&self.tree, p, f64::MAX)?;
+        let (t, _) = nearest_squared(&self.tree, p, f64::MAX, None)?;
         let [a, b, c] = self.tree.corners(t);
         Some((self.triangles[t as usize], closest_point(p, a, b, c).1))
     }

@@ -218,14 +218,21 @@ impl TriangleTree {
 
     /// The triangle nearest to `p` and its squared distance, if one is nearer than
     /// `sqrt(max_squared)`; of two at the same distance, the first found. `p` must be finite.
+    /// `known`, a triangle whose `squared` distance the caller has (the hint that set
+    /// `max_squared`), is not measured again: the same answer, one exact test fewer.
     pub(crate) fn nearest(
         &self,
         p: DVec3,
         max_squared: f64,
+        known: Option<(u32, f64)>,
         squared: impl Fn(DVec3, &[DVec3; 3]) -> f64,
     ) -> Option<(u32, f64)> {
         let mut best = max_squared;
         let mut best_slot = u32::MAX;
+        let (known_slot, known_squared) = match known {
+            Some((t, d2)) => (self.shape.slot_of[t as usize], d2),
+            None => (u32::MAX, f64::NAN),
+        };
         let mut stack: SmallVec<[(u32, f64); 64]> = SmallVec::new();
         let mut node = 0u32;
         loop {
@@ -247,7 +254,11 @@ impl TriangleTree {
                         if !(box_squared(p, c) < best) {
                             continue;
                         }
-                        let d = squared(p, c);
+                        let d = if slot == known_slot {
+                            known_squared
+                        } else {
+                            squared(p, c)
+                        };
                         if d < best {
                             best = d;
                             best_slot = slot;
@@ -473,7 +484,7 @@ mod tests {
         let mut rng = SplitMix64(3);
         for _ in 0..500 {
             let p = DVec3::new(rng.unit(), rng.unit(), rng.unit()) * 14.0 - 2.0;
-            let (t, d2) = tree.nearest(p, f64::MAX, squared).unwrap();
+            let (t, d2) = tree.nearest(p, f64::MAX, None, squared).unwrap();
             assert_eq!(d2, brute(&positions, &triangles, p));
             assert_eq!(d2, squared(p, &tree.corners(t)));
         }
@@ -485,9 +496,9 @@ mod tests {
         let tree = TriangleTree::new(&positions, &triangles).unwrap();
         let p = DVec3::splat(30.0);
         let d2 = brute(&positions, &triangles, p);
-        assert_eq!(tree.nearest(p, d2, squared), None);
+        assert_eq!(tree.nearest(p, d2, None, squared), None);
         assert_eq!(
-            tree.nearest(p, d2 * 1.000001, squared).map(|a| a.1),
+            tree.nearest(p, d2 * 1.000001, None, squared).map(|a| a.1),
             Some(d2)
         );
     }
@@ -514,10 +525,25 @@ mod tests {
         let mut rng = SplitMix64(9);
         for _ in 0..300 {
             let p = DVec3::new(rng.unit(), rng.unit(), rng.unit()) * 20.0 - 5.0;
-            let a = refitted.nearest(p, f64::MAX, squared).unwrap().1;
-            assert_eq!(a, fresh.nearest(p, f64::MAX, squared).unwrap().1);
+            let a = refitted.nearest(p, f64::MAX, None, squared).unwrap().1;
+            assert_eq!(a, fresh.nearest(p, f64::MAX, None, squared).unwrap().1);
             assert_eq!(a, brute(&moved, &triangles, p));
         }
+    }
+
+    /// A known triangle's distance is taken as given, not measured: what saves the search
+    /// the hint's exact test (a wrong value shows it was used).
+    #[test]
+    fn a_known_distance_is_not_measured_again() {
+        let (positions, triangles) = soup(50, 3);
+        let tree = TriangleTree::new(&positions, &triangles).unwrap();
+        let p = positions[0] + DVec3::splat(0.01);
+        let (t, d2) = tree.nearest(p, f64::MAX, None, squared).unwrap();
+        let claimed = d2 * 0.5;
+        assert_eq!(
+            tree.nearest(p, d2 * 2.0, Some((t, claimed)), squared),
+            Some((t, claimed))
+        );
     }
 
     #[test]
@@ -527,7 +553,7 @@ mod tests {
         let triangles = vec![[0, 1, 2]; 100];
         let tree = TriangleTree::new(&positions, &triangles).unwrap();
         assert_eq!(tree.len(), 100);
-        let (_, d2) = tree.nearest(DVec3::Z, f64::MAX, squared).unwrap();
+        let (_, d2) = tree.nearest(DVec3::Z, f64::MAX, None, squared).unwrap();
         assert_eq!(d2, 1.0);
         assert!(TriangleTree::new(&positions, &[]).is_none());
     }
@@ -542,9 +568,16 @@ mod tests {
             let (positions, triangles) = soup(n, seed);
             let tree = TriangleTree::new(&positions, &triangles).unwrap();
             let p = DVec3::from(p);
-            let (t, d2) = tree.nearest(p, f64::MAX, squared).unwrap();
+            let (t, d2) = tree.nearest(p, f64::MAX, None, squared).unwrap();
             prop_assert_eq!(d2, brute(&positions, &triangles, p));
             prop_assert_eq!(d2, squared(p, &tree.corners(t)));
+            // Bounded by a hint whose distance is known, as the metric queries are: the same
+            // triangle and distance (ties included), the hint not measured again.
+            let hint = (seed % n as u64) as u32;
+            let h2 = squared(p, &tree.corners(hint));
+            let slack = h2 * (1.0 + 1e-9) + f64::MIN_POSITIVE;
+            prop_assert_eq!(tree.nearest(p, slack, Some((hint, h2)), squared), Some((t, d2)));
+            prop_assert_eq!(tree.nearest(p, slack, None, squared), Some((t, d2)));
         }
     }
 }
