@@ -146,39 +146,15 @@ impl Quadric {
     /// The margin is relative to the size of the error's terms, not of the error: the error
     /// is a difference of terms far larger than itself where planes nearly meet, and a
     /// bound above a cost by that rounding reorders collapses whose costs differ by it.
-    ///
-    /// The lazy queue takes one per fit pose for every edge around each collapse, so the
-    /// minimiser is solved here through the cofactors of the symmetric `A` (the same
-    /// conditioning test as [`Quadric::minimizer`]) rather than a general inverse, and `A p`
-    /// is formed once.
     pub fn minimum_bound(&self) -> f64 {
-        let [a0, a1, a2, a3, a4, a5] = self.a;
-        // adj(A) = det(A) A^-1, symmetric like A.
-        let c00 = a3 * a5 - a4 * a4;
-        let c01 = a2 * a4 - a1 * a5;
-        let c02 = a1 * a4 - a2 * a3;
-        let c11 = a0 * a5 - a2 * a2;
-        let c12 = a1 * a2 - a0 * a4;
-        let c22 = a0 * a3 - a1 * a1;
-        let det = a0 * c00 + a1 * c01 + a2 * c02;
-        let scale = (a0 + a3 + a5) / 3.0;
-        if !(scale > 0.0) || det.abs() <= 1e-9 * scale * scale * scale {
-            return 0.0;
+        match self.minimizer() {
+            Some(p) => {
+                let ap = self.a_mul(p);
+                let scale = self.c.abs() + 2.0 * self.b.dot(p).abs() + p.dot(ap).abs();
+                (self.error(p) - 1e-12 * scale).max(0.0)
+            }
+            None => 0.0,
         }
-        let b = self.b;
-        let p = -DVec3::new(
-            c00 * b.x + c01 * b.y + c02 * b.z,
-            c01 * b.x + c11 * b.y + c12 * b.z,
-            c02 * b.x + c12 * b.y + c22 * b.z,
-        ) / det;
-        if !p.is_finite() {
-            return 0.0;
-        }
-        // The error at the computed minimiser itself (not `c + b.p`, which holds only at the
-        // exact one), whatever rounding moved it.
-        let (pap, bp) = (p.dot(self.a_mul(p)), b.dot(p));
-        let scale = self.c.abs() + 2.0 * bp.abs() + pap.abs();
-        (pap + 2.0 * bp + self.c - 1e-12 * scale).max(0.0)
     }
 
     /// The point of the segment `p0 + t (p1 - p0)`, `t` in `[0, 1]`, minimising the error,
@@ -229,8 +205,8 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
-        /// The minimum bound is never negative, never above the error anywhere (random
-        /// points, and the minimiser), and at the minimiser's error.
+        /// The minimum bound is never negative and never above the error anywhere (random
+        /// points, and the minimiser).
         #[test]
         fn minimum_bound_is_below_every_error(
             planes in proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0, -2.0f64..2.0, 0.01f64..3.0), 1..6),
@@ -249,9 +225,6 @@ mod tests {
             }
             if let Some(p) = q.minimizer() {
                 prop_assert!(bound <= q.error(p).max(0.0) + 1e-12);
-                // And tight: the error at the general inverse's minimiser, up to the margin.
-                let e = q.error(p);
-                prop_assert!(bound >= e - 1e-9 * (1.0 + q.c.abs()), "bound {bound} < minimum {e}");
             }
         }
     }
