@@ -813,14 +813,11 @@ fn normal_rule(
     // others (most of a mesh) need no key of their other attributes.
     let mut first_normal: HashMap<(u32, Vec<u64>), &[f64]> = HashMap::default();
     let mut normal_only_split = false;
-    let mut looked_at = vec![false; pd.positions.count];
-    for &v in &pd.corners {
-        let v = v as usize;
-        // Each glTF vertex is looked at once, at its first corner: the key depends on it alone.
-        if looked_at[v] || sharing[vertex_of[v] as usize] < 2 {
+    // Each glTF vertex a corner uses is looked at once: the key depends on it alone.
+    for v in 0..pd.positions.count {
+        if vertex_of[v] == u32::MAX || sharing[vertex_of[v] as usize] < 2 {
             continue;
         }
-        looked_at[v] = true;
         let rest: Vec<u64> = pd
             .columns
             .iter()

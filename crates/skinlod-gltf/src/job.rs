@@ -250,7 +250,6 @@ pub fn make_lods(
     note(&mut warnings, &mut *observer, &written);
     timings.report = report_seconds;
     timings.write = write_seconds;
-    lap();
 
     let input = asset.path.display().to_string();
     let mut record = match job {

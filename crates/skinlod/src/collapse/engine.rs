@@ -594,13 +594,13 @@ impl Engine {
             return Step::Skipped;
         }
         // An exact entry's solves, made when it was a bound at these versions.
-        let memo = match memo_matches && e.exact() {
-            true => self
-                .memos
+        let memo = if memo_matches && e.exact() {
+            self.memos
                 .remove(&key)
                 .map(|m| m.solved)
-                .unwrap_or_default(),
-            false => SmallVec::new(),
+                .unwrap_or_default()
+        } else {
+            SmallVec::new()
         };
         self.scratch.reuse = memo;
         self.scratch.recording = self.memoize && !e.exact();
@@ -894,18 +894,27 @@ mod tests {
     /// for bit. Applying bounds unsolved, or solved without comparing with the next key,
     /// takes collapses out of cost order; a bound above its cost by rounding reorders
     /// near-equal ones (both seen to fail this).
-    #[test]
-    fn lazy_queue_matches_eager_solving() {
+    /// The column (0.25, 2 poses) run to 400 triangles by a lazy engine that `set_up` may
+    /// change first.
+    fn column_to_400(set_up: impl Fn(&mut Engine)) -> Engine {
         let model = crate::models::column(0.25, 2);
         let options = SimplifyOptions::default();
         let fit = super::super::fit_poses(&model.mesh, &model.poses.fit, &options);
+        let mut engine = Engine::new(&model.mesh, fit, &[0], 1, &options);
+        assert!(engine.lazy());
+        set_up(&mut engine);
+        engine.run(Goal::Total(400), &mut |_| {});
+        engine
+    }
+
+    #[test]
+    fn lazy_queue_matches_eager_solving() {
         let run = |lazy: bool| {
-            let mut engine = Engine::new(&model.mesh, fit.clone(), &[0], 1, &options);
-            assert!(engine.lazy());
-            engine.lazy_queue = lazy;
-            engine.fill_heap();
-            engine.run(Goal::Total(400), &mut |_| {});
-            engine.extract()
+            column_to_400(|engine| {
+                engine.lazy_queue = lazy;
+                engine.fill_heap();
+            })
+            .extract()
         };
         let (lazy, eager) = (run(true), run(false));
         assert!(lazy.triangle_count() <= 400 && lazy.triangle_count() > 300);
@@ -915,18 +924,12 @@ mod tests {
         );
     }
 
-    /// The solves kept for exact entries give the same mesh as solving them again, with a
-    /// third fewer solves on this model.
+    /// The solves kept for exact entries give the same mesh as solving them again, with at
+    /// least a fifth fewer solves on this model.
     #[test]
     fn kept_solves_give_the_same_mesh_with_fewer_solves() {
-        let model = crate::models::column(0.25, 2);
-        let options = SimplifyOptions::default();
-        let fit = super::super::fit_poses(&model.mesh, &model.poses.fit, &options);
         let run = |memoize: bool| {
-            let mut engine = Engine::new(&model.mesh, fit.clone(), &[0], 1, &options);
-            assert!(engine.lazy());
-            engine.memoize = memoize;
-            engine.run(Goal::Total(400), &mut |_| {});
+            let engine = column_to_400(|engine| engine.memoize = memoize);
             (engine.extract(), engine.scratch.solves)
         };
         let ((kept, kept_solves), (again, again_solves)) = (run(true), run(false));
