@@ -108,6 +108,15 @@ const SAMPLES_PER_VERTEX: usize = 20;
 /// The fewest samples of the original per pose.
 const MIN_SAMPLES: usize = 500;
 
+/// The most area samples per pose (of the original, and as many of the LOD) the final check
+/// measures each candidate with. The check only ranks a few candidates (the start and the
+/// checkpoints) on the same points, so it needs far fewer than the fit, whose samples
+/// shape every vertex: at 1,000 instead of the fit's 4,000 it picks the same candidate in
+/// every LOD of the shared models (9 files at ratios 0.5, 0.25, 0.1 and 0.05: the same
+/// output bytes) and costs a quarter; the check was two fifths of the refit on BrainStem and
+/// Michelle.
+const CHECK_SAMPLES: usize = 1_000;
+
 /// Seed of the samples that check the refit, apart from those it fits to.
 const CHECK_SEED: u64 = 0xC4EC_5EED;
 
@@ -215,7 +224,7 @@ fn refit_with(originals: &PosedOriginals<'_>, lod: &mut SkinnedMesh, options: &R
     };
     let metric = originals.metric.clone();
     let check_metric = MetricOptions {
-        samples: options.samples,
+        samples: options.samples.min(CHECK_SAMPLES),
         seed: CHECK_SEED,
         pose_seeds: false,
     };
