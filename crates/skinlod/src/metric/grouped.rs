@@ -192,23 +192,25 @@ fn measure_pose(a: Side, b: Side, seeds: Option<&PoseSeeds>) -> (PoseStats, Opti
     if !a_whole.is_valid() || !b_whole.is_valid() {
         return ((whole, vec![Some(NAN_STATS); groups]), None);
     }
-    let (a_side, a_top) = group_distances(
+    let (a_side, a_top, a_within) = group_distances(
         (a_whole, a_parts, a_layout),
         &ab,
         (b_layout, b_parts),
-        seeds.map(|s| &s.a_top[..]),
+        seeds.map(|s| (&s.a_top[..], &s.a_within)),
     );
-    let (b_side, b_top) = group_distances(
+    let (b_side, b_top, b_within) = group_distances(
         (b_whole, b_parts, b_layout),
         &ba,
         (a_layout, a_parts),
-        seeds.map(|s| &s.b_top[..]),
+        seeds.map(|s| (&s.b_top[..], &s.b_within)),
     );
     let next = PoseSeeds {
         ab: Seeds::new(a_whole, &ab),
         ba: Seeds::new(b_whole, &ba),
         a_top,
         b_top,
+        a_within,
+        b_within,
     };
     let stats = a_side
         .into_iter()
@@ -223,51 +225,87 @@ fn measure_pose(a: Side, b: Side, seeds: Option<&PoseSeeds>) -> (PoseStats, Opti
 }
 
 /// Where one pose's queries found their triangles ([`Seeds`]), to start another pose's: the
-/// whole surfaces' samples both ways, and each group's top-up samples both ways.
+/// whole surfaces' samples both ways, each group's top-up samples both ways, and the
+/// queries restricted to a group both ways.
 struct PoseSeeds {
     ab: Seeds,
     ba: Seeds,
     a_top: Vec<Option<Seeds>>,
     b_top: Vec<Option<Seeds>>,
+    a_within: WithinSeeds,
+    b_within: WithinSeeds,
 }
 
-/// The distances of each group's samples of one side, and the seeds of its top-up queries.
-type GroupDistances = (Vec<Option<(Vec<f64>, usize)>>, Vec<Option<Seeds>>);
+/// Where one side's queries restricted to a group ([`group_distances`]) found their
+/// triangles (of that group's own surface), for the same queries in another pose: a sample
+/// near a border between groups is near it in every pose, and its nearest triangle of its
+/// own group rarely changes. Area samples are drawn anew in each pose, so theirs are kept
+/// per triangle of the sampled surface (the last sample's), the vertices' per group and
+/// vertex of the group; `u32::MAX` where none was made.
+struct WithinSeeds {
+    by_triangle: Vec<u32>,
+    by_vertex: Vec<Vec<u32>>,
+}
+
+/// The distances of each group's samples of one side, the seeds of its top-up queries, and
+/// those of its restricted queries.
+type GroupDistances = (
+    Vec<Option<(Vec<f64>, usize)>>,
+    Vec<Option<Seeds>>,
+    WithinSeeds,
+);
 
 /// Per group of `from`: the distances of its samples to the same group of the other mesh
 /// (area samples first, then vertices) and how many are area samples; `None` for a group
 /// either mesh lacks. `nearest` holds the whole surfaces' answers for `from`'s samples.
 ///
-/// The top-up queries are seeded by `seeds` (another pose's, per group); the seeds of this
-/// pose's come back with the distances.
+/// The top-up queries are seeded by `seeds` (another pose's, per group), the restricted
+/// ones by its [`WithinSeeds`]; the seeds of this pose's come back with the distances.
 fn group_distances(
     (from, from_parts, from_layout): Side,
     nearest: &[Answer],
     (to_layout, to_parts): (&Layout, &[Option<Surface>]),
-    seeds: Option<&[Option<Seeds>]>,
+    seeds: Option<(&[Option<Seeds>], &WithinSeeds)>,
 ) -> GroupDistances {
     let groups = from_layout.members.len();
+    let (top_in, within_in) = match seeds {
+        Some((top, within)) => (Some(top), Some(within)),
+        None => (None, None),
+    };
+    let mut within_out = WithinSeeds {
+        by_triangle: vec![u32::MAX; from_layout.group_of.len()],
+        by_vertex: from_layout
+            .members
+            .iter()
+            .map(|m| {
+                m.as_ref()
+                    .map_or(Vec::new(), |(_, v)| vec![u32::MAX; v.len()])
+            })
+            .collect(),
+    };
     // The nearest distance within group `g` of the other mesh: the whole one when its
     // triangle is in `g` (a bound of the whole distance on a vertex only where it is not
     // above `cap`, the group's own largest area-sample distance: then it cannot change the
     // group's maximum either), else a query of the group alone, hinted by the group's last
-    // answer (samples come in surface order, so that triangle is near) and capped likewise.
+    // answer (samples come in surface order, so that triangle is near) and by `seed`, where
+    // another pose's same query ended, and capped likewise. With the triangle it found (of
+    // the group's surface; `u32::MAX` for none or no query), as the seed of other poses.
     let mut hints: Vec<Option<u32>> = vec![None; groups];
-    let mut within = |g: usize, a: Answer, p: DVec3, cap: Option<f64>| -> f64 {
+    let mut within = |g: usize, a: Answer, p: DVec3, cap: Option<f64>, seed: u32| -> (f64, u32) {
         let in_group =
             a.triangle != u32::MAX && to_layout.group_of[a.triangle as usize] == g as u32;
         if in_group && (a.exact || cap.is_some_and(|c| a.d <= c)) {
-            return a.d;
+            return (a.d, u32::MAX);
         }
         match (&to_parts[g], a.d.is_nan()) {
-            (_, true) => a.d,
-            (None, false) => f64::INFINITY,
+            (_, true) => (a.d, u32::MAX),
+            (None, false) => (f64::INFINITY, u32::MAX),
             (Some(s), false) => {
-                let a = s.answer(p, hints[g], u32::MAX, cap);
+                let a = s.answer(p, hints[g], seed, cap);
                 if a.triangle != u32::MAX {
                     hints[g] = Some(a.triangle);
                 }
-                a.d
+                (a.d, a.triangle)
             }
         }
     };
@@ -276,9 +314,15 @@ fn group_distances(
         .collect();
     // Area samples of the whole surface, each in its triangle's group.
     for i in 0..from.area_count {
-        let g = from_layout.group_of[from.area_triangles[i] as usize] as usize;
+        let t = from.area_triangles[i] as usize;
+        let g = from_layout.group_of[t] as usize;
         if let Some(Some((d, _))) = out.get_mut(g) {
-            d.push(within(g, nearest[i], from.samples[i], None));
+            let seed = within_in.map_or(u32::MAX, |w| w.by_triangle[t]);
+            let (x, found) = within(g, nearest[i], from.samples[i], None, seed);
+            d.push(x);
+            if found != u32::MAX {
+                within_out.by_triangle[t] = found;
+            }
         }
     }
     let mut top_seeds: Vec<Option<Seeds>> = (0..groups).map(|_| None).collect();
@@ -288,7 +332,7 @@ fn group_distances(
             continue;
         };
         // The group's top-up samples, measured against the group alone directly.
-        let seed = seeds.and_then(|s| s.get(g)).and_then(|s| s.as_ref());
+        let seed = top_in.and_then(|s| s.get(g)).and_then(|s| s.as_ref());
         let top = to.area_distances(own, seed);
         d.extend(top.iter().map(|a| a.d));
         top_seeds[g] = Some(Seeds::new(own, &top));
@@ -296,12 +340,15 @@ fn group_distances(
         let cap = d.iter().fold(0.0, |m, &x| nan_max(m, x));
         let cap = cap.is_finite().then_some(cap);
         let (_, vertices) = from_layout.members[g].as_ref().expect("group present");
-        for &v in vertices {
+        for (k, &v) in vertices.iter().enumerate() {
             let i = from.area_count + from_layout.rank[v as usize] as usize;
-            d.push(within(g, nearest[i], from.samples[i], cap));
+            let seed = within_in.map_or(u32::MAX, |w| w.by_vertex[g][k]);
+            let (x, found) = within(g, nearest[i], from.samples[i], cap, seed);
+            d.push(x);
+            within_out.by_vertex[g][k] = found;
         }
     }
-    (out, top_seeds)
+    (out, top_seeds, within_out)
 }
 
 /// How a mesh's triangles and vertex samples fall into groups (fixed for all poses).
@@ -572,6 +619,85 @@ mod tests {
         ) {
             check_against_brute_force(seed, keep, min, pose_seeds);
         }
+    }
+
+    /// A restricted query leaves, as the seed of its sample's triangle for other poses, the
+    /// triangle where it ended: one of the sample's own group nearest to it (by a loop over
+    /// the group's triangles). Without that, the seeds would only prune less, so the figure
+    /// tests above could not tell.
+    #[test]
+    fn restricted_queries_leave_their_nearest_triangles_as_seeds() {
+        let mut model = models::column(0.05, 2);
+        let groups = 3u32;
+        let n = model.mesh.triangles.len();
+        model.mesh.triangle_group = (0..n)
+            .map(|t| ((t as u64).wrapping_mul(7) >> 3) as u32 % groups)
+            .collect();
+        let mut lod = model.mesh.arrays().compact(|t| t % 5 != 0);
+        for (i, p) in lod.positions.iter_mut().enumerate() {
+            *p += DVec3::splat((i % 7) as f64 * 1e-3);
+        }
+        let options = MetricOptions {
+            samples: 600,
+            seed: 7,
+            pose_seeds: true,
+        };
+        let pose = &model.poses.fit[1];
+        let (a_pos, b_pos) = (
+            posed_positions(pose, &model.mesh),
+            posed_positions(pose, &lod),
+        );
+        let (a_layout, b_layout) = (
+            Layout::new(&model.mesh, groups as usize),
+            Layout::new(&lod, groups as usize),
+        );
+        let a_whole = Surface::new(&a_pos, &a_layout.triangles, &options);
+        let b_whole = Surface::new(&b_pos, &b_layout.triangles, &options);
+        let a_parts = a_layout.parts(&a_pos, &a_whole, &options, 300, None);
+        let b_parts = b_layout.parts(&b_pos, &b_whole, &options, 300, None);
+        let ab = b_whole.sample_distances(&a_whole, None);
+        let (_, _, within) = group_distances(
+            (&a_whole, &a_parts, &a_layout),
+            &ab,
+            (&b_layout, &b_parts),
+            None,
+        );
+        // The last area sample of each triangle whose whole answer lay in another group.
+        let mut last = vec![None; a_layout.group_of.len()];
+        for i in 0..a_whole.area_count {
+            let t = a_whole.area_triangles[i] as usize;
+            let g = a_layout.group_of[t];
+            if b_layout.group_of[ab[i].triangle as usize] != g {
+                last[t] = Some(i);
+            }
+        }
+        let mut checked = 0;
+        for (t, i) in last.iter().enumerate() {
+            let Some(i) = *i else {
+                assert_eq!(
+                    within.by_triangle[t],
+                    u32::MAX,
+                    "triangle {t}: no query, no seed"
+                );
+                continue;
+            };
+            let g = a_layout.group_of[t] as usize;
+            let (tris, vertices) = b_layout.members[g].as_ref().expect("group in the LOD");
+            let p = a_whole.samples[i];
+            let distance = |local: &[u32; 3]| {
+                let [x, y, z] = local.map(|v| b_pos[vertices[v as usize] as usize]);
+                super::super::point_triangle_squared(p, x, y, z)
+            };
+            let best = tris.iter().map(distance).fold(f64::INFINITY, f64::min);
+            let seed = within.by_triangle[t];
+            assert!((seed as usize) < tris.len(), "triangle {t}: seed {seed}");
+            assert!(
+                distance(&tris[seed as usize]) <= best * (1.0 + 1e-12),
+                "triangle {t}: the seed is not the nearest of its group"
+            );
+            checked += 1;
+        }
+        assert!(checked > 10, "only {checked} restricted queries");
     }
 
     #[test]
