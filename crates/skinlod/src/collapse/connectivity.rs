@@ -21,6 +21,10 @@ pub(super) struct Connectivity {
     pub(super) wedge_vertex: Vec<u32>,
     /// Live triangles around each vertex.
     pub(super) vertex_tris: Vec<Vec<u32>>,
+    /// The welded vertex of each corner of every live triangle (`wedge_vertex` of its
+    /// `triangles`), kept with them: the topological tests of every collapse read a few
+    /// hundred triangles' vertices, and one load each beats a wedge lookup per corner.
+    pub(super) corners: Vec<[u32; 3]>,
 }
 
 impl Connectivity {
@@ -31,12 +35,7 @@ impl Connectivity {
 
     /// The vertices of triangle `t`.
     pub(super) fn tri_vertices(&self, t: u32) -> [u32; 3] {
-        let w = self.triangles[t as usize];
-        [
-            self.vertex_of(w[0]),
-            self.vertex_of(w[1]),
-            self.vertex_of(w[2]),
-        ]
+        self.corners[t as usize]
     }
 
     /// Live triangles containing both `a` and `b`.

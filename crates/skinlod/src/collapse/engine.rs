@@ -769,6 +769,7 @@ impl Engine {
                         }
                     }
                 }
+                conn.corners[t as usize] = tv.map(|x| if x == a { b } else { x });
                 conn.vertex_tris[bi].push(t);
             }
         }
@@ -857,11 +858,15 @@ fn welded_connectivity(mesh: &SkinnedMesh) -> Connectivity {
             }
         }
     }
+    let corners = (0..mesh.triangle_count())
+        .map(|t| mesh.triangle_vertices(t))
+        .collect();
     Connectivity {
         triangles: mesh.triangles.clone(),
         tri_alive,
         wedge_vertex: mesh.wedge_vertex.clone(),
         vertex_tris,
+        corners,
     }
 }
 
@@ -938,6 +943,56 @@ mod tests {
             (kept_solves as f64) < 0.8 * again_solves as f64,
             "{kept_solves} solves with kept ones, {again_solves} without"
         );
+    }
+
+    /// Every live triangle's corners are the vertices of its wedges after a simplification
+    /// that moved and mapped wedges across seams: the column with the wedges of the triangles
+    /// on one side of it (x > 0) split off as an island of their own, seams priced.
+    #[test]
+    fn triangle_corners_follow_their_wedges() {
+        let model = crate::models::column(0.25, 2);
+        let mut mesh = model.mesh.clone();
+        let mut island: FxHashMap<u32, u32> = FxHashMap::default();
+        let d = mesh.attributes.dim;
+        for t in 0..mesh.triangles.len() {
+            let centre: DVec3 = mesh
+                .triangle_vertices(t)
+                .iter()
+                .map(|&v| mesh.positions[v as usize])
+                .sum();
+            if centre.x <= 0.0 {
+                continue;
+            }
+            for k in 0..3 {
+                let w = mesh.triangles[t][k];
+                let copy = *island.entry(w).or_insert_with(|| {
+                    mesh.wedge_vertex.push(mesh.wedge_vertex[w as usize]);
+                    let row = mesh.attributes.values[w as usize * d..(w as usize + 1) * d].to_vec();
+                    mesh.attributes.values.extend(row);
+                    (mesh.wedge_vertex.len() - 1) as u32
+                });
+                mesh.triangles[t][k] = copy;
+            }
+        }
+        let options = SimplifyOptions {
+            seams: Seams::Price,
+            ..SimplifyOptions::default()
+        };
+        let fit = super::super::fit_poses(&mesh, &model.poses.fit, &options);
+        let mut engine = Engine::new(&mesh, fit, &[0], 1, &options);
+        let seam_vertices = engine
+            .kinds
+            .iter()
+            .filter(|&&k| k == VertexKind::Constrained)
+            .count();
+        assert!(seam_vertices > 50, "{seam_vertices} seam vertices");
+        engine.run(Goal::Total(400), &mut |_| {});
+        assert!(engine.live_triangles() <= 400);
+        let conn = &engine.conn;
+        for t in (0..conn.triangles.len()).filter(|&t| conn.tri_alive[t]) {
+            let from_wedges = conn.triangles[t].map(|w| conn.wedge_vertex[w as usize]);
+            assert_eq!(conn.corners[t], from_wedges, "triangle {t}");
+        }
     }
 
     #[test]
