@@ -28,14 +28,18 @@ pub(super) struct Connectivity {
 }
 
 impl Connectivity {
-    /// The vertex of wedge `w`.
-    pub(super) fn vertex_of(&self, w: u32) -> u32 {
-        self.wedge_vertex[w as usize]
-    }
-
     /// The vertices of triangle `t`.
     pub(super) fn tri_vertices(&self, t: u32) -> [u32; 3] {
         self.corners[t as usize]
+    }
+
+    /// The wedge of live triangle `t` at vertex `v` (its first corner there), if `v` is a
+    /// corner of it.
+    pub(super) fn wedge_at(&self, t: u32, v: u32) -> Option<u32> {
+        let corners = self.tri_vertices(t);
+        (0..3)
+            .find(|&k| corners[k] == v)
+            .map(|k| self.triangles[t as usize][k])
     }
 
     /// Live triangles containing both `a` and `b`.
@@ -68,13 +72,7 @@ impl Connectivity {
         if tris.len() != 2 {
             return tris.len() == 1;
         }
-        let wedge = |t: u32, x: u32| {
-            let w = self.triangles[t as usize];
-            (0..3)
-                .map(|k| w[k])
-                .find(|&wk| self.vertex_of(wk) == x)
-                .expect("vertex in triangle")
-        };
+        let wedge = |t: u32, x: u32| self.wedge_at(t, x).expect("vertex in triangle");
         wedge(tris[0], a) != wedge(tris[1], a) || wedge(tris[0], b) != wedge(tris[1], b)
     }
 
@@ -101,9 +99,8 @@ impl Connectivity {
         }
         let mut map = WedgeMap::new();
         for &t in shared {
-            let w = self.triangles[t as usize];
-            let wa = w.iter().copied().find(|&x| self.vertex_of(x) == a)?;
-            let wb = w.iter().copied().find(|&x| self.vertex_of(x) == b)?;
+            let wa = self.wedge_at(t, a)?;
+            let wb = self.wedge_at(t, b)?;
             match map.iter().find(|m| m.0 == wa) {
                 Some(m) if m.1 != wb => return None,
                 Some(_) => {}
@@ -112,8 +109,7 @@ impl Connectivity {
         }
         let mut moved: SmallVec<[u32; 4]> = SmallVec::new();
         for &t in &self.vertex_tris[a as usize] {
-            let w = self.triangles[t as usize];
-            let wa = w.iter().copied().find(|&x| self.vertex_of(x) == a)?;
+            let wa = self.wedge_at(t, a)?;
             if !map.iter().any(|m| m.0 == wa) && !moved.contains(&wa) {
                 moved.push(wa);
             }

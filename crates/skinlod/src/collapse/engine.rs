@@ -374,8 +374,7 @@ impl Engine {
                 if shared.contains(&t) {
                     continue;
                 }
-                let w = self.conn.triangles[t as usize];
-                let Some(&wv) = w.iter().find(|&&x| self.conn.vertex_of(x) == v) else {
+                let Some(wv) = self.conn.wedge_at(t, v) else {
                     continue;
                 };
                 if !slides(wv) {

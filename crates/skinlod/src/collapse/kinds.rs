@@ -206,9 +206,9 @@ fn free_kind(conn: &Connectivity, v: u32) -> VertexKind {
 fn on_seam(conn: &Connectivity, v: u32) -> bool {
     let mut first_wedge = None;
     for &t in &conn.vertex_tris[v as usize] {
-        let w = conn.triangles[t as usize];
+        let (w, corners) = (conn.triangles[t as usize], conn.tri_vertices(t));
         for k in 0..3 {
-            if conn.vertex_of(w[k]) == v {
+            if corners[k] == v {
                 match first_wedge {
                     None => first_wedge = Some(w[k]),
                     Some(f) if f != w[k] => return true,
