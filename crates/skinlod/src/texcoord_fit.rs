@@ -30,6 +30,7 @@
 use crate::mesh::SkinnedMesh;
 use crate::metric::texcoord::{barycentric_of, MaterialTree, MOVED_THRESHOLD};
 use crate::metric::{area_samples, MetricOptions};
+use glam::DVec3;
 use rayon::prelude::*;
 
 /// How [`fit_texcoords`] samples and weighs.
@@ -71,6 +72,9 @@ pub struct TexcoordFit {
     /// Of those, the fits kept (the others failed the check on independent samples).
     pub kept: usize,
 }
+
+/// Samples per chunk of the correspondence queries (see [`Setup::correspond`]).
+const CHUNK: usize = 1024;
 
 /// Seed of the samples the coordinates are fitted to.
 const FIT_SEED: u64 = 0x7E_C00D;
@@ -248,52 +252,25 @@ impl Setup<'_> {
     /// The original's area samples of `seed` and their corresponding points on the LOD, in
     /// sample order (samples on groups the LOD lost, or with non-finite values, left out).
     fn correspond(&self, seed: u64) -> Correspondences {
-        let (o, lod) = (self.original, self.lod);
+        let o = self.original;
         let metric = MetricOptions {
             samples: self.count,
             seed,
             pose_seeds: false,
         };
         let (points, on) = area_samples(&o.positions, self.original_tris, &metric);
+        // In fixed chunks, each query hinted by the last answer of the same tree in its
+        // chunk (samples follow the triangle order, so that triangle is near): the hint only
+        // prunes, and the chunks do not depend on the thread count.
         let found: Vec<Option<(Sample, Vec<[f64; 2]>)>> = points
-            .par_iter()
-            .zip(&on)
-            .map(|(&p, &t)| {
-                let t = t as usize;
-                let group = o.triangle_group[t];
-                let i = self.trees.binary_search_by_key(&group, |(g, _)| *g).ok()?;
-                let (u, w) = self.trees[i].1.nearest(p)?;
-                let [a, b, c] = self.original_tris[t].map(|v| o.positions[v as usize]);
-                let bary = barycentric_of(p, a, b, c);
-                let corners = o.triangles[t];
-                let targets: Vec<[f64; 2]> = self
-                    .pairs
+            .par_chunks(CHUNK)
+            .zip(on.par_chunks(CHUNK))
+            .flat_map_iter(|(points, on)| {
+                let mut hint: Option<(usize, u32)> = None;
+                points
                     .iter()
-                    .map(|&col| {
-                        let mut x = [0.0; 2];
-                        for (k, &wc) in corners.iter().enumerate() {
-                            let row = o.attributes.row(wc as usize);
-                            x[0] += bary[k] * row[col] as f64;
-                            x[1] += bary[k] * row[col + 1] as f64;
-                        }
-                        x
-                    })
-                    .collect();
-                let wedges = lod.triangles[u];
-                let finite = targets.iter().flatten().all(|v| v.is_finite())
-                    && wedges.iter().all(|&wc| {
-                        let row = lod.attributes.row(wc as usize);
-                        self.pairs
-                            .iter()
-                            .all(|&col| row[col].is_finite() && row[col + 1].is_finite())
-                    });
-                finite.then_some((
-                    Sample {
-                        triangle: u as u32,
-                        w,
-                    },
-                    targets,
-                ))
+                    .zip(on)
+                    .map(move |(&p, &t)| self.correspond_one(p, t as usize, &mut hint))
             })
             .collect();
         let mut out = Correspondences {
@@ -305,6 +282,55 @@ impl Setup<'_> {
             out.targets.extend(t);
         }
         out
+    }
+
+    /// The correspondence of the original's area sample `p` on its triangle `t` (see
+    /// [`Setup::correspond`]), `None` when the LOD lost the group or a value is not finite;
+    /// the search hinted by `hint` (a tree and a triangle in the tree's own numbering) and
+    /// `hint` updated to the answer.
+    fn correspond_one(
+        &self,
+        p: DVec3,
+        t: usize,
+        hint: &mut Option<(usize, u32)>,
+    ) -> Option<(Sample, Vec<[f64; 2]>)> {
+        let (o, lod) = (self.original, self.lod);
+        let group = o.triangle_group[t];
+        let i = self.trees.binary_search_by_key(&group, |(g, _)| *g).ok()?;
+        let from = hint.filter(|h| h.0 == i).map(|h| h.1);
+        let (u, w, local) = self.trees[i].1.nearest_from(p, from)?;
+        *hint = Some((i, local));
+        let [a, b, c] = self.original_tris[t].map(|v| o.positions[v as usize]);
+        let bary = barycentric_of(p, a, b, c);
+        let corners = o.triangles[t];
+        let targets: Vec<[f64; 2]> = self
+            .pairs
+            .iter()
+            .map(|&col| {
+                let mut x = [0.0; 2];
+                for (k, &wc) in corners.iter().enumerate() {
+                    let row = o.attributes.row(wc as usize);
+                    x[0] += bary[k] * row[col] as f64;
+                    x[1] += bary[k] * row[col + 1] as f64;
+                }
+                x
+            })
+            .collect();
+        let wedges = lod.triangles[u];
+        let finite = targets.iter().flatten().all(|v| v.is_finite())
+            && wedges.iter().all(|&wc| {
+                let row = lod.attributes.row(wc as usize);
+                self.pairs
+                    .iter()
+                    .all(|&col| row[col].is_finite() && row[col + 1].is_finite())
+            });
+        finite.then_some((
+            Sample {
+                triangle: u as u32,
+                w,
+            },
+            targets,
+        ))
     }
 }
 

@@ -22,7 +22,7 @@
 //! moved (the texture is gone there) and are counted apart too.
 
 use super::tree::TriangleTree;
-use super::{area_samples, closest_point, nearest_squared, MetricOptions};
+use super::{area_samples, closest_point, nearest_squared, point_triangle_squared, MetricOptions};
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
@@ -167,9 +167,31 @@ impl MaterialTree {
     /// The member triangle nearest to `p` and the barycentric coordinates of its point
     /// nearest to `p`.
     pub(crate) fn nearest(&self, p: DVec3) -> Option<(usize, [f64; 3])> {
-        let (t, _) = nearest_squared(&self.tree, p, f64::MAX, None)?;
+        self.nearest_from(p, None).map(|(t, w, _)| (t, w))
+    }
+
+    /// [`MaterialTree::nearest`], the search bounded by the distance to `hint` (a member,
+    /// as the third value of an earlier answer: the tree's own numbering), which only
+    /// prunes; with that number of the answer, the next query's hint.
+    pub(crate) fn nearest_from(
+        &self,
+        p: DVec3,
+        hint: Option<u32>,
+    ) -> Option<(usize, [f64; 3], u32)> {
+        let bounded = hint
+            .filter(|&h| (h as usize) < self.tree.len())
+            .and_then(|h| {
+                let [a, b, c] = self.tree.corners(h);
+                let d2 = point_triangle_squared(p, a, b, c);
+                // Slack so that rounding never excludes the hint itself.
+                let slack = d2 * (1.0 + 1e-9) + f64::MIN_POSITIVE;
+                d2.is_finite()
+                    .then(|| nearest_squared(&self.tree, p, slack, Some((h, d2))))
+                    .flatten()
+            });
+        let (t, _) = bounded.or_else(|| nearest_squared(&self.tree, p, f64::MAX, None))?;
         let [a, b, c] = self.tree.corners(t);
-        Some((self.triangles[t as usize], closest_point(p, a, b, c).1))
+        Some((self.triangles[t as usize], closest_point(p, a, b, c).1, t))
     }
 
     /// The LOD's texture coordinate at the point of this material nearest to `p`.
@@ -316,6 +338,37 @@ mod tests {
     }
 
     proptest! {
+        /// A hinted search finds a member at the distance of the unhinted one (a loop over
+        /// the members), whatever the hint, one past the members included.
+        #[test]
+        fn a_hint_changes_no_nearest_distance(
+            lift in proptest::collection::vec(-0.3f64..0.3, 81),
+            p in proptest::array::uniform3(-0.5f64..1.5),
+            hint in 0u32..140,
+            every in 1usize..4,
+        ) {
+            let (positions, triangles) =
+                crate::test_support::square_grid(8, |x, y| lift[((x * 8.0) as usize * 9 + (y * 8.0) as usize) % 81]);
+            let members: Vec<usize> = (0..triangles.len()).step_by(every).collect();
+            let tree = MaterialTree::new(&positions, &triangles, members.clone()).unwrap();
+            let p = DVec3::from(p);
+            let at = |t: usize, w: [f64; 3]| {
+                let [a, b, c] = triangles[t].map(|v| positions[v as usize]);
+                a * w[0] + b * w[1] + c * w[2]
+            };
+            let brute = members
+                .iter()
+                .map(|&t| {
+                    let [a, b, c] = triangles[t].map(|v| positions[v as usize]);
+                    super::super::point_triangle_squared(p, a, b, c)
+                })
+                .fold(f64::INFINITY, f64::min);
+            let (t, w, local) = tree.nearest_from(p, Some(hint)).unwrap();
+            prop_assert_eq!(members[local as usize], t);
+            let d2 = (at(t, w) - p).length_squared();
+            prop_assert!((d2 - brute).abs() <= 1e-12 * brute.max(1e-12), "{} vs {}", d2, brute);
+        }
+
         /// The closest point's barycentrics lie in the triangle and give the closest point
         /// itself, which is no farther than any other point of the triangle tried.
         #[test]
