@@ -29,7 +29,7 @@
 
 use crate::mesh::SkinnedMesh;
 use crate::metric::texcoord::{barycentric_of, MaterialTree, MOVED_THRESHOLD};
-use crate::metric::{area_samples, MetricOptions};
+use crate::metric::{area_samples, MetricOptions, QUERY_CHUNK};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -72,9 +72,6 @@ pub struct TexcoordFit {
     /// Of those, the fits kept (the others failed the check on independent samples).
     pub kept: usize,
 }
-
-/// Samples per chunk of the correspondence queries (see [`Setup::correspond`]).
-const CHUNK: usize = 1024;
 
 /// Seed of the samples the coordinates are fitted to.
 const FIT_SEED: u64 = 0x7E_C00D;
@@ -263,8 +260,8 @@ impl Setup<'_> {
         // chunk (samples follow the triangle order, so that triangle is near): the hint only
         // prunes, and the chunks do not depend on the thread count.
         let found: Vec<Option<(Sample, Vec<[f64; 2]>)>> = points
-            .par_chunks(CHUNK)
-            .zip(on.par_chunks(CHUNK))
+            .par_chunks(QUERY_CHUNK)
+            .zip(on.par_chunks(QUERY_CHUNK))
             .flat_map_iter(|(points, on)| {
                 let mut hint: Option<(usize, u32)> = None;
                 points

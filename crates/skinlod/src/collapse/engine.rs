@@ -892,12 +892,6 @@ mod tests {
         }
     }
 
-    /// The lazy queue (bounds, solved when they come to the front) makes the collapses of
-    /// the eager one (every entry solved when pushed) in the same order wherever no cost
-    /// changes while its endpoints stay (no seams here): on the column, the same mesh bit
-    /// for bit. Applying bounds unsolved, or solved without comparing with the next key,
-    /// takes collapses out of cost order; a bound above its cost by rounding reorders
-    /// near-equal ones (both seen to fail this).
     /// The column (0.25, 2 poses) run to 400 triangles by a lazy engine that `set_up` may
     /// change first.
     fn column_to_400(set_up: impl Fn(&mut Engine)) -> Engine {
@@ -911,6 +905,12 @@ mod tests {
         engine
     }
 
+    /// The lazy queue (bounds, solved when they come to the front) makes the collapses of
+    /// the eager one (every entry solved when pushed) in the same order wherever no cost
+    /// changes while its endpoints stay (no seams here): on the column, the same mesh bit
+    /// for bit. Applying bounds unsolved, or solved without comparing with the next key,
+    /// takes collapses out of cost order; a bound above its cost by rounding reorders
+    /// near-equal ones (both seen to fail this).
     #[test]
     fn lazy_queue_matches_eager_solving() {
         let run = |lazy: bool| {

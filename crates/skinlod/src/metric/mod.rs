@@ -80,9 +80,10 @@ pub use regions::{edge_strain, two_sided_by_region, RegionStats};
 const SNAP_RELATIVE: f64 = 1e-12;
 
 /// Number of consecutive samples one rayon task queries, each bounded by its predecessor's
-/// distance (see `Surface::query`). Large enough to amortise the task and to let the bound
-/// work, small enough to balance two or more threads. It does not affect results.
-const QUERY_CHUNK: usize = 1024;
+/// distance (see `Surface::query`; the texture fit's correspondences are chunked alike).
+/// Large enough to amortise the task and to let the bound work, small enough to balance two
+/// or more threads. It does not affect results.
+pub(crate) const QUERY_CHUNK: usize = 1024;
 
 /// A sample's distance to a surface and the triangle it was measured to (`u32::MAX` for
 /// none: an empty or invalid surface, a non-finite point).
@@ -352,14 +353,7 @@ impl Surface {
         q: DVec3,
         hint: Option<(u32, f64)>,
     ) -> (f64, Option<u32>) {
-        let bounded = hint.and_then(|(t, d2)| {
-            // Slack so that rounding never excludes the hint itself.
-            let slack = d2 * (1.0 + 1e-9) + f64::MIN_POSITIVE;
-            d2.is_finite()
-                .then(|| nearest_squared(mesh, q, slack, Some((t, d2))))
-                .flatten()
-        });
-        match bounded.or_else(|| nearest_squared(mesh, q, f64::MAX, None)) {
+        match nearest_hinted(mesh, q, hint) {
             Some((leaf, d2)) => (self.snap_distance(d2.sqrt()), Some(leaf)),
             None => (f64::INFINITY, None),
         }
@@ -595,6 +589,21 @@ fn nearer_hint(mesh: &TriangleTree, p: DVec3, hint: Option<u32>, seed: u32) -> O
     } else {
         Some(h)
     }
+}
+
+/// The nearest triangle of `mesh` to `p` and its squared distance, the search bounded by
+/// `hint`, a triangle and its squared distance (which only prunes: the same minimum without
+/// it), falling back to an unbounded search.
+#[inline]
+fn nearest_hinted(mesh: &TriangleTree, p: DVec3, hint: Option<(u32, f64)>) -> Option<(u32, f64)> {
+    let bounded = hint.and_then(|(t, d2)| {
+        // Slack so that rounding never excludes the hint itself.
+        let slack = d2 * (1.0 + 1e-9) + f64::MIN_POSITIVE;
+        d2.is_finite()
+            .then(|| nearest_squared(mesh, p, slack, Some((t, d2))))
+            .flatten()
+    });
+    bounded.or_else(|| nearest_squared(mesh, p, f64::MAX, None))
 }
 
 /// Squared distance from `p` to triangle `t` of `mesh`.

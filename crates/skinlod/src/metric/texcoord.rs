@@ -22,7 +22,7 @@
 //! moved (the texture is gone there) and are counted apart too.
 
 use super::tree::TriangleTree;
-use super::{area_samples, closest_point, nearest_squared, point_triangle_squared, MetricOptions};
+use super::{area_samples, closest_point, nearest_hinted, triangle_squared, MetricOptions};
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
@@ -178,18 +178,10 @@ impl MaterialTree {
         p: DVec3,
         hint: Option<u32>,
     ) -> Option<(usize, [f64; 3], u32)> {
-        let bounded = hint
+        let hint = hint
             .filter(|&h| (h as usize) < self.tree.len())
-            .and_then(|h| {
-                let [a, b, c] = self.tree.corners(h);
-                let d2 = point_triangle_squared(p, a, b, c);
-                // Slack so that rounding never excludes the hint itself.
-                let slack = d2 * (1.0 + 1e-9) + f64::MIN_POSITIVE;
-                d2.is_finite()
-                    .then(|| nearest_squared(&self.tree, p, slack, Some((h, d2))))
-                    .flatten()
-            });
-        let (t, _) = bounded.or_else(|| nearest_squared(&self.tree, p, f64::MAX, None))?;
+            .map(|h| (h, triangle_squared(&self.tree, p, h)));
+        let (t, _) = nearest_hinted(&self.tree, p, hint)?;
         let [a, b, c] = self.tree.corners(t);
         Some((self.triangles[t as usize], closest_point(p, a, b, c).1, t))
     }
