@@ -127,14 +127,27 @@ impl Quadric {
     /// minimiser to be meaningful (flat or linear neighbourhoods), in which case callers fall
     /// back to a constrained placement.
     pub fn minimizer(&self) -> Option<DVec3> {
-        let a = self.a_matrix();
-        let det = a.determinant();
-        let scale = (self.a[0] + self.a[3] + self.a[5]) / 3.0;
+        // `-A^-1 b` by the adjugate, as `DMat3::inverse` computes it, with each product
+        // rounded as there (so the same bits), from the six distinct cofactors of the
+        // symmetric `A` instead of nine and without building the matrix: this runs for
+        // every edge the queue orders, several poses each.
+        let [a0, a1, a2, a3, a4, a5] = self.a;
+        let c00 = a3 * a5 - a4 * a4;
+        let c01 = a4 * a2 - a5 * a1;
+        let c02 = a1 * a4 - a2 * a3;
+        let c11 = a5 * a0 - a2 * a2;
+        let c12 = a2 * a1 - a0 * a4;
+        let c22 = a0 * a3 - a1 * a1;
+        let det = (a2 * c02 + a4 * c12) + a5 * c22;
+        let scale = (a0 + a3 + a5) / 3.0;
         // A relative determinant test: det(A) compared with the cube of its mean eigenvalue.
         if !(scale > 0.0) || det.abs() <= 1e-9 * scale * scale * scale {
             return None;
         }
-        let p = -(a.inverse() * self.b);
+        let inv = 1.0 / det;
+        let b = self.b;
+        let row = |x: f64, y: f64, z: f64| (x * inv) * b.x + (y * inv) * b.y + (z * inv) * b.z;
+        let p = -DVec3::new(row(c00, c01, c02), row(c01, c11, c12), row(c02, c12, c22));
         p.is_finite().then_some(p)
     }
 
@@ -225,6 +238,33 @@ mod tests {
             }
             if let Some(p) = q.minimizer() {
                 prop_assert!(bound <= q.error(p).max(0.0) + 1e-12);
+            }
+        }
+    }
+
+    proptest! {
+        /// The minimiser from the six cofactors is, bit for bit, `-(A^-1 b)` through glam's
+        /// general inverse (the reference it replaced), wherever the determinant test passes,
+        /// and there the error's gradient `2 (A p + b)` vanishes (up to rounding).
+        #[test]
+        fn minimizer_is_glams_inverse_bit_for_bit(
+            planes in proptest::collection::vec((-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0, -2.0f64..2.0, 0.01f64..3.0), 1..8),
+        ) {
+            let mut q = Quadric::default();
+            for &(x, y, z, d, w) in &planes {
+                let n = DVec3::new(x, y, z).normalize_or(DVec3::Z);
+                q += Quadric::from_plane(n, d, w);
+            }
+            let a = q.a_matrix();
+            let scale = (q.a[0] + q.a[3] + q.a[5]) / 3.0;
+            let conditioned = scale > 0.0 && a.determinant().abs() > 1e-9 * scale * scale * scale;
+            let reference = conditioned.then(|| -(a.inverse() * q.b)).filter(|p| p.is_finite());
+            let p = q.minimizer();
+            prop_assert_eq!(p.map(|p| p.to_array().map(f64::to_bits)), reference.map(|p| p.to_array().map(f64::to_bits)));
+            if let Some(p) = p {
+                let gradient = q.a_mul(p) + q.b;
+                let size = q.a.iter().map(|x| x.abs()).sum::<f64>() * (1.0 + p.length()) + q.b.length();
+                prop_assert!(gradient.length() <= 1e-6 * size, "gradient {gradient} at {p}");
             }
         }
     }
