@@ -3,7 +3,7 @@
 //! until the [`Budget`] says the level is done.
 
 use super::budget::{Budget, Goal};
-use super::connectivity::{Connectivity, WedgeMap};
+use super::connectivity::{Connectivity, Small, WedgeMap};
 use super::kinds::{self, VertexKind};
 use super::quadrics::{vertex_quadrics, QuadricWeights};
 use super::queue::Queue;
@@ -40,6 +40,10 @@ struct Entry {
     edge: u64,
     versions: u64,
 }
+
+/// The queue length [`Engine::drop_stale_entries`] counts with when the queue is shorter:
+/// a small queue is filtered every 2,048 pops, not every few.
+const MIN_PURGE: usize = 4096;
 
 /// The exact flag's bit in [`Entry::edge`].
 const EXACT: u64 = 1 << 63;
@@ -211,6 +215,11 @@ pub(super) struct Engine {
     memos: FxHashMap<u64, Memo>,
     /// Whether `memos` is kept (always, but for the test that compares with solving again).
     memoize: bool,
+    /// Whether stale entries are dropped in bulk ([`Engine::drop_stale_entries`]; always,
+    /// but for the test that compares with popping them one by one).
+    drop_stale: bool,
+    /// Stale entries popped so far (each a sift down the queue for nothing).
+    stale_pops: usize,
     scratch: EvalScratch,
     /// Squared error bound in the units of `cost / weight`, if any.
     max_error2: Option<f64>,
@@ -293,6 +302,8 @@ impl Engine {
             heap: Queue::default(),
             memos: FxHashMap::default(),
             memoize: true,
+            drop_stale: true,
+            stale_pops: 0,
             scratch: EvalScratch::default(),
             max_error2: options.max_error.map(|e| (e * diag) * (e * diag)),
             exhausted: false,
@@ -539,7 +550,13 @@ impl Engine {
         }
         let mut since_report = 0usize;
         let mut rebuilt_without_progress = false;
+        let mut pops_since_purge = 0usize;
         while self.budget.above_goal() && !self.exhausted {
+            pops_since_purge += 1;
+            if self.drop_stale && 2 * pops_since_purge >= self.heap.len().max(MIN_PURGE) {
+                self.drop_stale_entries();
+                pops_since_purge = 0;
+            }
             let Some(e) = self.heap.pop() else {
                 // Edges refused earlier may have become valid as their neighbourhood changed:
                 // one fresh pass over all edges before giving up.
@@ -571,21 +588,47 @@ impl Engine {
         progress(self.live_triangles());
     }
 
+    /// Whether an entry of edge `(a, b)` made at vertex versions `(va, vb)` is current: both
+    /// endpoints alive and at those versions. Versions only grow and dead vertices stay dead,
+    /// so an entry that is not current never is again.
+    fn is_current(&self, a: u32, b: u32, va: u32, vb: u32) -> bool {
+        let (a, b) = (a as usize, b as usize);
+        self.alive[a] && self.alive[b] && self.version[a] == va && self.version[b] == vb
+    }
+
+    /// Drops the stale entries from the queue, and the memos of solves made at versions that
+    /// are gone.
+    ///
+    /// A collapse requeues the edges around the merged vertex, and the next collapses nearby
+    /// make most of those entries stale before they come to the front: on the column to
+    /// 2,000 triangles 79% of the pops were stale (504,000 of 640,000), each a sift down a
+    /// full-size heap. Dropped in one pass every time the pops since the last pass reach half
+    /// the queue's length, they cost a linear filter and heapify, amortised over those pops.
+    /// The current entries pop in the same order as before (it is a total order), so the
+    /// simplification is the same.
+    fn drop_stale_entries(&mut self) {
+        let mut heap = std::mem::take(&mut self.heap);
+        heap.retain(|e| self.is_current(e.a(), e.b(), e.va(), e.vb()));
+        self.heap = heap;
+        let mut memos = std::mem::take(&mut self.memos);
+        memos.retain(|&key, m| {
+            let (va, vb) = ((m.versions >> 32) as u32, m.versions as u32);
+            self.is_current((key >> 32) as u32, key as u32, va, vb)
+        });
+        self.memos = memos;
+    }
+
     /// Handles one popped entry: drops it when stale, requeues it when its cost or direction
     /// changed, and otherwise checks the bound, the budget and safety before collapsing.
     fn step(&mut self, e: Entry) -> Step {
         let (ea, eb) = (e.a(), e.b());
-        let (ai, bi) = (ea as usize, eb as usize);
         let key = e.edge_key();
         let memo_matches = self
             .memos
             .get(&key)
             .is_some_and(|m| m.versions == e.versions);
-        if !self.alive[ai]
-            || !self.alive[bi]
-            || self.version[ai] != e.va()
-            || self.version[bi] != e.vb()
-        {
+        if !self.is_current(ea, eb, e.va(), e.vb()) {
+            self.stale_pops += 1;
             if memo_matches {
                 // Versions only grow: solves at these versions are of no further use.
                 self.memos.remove(&key);
@@ -656,7 +699,7 @@ impl Engine {
             return Step::Skipped;
         }
         self.costliest_applied = self.costliest_applied.max(c.candidate.cost);
-        self.apply(&c, &map, &moved);
+        self.apply(&c, &map, &moved, &shared);
         Step::Collapsed
     }
 
@@ -676,11 +719,15 @@ impl Engine {
     /// Applies collapse `c`, whose wedges map as `map` ([`Connectivity::wedge_map`]) or move
     /// to the kept vertex whole (`moved`, priced seams only), and requeues the edges around
     /// the merged vertex.
-    fn apply(&mut self, c: &Collapse, map: &[(u32, u32)], moved: &[u32]) {
+    fn apply(&mut self, c: &Collapse, map: &[(u32, u32)], moved: &[u32], shared: &[u32]) {
         let projected = self.attributes_at(c, map);
-        // The vertices whose fans the collapse changes, besides the kept one: the removed
-        // vertex's neighbours (their triangles lose it, or gain the kept vertex instead).
-        let touched = self.conn.neighbours(c.remove);
+        // The vertices that lose triangles, besides the kept one: the corners opposite the
+        // edge in the triangles it removes.
+        let opposite: Small<u32> = shared
+            .iter()
+            .flat_map(|&t| self.conn.tri_vertices(t))
+            .filter(|&o| o != c.remove && o != c.keep)
+            .collect();
         self.rewire(c.remove, c.keep, map, moved);
         let d = self.attr_dim;
         if let Some((wb, values)) = projected {
@@ -698,7 +745,7 @@ impl Engine {
             }
         }
         self.merge_vertex(c);
-        self.requeue_around(c.keep, &touched);
+        self.requeue_around(c.keep, &opposite);
     }
 
     /// The attributes of a freely placed merged vertex: those of the surface where it lands,
@@ -797,20 +844,22 @@ impl Engine {
         self.version[bi] += 1;
     }
 
-    /// Reclassifies `b` and the `touched` vertices around it and queues the collapses of
-    /// `b`'s edges.
+    /// Reclassifies `b` and the corners `opposite` the collapsed edge, and queues the
+    /// collapses of `b`'s edges.
     ///
-    /// Kinds change only where triangles changed: at `b`, and at the removed vertex's
-    /// neighbours (`touched`). A neighbour of `b` alone keeps its triangles, their corners
-    /// and its wedges, hence its kind (reclassifying all of `b`'s neighbours was a fifth of
-    /// a simplification on a many-material file).
-    fn requeue_around(&mut self, b: u32, touched: &[u32]) {
+    /// Kinds change only where a vertex's triangles changed other than by a new name for a
+    /// corner: at `b`, and at the corners `opposite` the collapsed edge, which lost the
+    /// triangles it removed. Any other neighbour of the removed vertex keeps its triangles
+    /// (the removed vertex renamed `b` in them) and its wedges, and its neighbours keep
+    /// their counts, since the link condition every collapse passed leaves it no edge to
+    /// `b` before: it keeps its kind. (Reclassifying all of `b`'s neighbours was a fifth of a
+    /// simplification on a many-material file; the removed vertex's neighbours, 7% on the
+    /// column.)
+    fn requeue_around(&mut self, b: u32, opposite: &[u32]) {
         let nbrs = self.conn.neighbours(b);
         kinds::reclassify(&mut self.kinds, &self.conn, b);
-        for &o in touched {
-            if o != b && self.alive[o as usize] {
-                kinds::reclassify(&mut self.kinds, &self.conn, o);
-            }
+        for &o in opposite {
+            kinds::reclassify(&mut self.kinds, &self.conn, o);
         }
         // Solved one by one, in neighbour order: the costly solves are deferred (see
         // [`Engine::lazy`]), and the others cost less than waking a thread (measured: the
@@ -944,27 +993,50 @@ mod tests {
         );
     }
 
-    /// Every live triangle's corners are the vertices of its wedges after a simplification
-    /// that moved and mapped wedges across seams: the column with the wedges of the triangles
-    /// on one side of it (x > 0) split off as an island of their own, seams priced.
+    /// Dropping the stale entries in bulk gives the same mesh as popping them one by one,
+    /// with at most half as many stale pops on this model.
     #[test]
-    fn triangle_corners_follow_their_wedges() {
+    fn dropping_stale_entries_gives_the_same_mesh() {
+        let run = |drop: bool| {
+            let engine = column_to_400(|engine| engine.drop_stale = drop);
+            (engine.extract(), engine.stale_pops)
+        };
+        let ((dropped, dropped_pops), (popped, popped_pops)) = (run(true), run(false));
+        assert!(dropped == popped, "dropping stale entries changed the mesh");
+        assert!(
+            2 * dropped_pops <= popped_pops,
+            "{dropped_pops} stale pops with drops, {popped_pops} without"
+        );
+    }
+
+    /// Every vertex's kind is the one a fresh classification gives after every collapse,
+    /// and every live triangle's corners are the vertices of its wedges at the end, along a
+    /// simplification to 400 triangles that moved and mapped wedges across seams: the
+    /// column with one side of it (x > 0) an island and every seventh triangle of the other
+    /// side an island of its own, seams priced.
+    #[test]
+    fn triangle_corners_and_kinds_follow_the_collapses() {
         let model = crate::models::column(0.25, 2);
         let mut mesh = model.mesh.clone();
-        let mut island: FxHashMap<u32, u32> = FxHashMap::default();
+        let mut island: FxHashMap<(u32, i64), u32> = FxHashMap::default();
         let d = mesh.attributes.dim;
         for t in 0..mesh.triangles.len() {
             let centre: DVec3 = mesh
                 .triangle_vertices(t)
                 .iter()
                 .map(|&v| mesh.positions[v as usize])
-                .sum();
-            if centre.x <= 0.0 {
-                continue;
-            }
+                .sum::<DVec3>()
+                / 3.0;
+            // One side of the column (x > 0) an island, and every seventh triangle of the
+            // other side an island of its own: its corners lose their seam when it goes.
+            let band = match (centre.x > 0.0, t % 7 == 0) {
+                (true, _) => -1,
+                (false, true) => t as i64,
+                (false, false) => continue,
+            };
             for k in 0..3 {
                 let w = mesh.triangles[t][k];
-                let copy = *island.entry(w).or_insert_with(|| {
+                let copy = *island.entry((w, band)).or_insert_with(|| {
                     mesh.wedge_vertex.push(mesh.wedge_vertex[w as usize]);
                     let row = mesh.attributes.values[w as usize * d..(w as usize + 1) * d].to_vec();
                     mesh.attributes.values.extend(row);
@@ -985,13 +1057,31 @@ mod tests {
             .filter(|&&k| k == VertexKind::Constrained)
             .count();
         assert!(seam_vertices > 50, "{seam_vertices} seam vertices");
-        engine.run(Goal::Total(400), &mut |_| {});
-        assert!(engine.live_triangles() <= 400);
+        // One collapse at a time: the kinds after each against a fresh classification.
+        let mut changed_kinds = 0;
+        while engine.live_triangles() > 400 && !engine.exhausted {
+            let before = engine.kinds.clone();
+            engine.run(Goal::Total(engine.live_triangles() - 1), &mut |_| {});
+            let conn = &engine.conn;
+            let mut fresh = engine.kinds.clone();
+            for v in (0..fresh.len() as u32).filter(|&v| engine.alive[v as usize]) {
+                kinds::reclassify(&mut fresh, conn, v);
+                assert_eq!(
+                    fresh[v as usize], engine.kinds[v as usize],
+                    "vertex {v}'s kind"
+                );
+            }
+            changed_kinds += (0..fresh.len())
+                .filter(|&v| engine.alive[v] && fresh[v] != before[v])
+                .count();
+        }
         let conn = &engine.conn;
         for t in (0..conn.triangles.len()).filter(|&t| conn.tri_alive[t]) {
             let from_wedges = conn.triangles[t].map(|w| conn.wedge_vertex[w as usize]);
             assert_eq!(conn.corners[t], from_wedges, "triangle {t}");
         }
+        assert!(engine.live_triangles() <= 400);
+        assert!(changed_kinds > 10, "{changed_kinds} vertices changed kind");
     }
 
     #[test]

@@ -1,12 +1,13 @@
 //! The queue of candidate collapses: a 4-ary min-heap.
 //!
 //! Every collapse pushes the edges around the merged vertex again and leaves their old
-//! entries in place (they are dropped when popped, by their versions), so the queue holds
-//! several entries per live edge and grows to megabytes: popping from it was a fifth of the
-//! whole simplification with a binary heap, most of it cache misses on the way down. With
-//! four children a level the tree is half as deep and the children of a node share a cache
-//! line or two. The order is a total order on the entries, so the sequence of pops, hence
-//! the output, is the same as with any other correct priority queue.
+//! entries in place (they are dropped when popped, by their versions, or in bulk by
+//! [`Queue::retain`] now and then), so the queue holds several entries per live edge and
+//! grows to megabytes: popping from it was a fifth of the whole simplification with a binary
+//! heap, most of it cache misses on the way down. With four children a level the tree is
+//! half as deep and the children of a node share a cache line or two. The order is a total
+//! order on the entries, so the sequence of pops, hence the output, is the same as with any
+//! other correct priority queue.
 
 /// A min-heap with four children per node.
 #[derive(Debug)]
@@ -33,6 +34,19 @@ impl<T: Ord> Queue<T> {
             }
         }
         q
+    }
+
+    /// Number of items, stale ones included.
+    pub(super) fn len(&self) -> usize {
+        self.items.len()
+    }
+
+    /// Drops the items for which `keep` is false and heapifies the rest in linear time. The
+    /// order of the pops that follow is that of the items kept: the order is total.
+    pub(super) fn retain(&mut self, keep: impl FnMut(&T) -> bool) {
+        let mut items = std::mem::take(&mut self.items);
+        items.retain(keep);
+        *self = Queue::from_vec(items);
     }
 
     /// Adds `item`.
@@ -94,24 +108,31 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
-        /// Pops come out sorted, whatever the mix of bulk building, pushes and pops: the same
-        /// sequence a sort (or any correct priority queue) gives.
+        /// Pops come out sorted, whatever the mix of bulk building, pushes, pops and
+        /// retains: the same sequence a sort (or any correct priority queue) gives.
         #[test]
         fn pops_in_order(
             initial in proptest::collection::vec(0u32..50, 0..200),
-            ops in proptest::collection::vec(proptest::option::of(0u32..50), 0..400),
+            ops in proptest::collection::vec(0u32..60, 0..400),
         ) {
             let mut q = Queue::from_vec(initial.clone());
             let mut reference = initial;
             for op in ops {
                 match op {
-                    Some(x) => {
-                        q.push(x);
-                        reference.push(x);
+                    0..50 => {
+                        q.push(op);
+                        reference.push(op);
                     }
-                    None => {
+                    50..57 => {
                         reference.sort_unstable_by(|a, b| b.cmp(a));
                         prop_assert_eq!(q.pop(), reference.pop());
+                    }
+                    // Dropping the items of one residue, as the engine drops stale entries.
+                    _ => {
+                        let residue = op % 3;
+                        q.retain(|x| x % 3 != residue);
+                        reference.retain(|x| x % 3 != residue);
+                        prop_assert_eq!(q.len(), reference.len());
                     }
                 }
             }
