@@ -363,11 +363,28 @@ impl Surface {
     /// whose own distance is not above the cap, that distance (an upper bound, not exact);
     /// otherwise the exact minimum, the hint bounding the search as in
     /// [`Surface::distance_near`]. Any surface, any point (see [`Surface::distance`]).
+    ///
+    /// Under a cap, a seed that already proves its point below the cap is the answer without
+    /// measuring the predecessor's triangle too: most vertex samples of a dense original end
+    /// there, so that is one exact triangle test per vertex and pose instead of two. The
+    /// bound is then the seed's rather than the nearer of the two, which changes no figure:
+    /// a bound is only given where it cannot raise the maximum it serves.
     fn answer(&self, p: DVec3, hint: Option<u32>, seed: u32, cap: Option<f64>) -> Answer {
         let Some(mesh) = self.mesh.as_ref().filter(|_| self.valid && p.is_finite()) else {
             return Answer::exact(self.distance(p), None);
         };
-        let hint = nearer_hint(mesh, p, hint, seed);
+        let seeded = (seed < mesh.len() as u32).then(|| (seed, triangle_squared(mesh, p, seed)));
+        if let (Some(cap), Some((leaf, d2))) = (cap, seeded) {
+            let bound = self.snap_distance(d2.sqrt());
+            if bound <= cap {
+                return Answer {
+                    d: bound,
+                    triangle: leaf,
+                    exact: false,
+                };
+            }
+        }
+        let hint = nearer_hint(mesh, p, hint, seeded);
         if let (Some(cap), Some((leaf, d2))) = (cap, hint) {
             let bound = self.snap_distance(d2.sqrt());
             if bound <= cap {
@@ -570,24 +587,25 @@ impl Seeds {
     }
 }
 
-/// Of the predecessor's triangle `hint` and the `seed` triangle (`u32::MAX`: none), the one
-/// nearer to `p`, with its squared distance (computed once: every later use of the hint, the
-/// cap and the search's bound, needs it).
+/// Of the predecessor's triangle `hint` and the `seed` triangle with its squared distance to
+/// `p` (already measured), the one nearer to `p`, with its squared distance (computed once:
+/// every later use of the hint, the cap and the search's bound, needs it).
 #[inline]
-fn nearer_hint(mesh: &TriangleTree, p: DVec3, hint: Option<u32>, seed: u32) -> Option<(u32, f64)> {
-    let triangles = mesh.len() as u32;
-    let with = |t: u32| (t, triangle_squared(mesh, p, t));
-    if seed >= triangles || hint == Some(seed) {
-        return hint.map(with);
-    }
-    let Some(h) = hint else {
-        return Some(with(seed));
+fn nearer_hint(
+    mesh: &TriangleTree,
+    p: DVec3,
+    hint: Option<u32>,
+    seed: Option<(u32, f64)>,
+) -> Option<(u32, f64)> {
+    let Some(s) = seed else {
+        return hint.map(|t| (t, triangle_squared(mesh, p, t)));
     };
-    let (s, h) = (with(seed), with(h));
-    if s.1 < h.1 {
-        Some(s)
-    } else {
-        Some(h)
+    match hint {
+        Some(h) if h != s.0 => {
+            let h = (h, triangle_squared(mesh, p, h));
+            Some(if s.1 < h.1 { s } else { h })
+        }
+        _ => Some(s),
     }
 }
 
