@@ -393,13 +393,34 @@ impl<'a> AssetPlan<'a> {
         };
         let simplify = |weld: &Weld, targets: &[Target], progress: &mut dyn FnMut(f64)| {
             let joined = &weld.joined;
-            let mut chain = skinlod::simplify_parts_chain(
-                &joined.part.mesh,
+            let mesh = &joined.part.mesh;
+            let articulated = self.options.method == Method::Articulated;
+            // Refitted positions slid along the surface with their old texture coordinates:
+            // the coordinates follow, fitted to the original's at corresponding points, and
+            // a refit that moved the texture anyway is dropped (`fit_texture`).
+            let texture = articulated && self.options.refit;
+            let pairs: Vec<usize> = joined
+                .part
+                .layout
+                .columns
+                .iter()
+                .filter(|c| matches!(c.kind, crate::AttributeKind::TexCoord(_)))
+                .map(|c| c.offset)
+                .collect();
+            let mut reviewed = 0;
+            let mut chain = skinlod::simplify_parts_chain_reviewed(
+                mesh,
                 weld.fit_poses(),
                 joined.parts(),
                 targets,
                 &weld.options,
                 progress,
+                &mut |before, level| {
+                    if texture {
+                        fit_texture(mesh, Some(before), level, &pairs);
+                        reviewed += 1;
+                    }
+                },
             )
             .map_err(|source| PlanError::Simplify {
                 what: weld_label(asset, &joined.members),
@@ -408,27 +429,18 @@ impl<'a> AssetPlan<'a> {
             // A rigid weld is simplified statically (it only ever moves rigidly, so the
             // bind pose's error is every pose's), which has no refit of its own; under the
             // articulated method it gets the same final refit, against the bind pose.
-            let mesh = &joined.part.mesh;
-            if joined.part.is_rigid() && self.options.method == Method::Articulated {
+            if joined.part.is_rigid() && articulated {
                 let bind = [skinlod::Pose::bind(mesh.bone_count)];
                 for level in &mut chain {
+                    let before = texture.then(|| level.clone());
                     skinlod::refit::refit(mesh, level, &bind, &weld.options.refit);
+                    if let Some(before) = before {
+                        fit_texture(mesh, Some(&before), level, &pairs);
+                    }
                 }
-            }
-            // Refitted positions slid along the surface with their old texture coordinates:
-            // the coordinates follow, fitted to the original's at corresponding points.
-            if self.options.method == Method::Articulated && self.options.refit {
-                let pairs: Vec<usize> = joined
-                    .part
-                    .layout
-                    .columns
-                    .iter()
-                    .filter(|c| matches!(c.kind, crate::AttributeKind::TexCoord(_)))
-                    .map(|c| c.offset)
-                    .collect();
-                let fit = skinlod::texcoord_fit::TexcoordFitOptions::default();
+            } else if texture && reviewed == 0 {
                 for level in &mut chain {
-                    skinlod::texcoord_fit::fit_texcoords(mesh, level, &pairs, &fit);
+                    fit_texture(mesh, None, level, &pairs);
                 }
             }
             Ok(chain)
@@ -665,6 +677,52 @@ impl<'a> AssetPlan<'a> {
     }
 }
 
+/// How much more of the surface a refit may leave with its texture moved (by more than
+/// [`skinlod::metric::texcoord::MOVED_THRESHOLD`]) than the collapses' own positions did,
+/// before the level keeps those instead: twice their share plus half a percent of the
+/// surface.
+///
+/// The refit slides vertices along the surface to fit its shape. A vertex on a UV seam that
+/// slides off the original's seam takes the seam with it, and the texture on either side
+/// then comes from the wrong island; fitting the coordinates cannot undo that. On the shared
+/// models at 0.5, 0.25, 0.1 and 0.05 this happened on Fox at 0.5 alone: 1.44% of the surface
+/// moved after the refit, 0.20% without it, whose shape (0.222% held-out RMS against 0.168%)
+/// is still ahead of every peer's. At 0.25 the refit moves 4.9% against 4.0% and takes the
+/// shape from 0.62% to 0.43%: a trade worth keeping, which the factor keeps.
+pub const REFIT_TEXTURE_SLACK: (f64, f64) = (2.0, 0.005);
+
+/// Fits `level`'s texture coordinate pairs `pairs` to `original`'s
+/// ([`skinlod::texcoord_fit::fit_texcoords`]); given `before`, the level as the collapses
+/// left it ahead of a refit, keeps that one instead (its coordinates fitted alike) when the
+/// refitted level moves the texture on more of the surface than `before` does, beyond
+/// [`REFIT_TEXTURE_SLACK`] ([`skinlod::texcoord_fit::moved_share`], on samples neither fit
+/// chose by).
+fn fit_texture(
+    original: &SkinnedMesh,
+    before: Option<&SkinnedMesh>,
+    level: &mut SkinnedMesh,
+    pairs: &[usize],
+) {
+    use skinlod::texcoord_fit::{fit_texcoords, moved_share, TexcoordFitOptions};
+    let fit = TexcoordFitOptions::default();
+    fit_texcoords(original, level, pairs, &fit);
+    let Some(before) = before else { return };
+    if pairs.is_empty() || before.positions == level.positions {
+        return;
+    }
+    // Most levels stop here: a share within the slack cannot exceed another by more.
+    let (factor, slack) = REFIT_TEXTURE_SLACK;
+    let refitted = moved_share(original, level, pairs, &fit);
+    if refitted <= slack {
+        return;
+    }
+    if refitted > factor * moved_share(original, before, pairs, &fit) + slack {
+        let mut kept = before.clone();
+        fit_texcoords(original, &mut kept, pairs, &fit);
+        *level = kept;
+    }
+}
+
 /// Splits `total` into integers in proportion to `weights`, each at most its weight, summing
 /// to `total` (when the weights allow): the largest remainders round up, ties to the
 /// larger weight, then to the earlier index, so the split is deterministic.
@@ -695,7 +753,81 @@ fn apportion(total: usize, weights: &[usize]) -> Vec<usize> {
 
 #[cfg(test)]
 mod tests {
-    use super::apportion;
+    use super::{apportion, fit_texture};
+    use glam::DVec3;
+    use skinlod::{Attributes, Influences, SkinnedMesh};
+
+    /// An `n` x `n` grid over the unit square, cut at x = 1/2 into two UV islands whose
+    /// coordinates are half the position, the right one offset by 10 (one material).
+    fn two_islands(n: u32) -> SkinnedMesh {
+        let side = n + 1;
+        let mut positions = Vec::new();
+        for j in 0..side {
+            for i in 0..side {
+                positions.push(DVec3::new(i as f64 / n as f64, j as f64 / n as f64, 0.0));
+            }
+        }
+        let (mut wedge_vertex, mut values, mut triangles) = (Vec::new(), Vec::new(), Vec::new());
+        let mut wedges = std::collections::HashMap::new();
+        for j in 0..n {
+            for i in 0..n {
+                let island = u32::from(2 * i >= n);
+                let quad = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)].map(|(a, b)| {
+                    let v = b * side + a;
+                    *wedges.entry((v, island)).or_insert_with(|| {
+                        let p = positions[v as usize];
+                        wedge_vertex.push(v);
+                        values.extend([0.5 * p.x as f32 + 10.0 * island as f32, 0.5 * p.y as f32]);
+                        wedge_vertex.len() as u32 - 1
+                    })
+                });
+                triangles.push([quad[0], quad[1], quad[2]]);
+                triangles.push([quad[0], quad[2], quad[3]]);
+            }
+        }
+        SkinnedMesh {
+            influences: vec![Influences::from_pairs([(0, 1.0)]); positions.len()],
+            positions,
+            bone_count: 1,
+            wedge_vertex,
+            attributes: Attributes { dim: 2, values },
+            triangle_group: vec![0; triangles.len()],
+            triangles,
+        }
+    }
+
+    #[test]
+    fn a_refit_that_slides_a_seam_is_dropped_and_one_inside_an_island_kept() {
+        let original = two_islands(8);
+        // The seam slid by half a quad: the left island's triangles now cover a strip of
+        // the right one's texture (6% of the surface), which no fit of the coordinates
+        // undoes.
+        let mut slid = original.clone();
+        for p in &mut slid.positions {
+            if (p.x - 0.5).abs() < 1e-9 && p.y > 0.0 && p.y < 1.0 {
+                p.x += 0.5 / 8.0;
+            }
+        }
+        let mut level = slid.clone();
+        fit_texture(&original, Some(&original), &mut level, &[0]);
+        assert_eq!(
+            level.positions, original.positions,
+            "the slid seam was kept"
+        );
+        // Without the positions before the refit there is nothing to go back to.
+        let mut alone = slid.clone();
+        fit_texture(&original, None, &mut alone, &[0]);
+        assert_eq!(alone.positions, slid.positions);
+        // A vertex slid inside the left island moves no texture once its coordinates follow.
+        let mut inside = original.clone();
+        inside.positions[8 + 1 + 2] += DVec3::new(0.3 / 8.0, 0.2 / 8.0, 0.0);
+        let mut level = inside.clone();
+        fit_texture(&original, Some(&original), &mut level, &[0]);
+        assert_eq!(
+            level.positions, inside.positions,
+            "a harmless refit was dropped"
+        );
+    }
 
     #[test]
     fn apportion_is_proportional_and_exact() {

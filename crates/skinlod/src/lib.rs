@@ -53,8 +53,8 @@ pub mod topology;
 pub mod weights;
 
 pub use collapse::{
-    simplify, simplify_chain, simplify_chain_with_progress, simplify_parts_chain, Method, Seams,
-    Simplifier, SimplifyOptions, Target,
+    simplify, simplify_chain, simplify_chain_with_progress, simplify_parts_chain,
+    simplify_parts_chain_reviewed, Method, RefitReview, Seams, Simplifier, SimplifyOptions, Target,
 };
 pub use mesh::{Attributes, Influences, SkinnedMesh};
 pub use pose::{Pose, PoseSet};

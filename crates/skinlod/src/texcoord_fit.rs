@@ -105,35 +105,15 @@ pub fn fit_texcoords(
     if options.rounds == 0 || pairs.is_empty() || lod.triangles.is_empty() || wedges == 0 {
         return TexcoordFit::default();
     }
-    let lod_tris = lod.vertex_triangles();
+    let (groups, trees) = group_trees(lod);
     let original_tris = original.vertex_triangles();
-    // One tree per group of the LOD, over its triangles with finite corners.
-    let mut groups: Vec<u32> = lod.triangle_group.clone();
-    groups.sort_unstable();
-    groups.dedup();
-    let trees: Vec<(u32, MaterialTree)> = groups
-        .iter()
-        .filter_map(|&g| {
-            let members = (0..lod_tris.len())
-                .filter(|&t| {
-                    lod.triangle_group[t] == g
-                        && lod_tris[t]
-                            .iter()
-                            .all(|&v| lod.positions[v as usize].is_finite())
-                })
-                .collect();
-            MaterialTree::new(&lod.positions, &lod_tris, members).map(|t| (g, t))
-        })
-        .collect();
-    let count =
-        (options.samples_per_wedge * wedges).clamp(options.min_samples, options.max_samples);
     let setup = Setup {
         original,
         original_tris: &original_tris,
         lod,
         trees: &trees,
         pairs: &pairs,
-        count,
+        count: sample_count(options, wedges),
     };
     let fit = setup.correspond(FIT_SEED);
     let check = setup.correspond(CHECK_SEED);
@@ -204,6 +184,101 @@ pub fn fit_texcoords(
         }
     }
     report
+}
+
+/// The share of `original`'s surface whose texture coordinate (of any pair of `pairs`, as in
+/// [`fit_texcoords`]) lies more than [`MOVED_THRESHOLD`] from `lod`'s at the corresponding
+/// point, over area samples of their own (neither the fit's nor its check's, so that a fit
+/// is not judged on the points it was chosen by), as many as [`fit_texcoords`] draws with
+/// `options`. 0 for a mesh without such pairs or triangles.
+///
+/// Samples whose corresponding point cannot be found (a group the LOD lost, a value that is
+/// not finite) are left out, as the fit leaves them out.
+pub fn moved_share(
+    original: &SkinnedMesh,
+    lod: &SkinnedMesh,
+    pairs: &[usize],
+    options: &TexcoordFitOptions,
+) -> f64 {
+    let d = lod.attributes.dim;
+    let pairs: Vec<usize> = pairs
+        .iter()
+        .copied()
+        .filter(|&c| c + 1 < d && original.attributes.dim == d)
+        .collect();
+    let wedges = lod.wedge_vertex.len();
+    if pairs.is_empty() || lod.triangles.is_empty() || wedges == 0 {
+        return 0.0;
+    }
+    let (_, trees) = group_trees(lod);
+    let original_tris = original.vertex_triangles();
+    let setup = Setup {
+        original,
+        original_tris: &original_tris,
+        lod,
+        trees: &trees,
+        pairs: &pairs,
+        count: sample_count(options, wedges),
+    };
+    let samples = setup.correspond(MOVED_SEED);
+    if samples.samples.is_empty() {
+        return 0.0;
+    }
+    let x: Vec<Vec<[f64; 2]>> = pairs
+        .iter()
+        .map(|&c| {
+            (0..wedges)
+                .map(|w| {
+                    let row = lod.attributes.row(w);
+                    [row[c] as f64, row[c + 1] as f64]
+                })
+                .collect()
+        })
+        .collect();
+    let moved = samples
+        .samples
+        .iter()
+        .enumerate()
+        .filter(|(n, s)| {
+            x.iter().enumerate().any(|(k, x)| {
+                s.residual(&lod.triangles, x, samples.targets[n * pairs.len() + k])
+                    > MOVED_THRESHOLD
+            })
+        })
+        .count();
+    moved as f64 / samples.samples.len() as f64
+}
+
+/// Seed of the samples [`moved_share`] measures with.
+const MOVED_SEED: u64 = 0x3A0E_D5EE;
+
+/// The original's samples [`fit_texcoords`] draws for a LOD of `wedges` wedges.
+fn sample_count(options: &TexcoordFitOptions, wedges: usize) -> usize {
+    (options.samples_per_wedge * wedges).clamp(options.min_samples, options.max_samples)
+}
+
+/// The groups of `lod`'s triangles, in increasing order, and one tree per group over its
+/// triangles with finite corners (a group without any has none).
+fn group_trees(lod: &SkinnedMesh) -> (Vec<u32>, Vec<(u32, MaterialTree)>) {
+    let lod_tris = lod.vertex_triangles();
+    let mut groups: Vec<u32> = lod.triangle_group.clone();
+    groups.sort_unstable();
+    groups.dedup();
+    let trees = groups
+        .iter()
+        .filter_map(|&g| {
+            let members = (0..lod_tris.len())
+                .filter(|&t| {
+                    lod.triangle_group[t] == g
+                        && lod_tris[t]
+                            .iter()
+                            .all(|&v| lod.positions[v as usize].is_finite())
+                })
+                .collect();
+            MaterialTree::new(&lod.positions, &lod_tris, members).map(|t| (g, t))
+        })
+        .collect();
+    (groups, trees)
 }
 
 /// What the correspondences are drawn from.

@@ -10,7 +10,7 @@ use glam::DVec2;
 use proptest::prelude::*;
 use skinlod::metric::texcoord::{texcoord_error, TexcoordError, TexturedSurface, MOVED_THRESHOLD};
 use skinlod::metric::MetricOptions;
-use skinlod::texcoord_fit::{fit_texcoords, TexcoordFitOptions};
+use skinlod::texcoord_fit::{fit_texcoords, moved_share, TexcoordFitOptions};
 use skinlod::SkinnedMesh;
 
 /// Adds `noise`-sized random offsets to every wedge's coordinates.
@@ -214,5 +214,55 @@ proptest! {
         prop_assert!(after.median <= before.median, "{before:?} -> {after:?}");
         prop_assert!(after.moved <= before.moved + 0.005, "{before:?} -> {after:?}");
         prop_assert!(after.median < 0.1 * noise, "{before:?} -> {after:?}");
+    }
+}
+
+#[test]
+fn moved_share_has_the_known_answers() {
+    let original = island_grid(16, 4, 0.05, 7);
+    let options = TexcoordFitOptions::default();
+    assert_eq!(moved_share(&original, &original, &[0], &options), 0.0);
+    // Every coordinate shifted by twice the threshold: all of the surface moved; by a fifth
+    // of it: none.
+    let shifted = |by: f32| {
+        let mut m = original.clone();
+        for w in 0..m.wedge_vertex.len() {
+            m.attributes.values[w * 3] += by;
+        }
+        m
+    };
+    let far = 2.0 * MOVED_THRESHOLD as f32;
+    assert_eq!(moved_share(&original, &shifted(far), &[0], &options), 1.0);
+    let near = 0.2 * MOVED_THRESHOLD as f32;
+    assert_eq!(moved_share(&original, &shifted(near), &[0], &options), 0.0);
+    // No pair to measure: nothing moved.
+    assert_eq!(moved_share(&original, &shifted(far), &[], &options), 0.0);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+    /// On random grids, smears and slides across the seams, the share agrees with the
+    /// metric's own measure (other samples, an implementation of its own) within the
+    /// sampling noise of a share.
+    #[test]
+    fn moved_share_agrees_with_the_metric(
+        seed in any::<u64>(),
+        noise in 0.0f64..0.15,
+        slide in 0.0f64..0.05,
+        block in 2u32..6,
+    ) {
+        let original = island_grid(12, block, 0.02, seed);
+        let mut lod = original.clone();
+        smear(&mut lod, noise, seed ^ 3);
+        for p in &mut lod.positions {
+            if p.x > 0.0 && p.x < 1.0 {
+                p.x += slide;
+            }
+        }
+        let share = moved_share(&original, &lod, &[0], &TexcoordFitOptions::default());
+        let metric = measured(&original, &lod).moved;
+        // Binomial noise of two samples of at least 5,000 and 20,000 points.
+        let sd = (metric * (1.0 - metric)).max(1e-4).sqrt() * (1.0 / 5_000f64 + 1.0 / 20_000f64).sqrt();
+        prop_assert!((share - metric).abs() <= 5.0 * sd + 2e-3, "{share} vs the metric's {metric}");
     }
 }

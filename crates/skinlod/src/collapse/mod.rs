@@ -104,6 +104,38 @@ pub fn simplify_parts_chain(
     options: &SimplifyOptions,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Vec<SkinnedMesh>, Error> {
+    simplify_parts_chain_reviewed(
+        mesh,
+        poses,
+        parts,
+        targets,
+        options,
+        progress,
+        &mut |_, _| {},
+    )
+}
+
+/// What [`simplify_parts_chain_reviewed`] calls after refitting each level: the level as the
+/// collapses left it, and as refitted, which the caller may keep, edit or replace.
+pub type RefitReview<'a> = dyn FnMut(&SkinnedMesh, &mut SkinnedMesh) + 'a;
+
+/// [`simplify_parts_chain`], with `review` called on every level right after its refit
+/// (in the order of `targets`; never when the options make no refit).
+///
+/// The refit is judged here on shape alone, in the fit poses. A caller that also knows what
+/// the mesh's attributes mean can judge it on those: skinlod-gltf refits the texture
+/// coordinates to the refitted positions and keeps the collapses' positions where the refit
+/// moved the texture more than they did (a vertex slid off a UV seam smears the texture on
+/// either side of it, which no fit of the coordinates undoes).
+pub fn simplify_parts_chain_reviewed(
+    mesh: &SkinnedMesh,
+    poses: &[Pose],
+    parts: &[Range<u32>],
+    targets: &[Target],
+    options: &SimplifyOptions,
+    progress: &mut dyn FnMut(f64),
+    review: &mut RefitReview,
+) -> Result<Vec<SkinnedMesh>, Error> {
     check_targets(targets)?;
     let simplifier = Simplifier::with_parts(mesh, poses, parts, options)?;
     let refitting = options.method == Method::Articulated && options.refit.iterations > 0;
@@ -136,7 +168,9 @@ pub fn simplify_parts_chain(
         (out, prepare())
     };
     for level in out.iter_mut().flatten() {
+        let before = level.clone();
         crate::refit::refit_prepared(&prepared, level, &options.refit);
+        review(&before, level);
     }
     progress(1.0);
     Ok(out.into_iter().map(|m| m.expect("every level")).collect())
