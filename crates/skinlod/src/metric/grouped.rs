@@ -335,18 +335,30 @@ fn group_distances(
         let seed = top_in.and_then(|s| s.get(g)).and_then(|s| s.as_ref());
         let top = to.area_distances(own, seed);
         d.extend(top.iter().map(|a| a.d));
-        top_seeds[g] = Some(Seeds::new(own, &top));
         *area = d.len();
         let cap = d.iter().fold(0.0, |m, &x| nan_max(m, x));
         let cap = cap.is_finite().then_some(cap);
         let (_, vertices) = from_layout.members[g].as_ref().expect("group present");
+        // Each vertex's triangle of the other mesh's group (its own surface's numbering),
+        // to seed the top-ups of other poses on the triangles around it: the restricted
+        // query's, else the whole query's where that lies in the group.
+        let mut vertex_seeds = Vec::with_capacity(vertices.len());
         for (k, &v) in vertices.iter().enumerate() {
             let i = from.area_count + from_layout.rank[v as usize] as usize;
             let seed = within_in.map_or(u32::MAX, |w| w.by_vertex[g][k]);
             let (x, found) = within(g, nearest[i], from.samples[i], cap, seed);
             d.push(x);
             within_out.by_vertex[g][k] = found;
+            let t = nearest[i].triangle;
+            vertex_seeds.push(if found != u32::MAX {
+                found
+            } else if t != u32::MAX && to_layout.group_of[t as usize] == g as u32 {
+                to_layout.local[t as usize]
+            } else {
+                u32::MAX
+            });
         }
+        top_seeds[g] = Some(Seeds::with_vertices(own, &top, vertex_seeds));
     }
     (out, top_seeds, within_out)
 }
@@ -357,6 +369,8 @@ struct Layout {
     triangles: Vec<[u32; 3]>,
     /// The group of each triangle (`u32::MAX` for groups past the ones measured).
     group_of: Vec<u32>,
+    /// Each triangle's index among its group's (in its group's own surface).
+    local: Vec<u32>,
     /// Per group, `None` for a group without triangles.
     members: Vec<Option<Member>>,
     /// Per vertex of the mesh: its place among the vertices any triangle uses (the order of
@@ -390,8 +404,10 @@ impl Layout {
             *r = next as u32;
         }
         let mut by_group: Vec<Vec<[u32; 3]>> = vec![Vec::new(); groups];
-        for (tri, &g) in triangles.iter().zip(&group_of) {
+        let mut local = vec![u32::MAX; triangles.len()];
+        for ((tri, &g), l) in triangles.iter().zip(&group_of).zip(&mut local) {
             if let Some(list) = by_group.get_mut(g as usize) {
+                *l = list.len() as u32;
                 list.push(*tri);
             }
         }
@@ -416,6 +432,7 @@ impl Layout {
         Layout {
             triangles,
             group_of,
+            local,
             members,
             rank,
         }
@@ -698,6 +715,74 @@ mod tests {
             checked += 1;
         }
         assert!(checked > 10, "only {checked} restricted queries");
+    }
+
+    /// A group's top-up seeds for its vertices are, in the numbering of the other mesh's
+    /// group surface, the triangle the vertex's query found: its restricted query's, or
+    /// the whole query's translated to the group (`Layout::local`). A wrong translation
+    /// would still be a triangle of the group, only a worse seed, which figures cannot show.
+    #[test]
+    fn top_up_seeds_are_the_vertices_triangles_in_their_group() {
+        let mut model = models::column(0.05, 2);
+        let groups = 3u32;
+        let n = model.mesh.triangles.len();
+        model.mesh.triangle_group = (0..n)
+            .map(|t| ((t as u64).wrapping_mul(7) >> 3) as u32 % groups)
+            .collect();
+        let lod = model.mesh.arrays().compact(|t| t % 5 != 0);
+        let options = MetricOptions {
+            samples: 600,
+            seed: 7,
+            pose_seeds: true,
+        };
+        let pose = &model.poses.fit[1];
+        let (a_pos, b_pos) = (
+            posed_positions(pose, &model.mesh),
+            posed_positions(pose, &lod),
+        );
+        let (a_layout, b_layout) = (
+            Layout::new(&model.mesh, groups as usize),
+            Layout::new(&lod, groups as usize),
+        );
+        let a_whole = Surface::new(&a_pos, &a_layout.triangles, &options);
+        let b_whole = Surface::new(&b_pos, &b_layout.triangles, &options);
+        let a_parts = a_layout.parts(&a_pos, &a_whole, &options, 300, None);
+        let b_parts = b_layout.parts(&b_pos, &b_whole, &options, 300, None);
+        let ab = b_whole.sample_distances(&a_whole, None);
+        let (_, top, within) = group_distances(
+            (&a_whole, &a_parts, &a_layout),
+            &ab,
+            (&b_layout, &b_parts),
+            None,
+        );
+        let (mut whole, mut restricted) = (0, 0);
+        for g in 0..groups as usize {
+            let seeds = top[g].as_ref().expect("group in both");
+            let (_, vertices) = a_layout.members[g].as_ref().expect("group");
+            let (b_tris, b_vertices) = b_layout.members[g].as_ref().expect("group");
+            assert_eq!(seeds.by_vertex.len(), vertices.len());
+            for (k, &v) in vertices.iter().enumerate() {
+                let seed = seeds.by_vertex[k];
+                let found = within.by_vertex[g][k];
+                if found != u32::MAX {
+                    assert_eq!(seed, found, "group {g} vertex {v}");
+                    restricted += 1;
+                    continue;
+                }
+                let a = ab[a_whole.area_count + a_layout.rank[v as usize] as usize];
+                assert_eq!(b_layout.group_of[a.triangle as usize], g as u32);
+                let global = b_tris[seed as usize].map(|l| b_vertices[l as usize]);
+                assert_eq!(
+                    global, b_layout.triangles[a.triangle as usize],
+                    "group {g} vertex {v}"
+                );
+                whole += 1;
+            }
+        }
+        assert!(
+            whole > 100 && restricted > 10,
+            "{whole} whole, {restricted} restricted"
+        );
     }
 
     #[test]

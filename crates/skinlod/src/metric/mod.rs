@@ -546,7 +546,9 @@ pub(crate) struct Nearest {
 /// vertex that cannot raise the maximum is told so without a search. Seeds only prune, as
 /// every hint: distances, hence figures, are the same without them. Area samples are drawn
 /// anew in each pose, so theirs are kept per triangle of the sampled surface (the last
-/// sample's), the vertices' per vertex.
+/// sample's), the vertices' per vertex. A dense surface has fewer area samples per pose than
+/// triangles, so most triangles got none in the seeding pose: theirs start where the vertex
+/// sample of their first corner ended, a triangle next to the answer.
 pub(crate) struct Seeds {
     by_triangle: Vec<u32>,
     by_vertex: Vec<u32>,
@@ -557,16 +559,27 @@ impl Seeds {
     /// gave them).
     fn new(from: &Surface, answers: &[Answer]) -> Seeds {
         let split = from.area_count.min(answers.len());
+        let by_vertex = answers[split..].iter().map(|a| a.triangle).collect();
+        Seeds::with_vertices(from, &answers[..split], by_vertex)
+    }
+
+    /// The seeds of `from`'s area samples from their `area` answers, and of its vertex
+    /// samples `by_vertex` (found by other queries: [`Seeds::new`] takes them from the same
+    /// answers).
+    fn with_vertices(from: &Surface, area: &[Answer], by_vertex: Vec<u32>) -> Seeds {
         let triangles = from
             .area_triangles
             .iter()
             .max()
             .map_or(0, |&t| t as usize + 1);
-        let mut by_triangle = vec![u32::MAX; triangles];
-        for (t, a) in from.area_triangles.iter().zip(&answers[..split]) {
+        let mut by_triangle = match &from.mesh {
+            Some(mesh) => corner_seeds(mesh.triangles(), &by_vertex),
+            None => Vec::new(),
+        };
+        by_triangle.resize(by_triangle.len().max(triangles), u32::MAX);
+        for (t, a) in from.area_triangles.iter().zip(area) {
             by_triangle[*t as usize] = a.triangle;
         }
-        let by_vertex = answers[split..].iter().map(|a| a.triangle).collect();
         Seeds {
             by_triangle,
             by_vertex,
@@ -585,6 +598,32 @@ impl Seeds {
             .map(|k| self.by_vertex.get(k).copied().unwrap_or(u32::MAX));
         area.chain(vertices).collect()
     }
+}
+
+/// Per triangle of `triangles`, the seed of its first corner's vertex sample (`by_vertex`, in
+/// the order of the vertices the triangles use, as a [`Surface`]'s vertex samples are).
+fn corner_seeds(triangles: &[[u32; 3]], by_vertex: &[u32]) -> Vec<u32> {
+    let n = triangles
+        .iter()
+        .flatten()
+        .max()
+        .map_or(0, |&v| v as usize + 1);
+    let mut rank = vec![u32::MAX; n];
+    for &v in triangles.iter().flatten() {
+        rank[v as usize] = 0;
+    }
+    for (next, r) in rank.iter_mut().filter(|r| **r == 0).enumerate() {
+        *r = next as u32;
+    }
+    triangles
+        .iter()
+        .map(|t| {
+            by_vertex
+                .get(rank[t[0] as usize] as usize)
+                .copied()
+                .unwrap_or(u32::MAX)
+        })
+        .collect()
 }
 
 /// Of the predecessor's triangle `hint` and the `seed` triangle with its squared distance to
@@ -1234,7 +1273,8 @@ mod tests {
     }
 
     /// Seeds carry one pose's nearest triangles to another pose's samples (each vertex its
-    /// own, each area sample its triangle's), and a seed that proves a vertex cannot raise
+    /// own, each area sample its triangle's or, on a triangle without one, its first
+    /// corner's), and a seed that proves a vertex cannot raise
     /// the maximum answers it without a search: the pruning [`Seeds`] exist for. (That
     /// seeded figures equal unseeded ones is `reference_is_the_per_pose_two_sided_distance`
     /// in tests/metric.rs and the grouped brute-force tests.)
@@ -1267,15 +1307,27 @@ mod tests {
         for (k, a) in answers[a0.area_count..].iter().enumerate() {
             assert_eq!(of[a1.area_count + k], a.triangle, "vertex {k}");
         }
+        // An area sample's seed is the last one's on its triangle in pose 0, else its first
+        // corner's vertex's (every vertex of the column is used, so vertex samples are in
+        // vertex order).
+        let triangles = model.mesh.vertex_triangles();
+        let (mut by_area, mut by_corner) = (0, 0);
         for (i, &t) in a1.area_triangles.iter().enumerate() {
             let last = a0
                 .area_triangles
                 .iter()
                 .zip(&answers)
                 .rfind(|(&u, _)| u == t)
-                .map_or(u32::MAX, |(_, a)| a.triangle);
-            assert_eq!(of[i], last, "area sample {i}");
+                .map(|(_, a)| a.triangle);
+            let corner = answers[a0.area_count + triangles[t as usize][0] as usize].triangle;
+            assert_eq!(of[i], last.unwrap_or(corner), "area sample {i}");
+            if last.is_some() {
+                by_area += 1;
+            } else {
+                by_corner += 1;
+            }
         }
+        assert!(by_area > 10 && by_corner > 10, "{by_area} / {by_corner}");
         // Every vertex of pose 0 again, seeded by itself, with the cap of its own largest
         // area-sample distance: a vertex whose seed is within the cap needs no search.
         let cap = answers[..a0.area_count]
