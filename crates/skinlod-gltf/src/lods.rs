@@ -408,6 +408,10 @@ impl<'a> AssetPlan<'a> {
                 .map(|c| c.offset)
                 .collect();
             let mut reviewed = 0;
+            let mut review = |before: &SkinnedMesh, level: &mut SkinnedMesh| {
+                fit_texture(mesh, Some(before), level, &pairs);
+                reviewed += 1;
+            };
             let mut chain = skinlod::simplify_parts_chain_reviewed(
                 mesh,
                 weld.fit_poses(),
@@ -415,12 +419,7 @@ impl<'a> AssetPlan<'a> {
                 targets,
                 &weld.options,
                 progress,
-                &mut |before, level| {
-                    if texture {
-                        fit_texture(mesh, Some(before), level, &pairs);
-                        reviewed += 1;
-                    }
-                },
+                texture.then_some(&mut review as &mut skinlod::RefitReview),
             )
             .map_err(|source| PlanError::Simplify {
                 what: weld_label(asset, &joined.members),
@@ -435,7 +434,7 @@ impl<'a> AssetPlan<'a> {
                     let before = texture.then(|| level.clone());
                     skinlod::refit::refit(mesh, level, &bind, &weld.options.refit);
                     if let Some(before) = before {
-                        fit_texture(mesh, Some(&before), level, &pairs);
+                        review(&before, level);
                     }
                 }
             } else if texture && reviewed == 0 {

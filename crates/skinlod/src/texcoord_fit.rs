@@ -95,26 +95,14 @@ pub fn fit_texcoords(
     pairs: &[usize],
     options: &TexcoordFitOptions,
 ) -> TexcoordFit {
-    let d = lod.attributes.dim;
-    let pairs: Vec<usize> = pairs
-        .iter()
-        .copied()
-        .filter(|&c| c + 1 < d && original.attributes.dim == d)
-        .collect();
-    let wedges = lod.wedge_vertex.len();
-    if options.rounds == 0 || pairs.is_empty() || lod.triangles.is_empty() || wedges == 0 {
+    if options.rounds == 0 {
         return TexcoordFit::default();
     }
-    let (groups, trees) = group_trees(lod);
-    let original_tris = original.vertex_triangles();
-    let setup = Setup {
-        original,
-        original_tris: &original_tris,
-        lod,
-        trees: &trees,
-        pairs: &pairs,
-        count: sample_count(options, wedges),
+    let Some((setup, groups)) = Setup::new(original, lod, pairs, options) else {
+        return TexcoordFit::default();
     };
+    let (d, wedges) = (lod.attributes.dim, lod.wedge_vertex.len());
+    let pairs = &setup.pairs;
     let fit = setup.correspond(FIT_SEED);
     let check = setup.correspond(CHECK_SEED);
     // The group of each wedge (wedges of different groups are different wedges).
@@ -128,12 +116,7 @@ pub fn fit_texcoords(
     let mut report = TexcoordFit::default();
     let mut solved = Vec::with_capacity(pairs.len());
     for (k, &c) in pairs.iter().enumerate() {
-        let before: Vec<[f64; 2]> = (0..wedges)
-            .map(|w| {
-                let row = lod.attributes.row(w);
-                [row[c] as f64, row[c + 1] as f64]
-            })
-            .collect();
+        let before = pair_values(lod, c);
         let after = fit_pair(
             &fit,
             &lod.triangles,
@@ -200,41 +183,15 @@ pub fn moved_share(
     pairs: &[usize],
     options: &TexcoordFitOptions,
 ) -> f64 {
-    let d = lod.attributes.dim;
-    let pairs: Vec<usize> = pairs
-        .iter()
-        .copied()
-        .filter(|&c| c + 1 < d && original.attributes.dim == d)
-        .collect();
-    let wedges = lod.wedge_vertex.len();
-    if pairs.is_empty() || lod.triangles.is_empty() || wedges == 0 {
+    let Some((setup, _)) = Setup::new(original, lod, pairs, options) else {
         return 0.0;
-    }
-    let (_, trees) = group_trees(lod);
-    let original_tris = original.vertex_triangles();
-    let setup = Setup {
-        original,
-        original_tris: &original_tris,
-        lod,
-        trees: &trees,
-        pairs: &pairs,
-        count: sample_count(options, wedges),
     };
+    let pairs = &setup.pairs;
     let samples = setup.correspond(MOVED_SEED);
     if samples.samples.is_empty() {
         return 0.0;
     }
-    let x: Vec<Vec<[f64; 2]>> = pairs
-        .iter()
-        .map(|&c| {
-            (0..wedges)
-                .map(|w| {
-                    let row = lod.attributes.row(w);
-                    [row[c] as f64, row[c + 1] as f64]
-                })
-                .collect()
-        })
-        .collect();
+    let x: Vec<Vec<[f64; 2]>> = pairs.iter().map(|&c| pair_values(lod, c)).collect();
     let moved = samples
         .samples
         .iter()
@@ -252,9 +209,14 @@ pub fn moved_share(
 /// Seed of the samples [`moved_share`] measures with.
 const MOVED_SEED: u64 = 0x3A0E_D5EE;
 
-/// The original's samples [`fit_texcoords`] draws for a LOD of `wedges` wedges.
-fn sample_count(options: &TexcoordFitOptions, wedges: usize) -> usize {
-    (options.samples_per_wedge * wedges).clamp(options.min_samples, options.max_samples)
+/// Every wedge's coordinates of the pair at offset `c` of `lod`'s attribute rows.
+fn pair_values(lod: &SkinnedMesh, c: usize) -> Vec<[f64; 2]> {
+    (0..lod.wedge_vertex.len())
+        .map(|w| {
+            let row = lod.attributes.row(w);
+            [row[c] as f64, row[c + 1] as f64]
+        })
+        .collect()
 }
 
 /// The groups of `lod`'s triangles, in increasing order, and one tree per group over its
@@ -284,11 +246,49 @@ fn group_trees(lod: &SkinnedMesh) -> (Vec<u32>, Vec<(u32, MaterialTree)>) {
 /// What the correspondences are drawn from.
 struct Setup<'a> {
     original: &'a SkinnedMesh,
-    original_tris: &'a [[u32; 3]],
+    original_tris: Vec<[u32; 3]>,
     lod: &'a SkinnedMesh,
-    trees: &'a [(u32, MaterialTree)],
-    pairs: &'a [usize],
+    trees: Vec<(u32, MaterialTree)>,
+    /// The coordinate pairs both meshes' rows hold.
+    pairs: Vec<usize>,
+    /// The original's samples to draw.
     count: usize,
+}
+
+impl<'a> Setup<'a> {
+    /// The correspondences of `original` and `lod` for the pairs of `pairs` both rows hold,
+    /// with `options`' sample count, and the groups of `lod`'s triangles in increasing order
+    /// ([`group_trees`]); `None` when there is nothing to correspond: no such pair, no
+    /// triangle or no wedge.
+    fn new(
+        original: &'a SkinnedMesh,
+        lod: &'a SkinnedMesh,
+        pairs: &[usize],
+        options: &TexcoordFitOptions,
+    ) -> Option<(Setup<'a>, Vec<u32>)> {
+        let d = lod.attributes.dim;
+        let pairs: Vec<usize> = pairs
+            .iter()
+            .copied()
+            .filter(|&c| c + 1 < d && original.attributes.dim == d)
+            .collect();
+        let wedges = lod.wedge_vertex.len();
+        if pairs.is_empty() || lod.triangles.is_empty() || wedges == 0 {
+            return None;
+        }
+        let (groups, trees) = group_trees(lod);
+        let count =
+            (options.samples_per_wedge * wedges).clamp(options.min_samples, options.max_samples);
+        let setup = Setup {
+            original,
+            original_tris: original.vertex_triangles(),
+            lod,
+            trees,
+            pairs,
+            count,
+        };
+        Some((setup, groups))
+    }
 }
 
 /// A sample of the original and its corresponding point on the LOD.
@@ -330,7 +330,7 @@ impl Setup<'_> {
             seed,
             pose_seeds: false,
         };
-        let (points, on) = area_samples(&o.positions, self.original_tris, &metric);
+        let (points, on) = area_samples(&o.positions, &self.original_tris, &metric);
         // In fixed chunks, each query hinted by the last answer of the same tree in its
         // chunk (samples follow the triangle order, so that triangle is near): the hint only
         // prunes, and the chunks do not depend on the thread count.

@@ -104,23 +104,16 @@ pub fn simplify_parts_chain(
     options: &SimplifyOptions,
     progress: &mut dyn FnMut(f64),
 ) -> Result<Vec<SkinnedMesh>, Error> {
-    simplify_parts_chain_reviewed(
-        mesh,
-        poses,
-        parts,
-        targets,
-        options,
-        progress,
-        &mut |_, _| {},
-    )
+    simplify_parts_chain_reviewed(mesh, poses, parts, targets, options, progress, None)
 }
 
 /// What [`simplify_parts_chain_reviewed`] calls after refitting each level: the level as the
 /// collapses left it, and as refitted, which the caller may keep, edit or replace.
 pub type RefitReview<'a> = dyn FnMut(&SkinnedMesh, &mut SkinnedMesh) + 'a;
 
-/// [`simplify_parts_chain`], with `review` called on every level right after its refit
-/// (in the order of `targets`; never when the options make no refit).
+/// [`simplify_parts_chain`], with `review`, if any, called on every level right after its
+/// refit (in the order of `targets`; never when the options make no refit). Without one, no
+/// copy of a level is kept.
 ///
 /// The refit is judged here on shape alone, in the fit poses. A caller that also knows what
 /// the mesh's attributes mean can judge it on those: skinlod-gltf refits the texture
@@ -134,7 +127,7 @@ pub fn simplify_parts_chain_reviewed(
     targets: &[Target],
     options: &SimplifyOptions,
     progress: &mut dyn FnMut(f64),
-    review: &mut RefitReview,
+    mut review: Option<&mut RefitReview>,
 ) -> Result<Vec<SkinnedMesh>, Error> {
     check_targets(targets)?;
     let simplifier = Simplifier::with_parts(mesh, poses, parts, options)?;
@@ -168,9 +161,11 @@ pub fn simplify_parts_chain_reviewed(
         (out, prepare())
     };
     for level in out.iter_mut().flatten() {
-        let before = level.clone();
+        let before = review.is_some().then(|| level.clone());
         crate::refit::refit_prepared(&prepared, level, &options.refit);
-        review(&before, level);
+        if let (Some(review), Some(before)) = (review.as_deref_mut(), &before) {
+            review(before, level);
+        }
     }
     progress(1.0);
     Ok(out.into_iter().map(|m| m.expect("every level")).collect())

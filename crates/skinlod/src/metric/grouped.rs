@@ -17,8 +17,9 @@
 //! if it were a mesh of its own. The whole mesh's figures are exactly [`Reference`]'s.
 
 use super::{
-    nan_max, posed_positions, safe_vertex_triangles, seeded_over_poses, two_sided_stats, Answer,
-    DistanceStats, ErrorReport, MetricOptions, Reference, Seeds, Summary, Surface, NAN_STATS,
+    nan_max, posed_positions, safe_vertex_triangles, seeded_over_poses, two_sided_stats,
+    vertex_ranks, Answer, DistanceStats, ErrorReport, MetricOptions, Reference, Seeds, Summary,
+    Surface, NAN_STATS,
 };
 use crate::mesh::SkinnedMesh;
 use crate::pose::PoseSet;
@@ -391,18 +392,7 @@ impl Layout {
                 }
             })
             .collect();
-        let n = mesh.positions.len();
-        let mut rank = vec![u32::MAX; n];
-        for tri in &triangles {
-            for &v in tri {
-                if let Some(r) = rank.get_mut(v as usize) {
-                    *r = 0;
-                }
-            }
-        }
-        for (next, r) in rank.iter_mut().filter(|r| **r == 0).enumerate() {
-            *r = next as u32;
-        }
+        let rank = vertex_ranks(mesh.positions.len(), &triangles);
         let mut by_group: Vec<Vec<[u32; 3]>> = vec![Vec::new(); groups];
         let mut local = vec![u32::MAX; triangles.len()];
         for ((tri, &g), l) in triangles.iter().zip(&group_of).zip(&mut local) {
@@ -638,12 +628,20 @@ mod tests {
         }
     }
 
-    /// A restricted query leaves, as the seed of its sample's triangle for other poses, the
-    /// triangle where it ended: one of the sample's own group nearest to it (by a loop over
-    /// the group's triangles). Without that, the seeds would only prune less, so the figure
-    /// tests above could not tell.
-    #[test]
-    fn restricted_queries_leave_their_nearest_triangles_as_seeds() {
+    /// One pose of [`group_distances`] from a column of 3 interleaved groups to a LOD of
+    /// it (every fifth triangle gone; with `shift`, its vertices moved off the surface by up
+    /// to 6e-3), and what went into it.
+    struct ThreeGroups {
+        b_pos: Vec<DVec3>,
+        a_layout: Layout,
+        b_layout: Layout,
+        a_whole: Surface,
+        ab: Vec<Answer>,
+        top: Vec<Option<Seeds>>,
+        within: WithinSeeds,
+    }
+
+    fn three_groups(shift: bool) -> ThreeGroups {
         let mut model = models::column(0.05, 2);
         let groups = 3u32;
         let n = model.mesh.triangles.len();
@@ -651,8 +649,10 @@ mod tests {
             .map(|t| ((t as u64).wrapping_mul(7) >> 3) as u32 % groups)
             .collect();
         let mut lod = model.mesh.arrays().compact(|t| t % 5 != 0);
-        for (i, p) in lod.positions.iter_mut().enumerate() {
-            *p += DVec3::splat((i % 7) as f64 * 1e-3);
+        if shift {
+            for (i, p) in lod.positions.iter_mut().enumerate() {
+                *p += DVec3::splat((i % 7) as f64 * 1e-3);
+            }
         }
         let options = MetricOptions {
             samples: 600,
@@ -673,12 +673,38 @@ mod tests {
         let a_parts = a_layout.parts(&a_pos, &a_whole, &options, 300, None);
         let b_parts = b_layout.parts(&b_pos, &b_whole, &options, 300, None);
         let ab = b_whole.sample_distances(&a_whole, None);
-        let (_, _, within) = group_distances(
+        let (_, top, within) = group_distances(
             (&a_whole, &a_parts, &a_layout),
             &ab,
             (&b_layout, &b_parts),
             None,
         );
+        ThreeGroups {
+            b_pos,
+            a_layout,
+            b_layout,
+            a_whole,
+            ab,
+            top,
+            within,
+        }
+    }
+
+    /// A restricted query leaves, as the seed of its sample's triangle for other poses, the
+    /// triangle where it ended: one of the sample's own group nearest to it (by a loop over
+    /// the group's triangles). Without that, the seeds would only prune less, so the figure
+    /// tests above could not tell.
+    #[test]
+    fn restricted_queries_leave_their_nearest_triangles_as_seeds() {
+        let ThreeGroups {
+            b_pos,
+            a_layout,
+            b_layout,
+            a_whole,
+            ab,
+            within,
+            ..
+        } = three_groups(true);
         // The last area sample of each triangle whose whole answer lay in another group.
         let mut last = vec![None; a_layout.group_of.len()];
         for i in 0..a_whole.area_count {
@@ -723,40 +749,18 @@ mod tests {
     /// would still be a triangle of the group, only a worse seed, which figures cannot show.
     #[test]
     fn top_up_seeds_are_the_vertices_triangles_in_their_group() {
-        let mut model = models::column(0.05, 2);
-        let groups = 3u32;
-        let n = model.mesh.triangles.len();
-        model.mesh.triangle_group = (0..n)
-            .map(|t| ((t as u64).wrapping_mul(7) >> 3) as u32 % groups)
-            .collect();
-        let lod = model.mesh.arrays().compact(|t| t % 5 != 0);
-        let options = MetricOptions {
-            samples: 600,
-            seed: 7,
-            pose_seeds: true,
-        };
-        let pose = &model.poses.fit[1];
-        let (a_pos, b_pos) = (
-            posed_positions(pose, &model.mesh),
-            posed_positions(pose, &lod),
-        );
-        let (a_layout, b_layout) = (
-            Layout::new(&model.mesh, groups as usize),
-            Layout::new(&lod, groups as usize),
-        );
-        let a_whole = Surface::new(&a_pos, &a_layout.triangles, &options);
-        let b_whole = Surface::new(&b_pos, &b_layout.triangles, &options);
-        let a_parts = a_layout.parts(&a_pos, &a_whole, &options, 300, None);
-        let b_parts = b_layout.parts(&b_pos, &b_whole, &options, 300, None);
-        let ab = b_whole.sample_distances(&a_whole, None);
-        let (_, top, within) = group_distances(
-            (&a_whole, &a_parts, &a_layout),
-            &ab,
-            (&b_layout, &b_parts),
-            None,
-        );
+        let ThreeGroups {
+            a_layout,
+            b_layout,
+            a_whole,
+            ab,
+            top,
+            within,
+            ..
+        } = three_groups(false);
+        let groups = a_layout.members.len();
         let (mut whole, mut restricted) = (0, 0);
-        for g in 0..groups as usize {
+        for g in 0..groups {
             let seeds = top[g].as_ref().expect("group in both");
             let (_, vertices) = a_layout.members[g].as_ref().expect("group");
             let (b_tris, b_vertices) = b_layout.members[g].as_ref().expect("group");

@@ -373,27 +373,23 @@ impl Surface {
         let Some(mesh) = self.mesh.as_ref().filter(|_| self.valid && p.is_finite()) else {
             return Answer::exact(self.distance(p), None);
         };
-        let seeded = (seed < mesh.len() as u32).then(|| (seed, triangle_squared(mesh, p, seed)));
-        if let (Some(cap), Some((leaf, d2))) = (cap, seeded) {
+        // A triangle's distance as the answer, when it is within the cap.
+        let within_cap = |known: Option<(u32, f64)>| {
+            let (cap, (leaf, d2)) = (cap?, known?);
             let bound = self.snap_distance(d2.sqrt());
-            if bound <= cap {
-                return Answer {
-                    d: bound,
-                    triangle: leaf,
-                    exact: false,
-                };
-            }
+            (bound <= cap).then_some(Answer {
+                d: bound,
+                triangle: leaf,
+                exact: false,
+            })
+        };
+        let seeded = (seed < mesh.len() as u32).then(|| (seed, triangle_squared(mesh, p, seed)));
+        if let Some(a) = within_cap(seeded) {
+            return a;
         }
         let hint = nearer_hint(mesh, p, hint, seeded);
-        if let (Some(cap), Some((leaf, d2))) = (cap, hint) {
-            let bound = self.snap_distance(d2.sqrt());
-            if bound <= cap {
-                return Answer {
-                    d: bound,
-                    triangle: leaf,
-                    exact: false,
-                };
-            }
+        if let Some(a) = within_cap(hint) {
+            return a;
         }
         let (d, leaf) = self.distance_near(mesh, p, hint);
         Answer::exact(d, leaf)
@@ -567,16 +563,11 @@ impl Seeds {
     /// samples `by_vertex` (found by other queries: [`Seeds::new`] takes them from the same
     /// answers).
     fn with_vertices(from: &Surface, area: &[Answer], by_vertex: Vec<u32>) -> Seeds {
-        let triangles = from
-            .area_triangles
-            .iter()
-            .max()
-            .map_or(0, |&t| t as usize + 1);
+        // A surface without a tree has no triangles, hence no area samples.
         let mut by_triangle = match &from.mesh {
             Some(mesh) => corner_seeds(mesh.triangles(), &by_vertex),
             None => Vec::new(),
         };
-        by_triangle.resize(by_triangle.len().max(triangles), u32::MAX);
         for (t, a) in from.area_triangles.iter().zip(area) {
             by_triangle[*t as usize] = a.triangle;
         }
@@ -608,13 +599,7 @@ fn corner_seeds(triangles: &[[u32; 3]], by_vertex: &[u32]) -> Vec<u32> {
         .flatten()
         .max()
         .map_or(0, |&v| v as usize + 1);
-    let mut rank = vec![u32::MAX; n];
-    for &v in triangles.iter().flatten() {
-        rank[v as usize] = 0;
-    }
-    for (next, r) in rank.iter_mut().filter(|r| **r == 0).enumerate() {
-        *r = next as u32;
-    }
+    let rank = vertex_ranks(n, triangles);
     triangles
         .iter()
         .map(|t| {
@@ -624,6 +609,22 @@ fn corner_seeds(triangles: &[[u32; 3]], by_vertex: &[u32]) -> Vec<u32> {
                 .unwrap_or(u32::MAX)
         })
         .collect()
+}
+
+/// Per vertex of `0..n`, its place among the vertices `triangles` use, in index order (the
+/// order of a [`Surface`]'s vertex samples); `u32::MAX` for one no triangle uses (or past
+/// `n`).
+fn vertex_ranks(n: usize, triangles: &[[u32; 3]]) -> Vec<u32> {
+    let mut rank = vec![u32::MAX; n];
+    for &v in triangles.iter().flatten() {
+        if let Some(r) = rank.get_mut(v as usize) {
+            *r = 0;
+        }
+    }
+    for (next, r) in rank.iter_mut().filter(|r| **r == 0).enumerate() {
+        *r = next as u32;
+    }
+    rank
 }
 
 /// Of the predecessor's triangle `hint` and the `seed` triangle with its squared distance to
